@@ -1,0 +1,3 @@
+from cartpush.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,16 @@
+// cartpush._core: the private extension. The public API is the Python package.
+#include <pybind11/pybind11.h>
+
+namespace py = pybind11;
+
+namespace cartpush::bind {
+void bind_kinematics(py::module_& m);
+}
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "cartpush C++ core (private): kinematics, controllers and the motor driver.";
+#ifdef CARTPUSH_VERSION
+  m.attr("__version__") = CARTPUSH_VERSION;
+#endif
+  cartpush::bind::bind_kinematics(m);
+}
