@@ -33,12 +33,14 @@ add_library(cartpush_cpp STATIC
   cpp/src/local_coordinates.cpp
   cpp/src/planar_arm.cpp
   cpp/src/dual_arm.cpp
-  cpp/src/benchmark_kinematics.cpp)
+  cpp/src/controllers.cpp
+  cpp/src/benchmark_kinematics.cpp
+  cpp/src/benchmark_controller.cpp)
 target_include_directories(cartpush_cpp PUBLIC cpp/include)
 target_link_libraries(cartpush_cpp PUBLIC pinocchio::pinocchio_default pinocchio::pinocchio_parsers)
 target_compile_options(cartpush_cpp PRIVATE -Wall -Wextra)
 
-pybind11_add_module(_core MODULE cpp/bindings/module.cpp cpp/bindings/kinematics.cpp)
+pybind11_add_module(_core MODULE cpp/bindings/module.cpp cpp/bindings/kinematics.cpp cpp/bindings/controllers.cpp)
 target_link_libraries(_core PRIVATE cartpush_cpp)
 # The installed module finds Pinocchio's shared libraries in the cmeel prefix that
 # pip installs beside it in site-packages: no LD_LIBRARY_PATH needed.
@@ -63,4 +65,5 @@ if(CARTPUSH_BUILD_TESTS)
     add_test(NAME ${name} COMMAND ${name} ${ARGN})
   endfunction()
   cartpush_test(test_kinematics "${CMAKE_CURRENT_SOURCE_DIR}/urdf/cartpush_robot.urdf")
+  cartpush_test(test_controllers "${CMAKE_CURRENT_SOURCE_DIR}/urdf/cartpush_robot.urdf")
 endif()

@@ -7,8 +7,11 @@ is re-exported here is what robot scripts use.
 from importlib.metadata import PackageNotFoundError, version
 
 from cartpush._core import (
+    CONTROLLER_NAMES,
+    Controller,
     DualArm,
     JointLimitError,
+    LocalPlant,
     UnreachableError,
     cart_pose_from_psi,
     gripper_pose_from_psi,
@@ -16,6 +19,7 @@ from cartpush._core import (
     virtual_jacobian,
     wrap_angle,
 )
+from cartpush.control import make_controller
 from cartpush.robot import CART_URDF, ROBOT_URDF, load_robot
 
 try:
@@ -25,14 +29,18 @@ except PackageNotFoundError:  # running from a source tree without an install
 
 __all__ = [
     "CART_URDF",
+    "CONTROLLER_NAMES",
+    "Controller",
     "DualArm",
     "JointLimitError",
+    "LocalPlant",
     "ROBOT_URDF",
     "UnreachableError",
     "__version__",
     "cart_pose_from_psi",
     "gripper_pose_from_psi",
     "load_robot",
+    "make_controller",
     "psi_from_grippers",
     "virtual_jacobian",
     "wrap_angle",

@@ -9,6 +9,8 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include "cartpush/local_coordinates.hpp"
+
 namespace cartpush::bind {
 
 namespace py = pybind11;
@@ -83,6 +85,16 @@ py::array_t<double> to_numpy(const Eigen::MatrixBase<Derived>& m) {
   for (Eigen::Index i = 0; i < v.rows(); ++i)
     for (Eigen::Index j = 0; j < v.cols(); ++j) w(i, j) = v(i, j);
   return out;
+}
+
+inline Side side_arg(const std::string& side) {
+  if (side == "left") return Side::kLeft;
+  if (side == "right") return Side::kRight;
+  throw py::value_error("side must be 'left' or 'right', got '" + side + "'");
+}
+
+inline void check_finite_scalar(double v, const char* name) {
+  if (!std::isfinite(v)) throw py::value_error(std::string(name) + " must be finite, got " + (std::isnan(v) ? "nan" : "inf"));
 }
 
 }  // namespace cartpush::bind

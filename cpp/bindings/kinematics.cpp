@@ -4,6 +4,7 @@
 #include <pybind11/stl.h>
 
 #include "arrays.hpp"
+#include "dual_arm_handle.hpp"
 #include "cartpush/benchmark_kinematics.hpp"
 #include "cartpush/dual_arm.hpp"
 #include "cartpush/local_coordinates.hpp"
@@ -20,12 +21,6 @@ struct JointLimitError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-Side side_arg(const std::string& side) {
-  if (side == "left") return Side::kLeft;
-  if (side == "right") return Side::kRight;
-  throw py::value_error("side must be 'left' or 'right', got '" + side + "'");
-}
-
 void raise_if_failed(const KinematicsResult& r, const DualArmModel& model, const char* what) {
   if (r.ok()) return;
   const std::string msg = std::string(what) + ": " + r.message(model.joint_names().data());
@@ -33,14 +28,6 @@ void raise_if_failed(const KinematicsResult& r, const DualArmModel& model, const
   if (r.status == KinematicsStatus::kOutOfReach) throw UnreachableError(msg);
   throw py::value_error(msg);
 }
-
-// The Python-facing robot: a fixed model and its workspace. Not thread-safe (one
-// workspace); make one DualArm per thread.
-struct DualArm {
-  explicit DualArm(const std::string& urdf) : model(urdf), data(model) {}
-  DualArmModel model;
-  DualArmData data;
-};
 
 py::tuple pose_pair(const Pose2& a, const Pose2& b) { return py::make_tuple(to_numpy(a), to_numpy(b)); }
 

@@ -5,6 +5,7 @@ namespace py = pybind11;
 
 namespace cartpush::bind {
 void bind_kinematics(py::module_& m);
+void bind_controllers(py::module_& m);
 }
 
 PYBIND11_MODULE(_core, m) {
@@ -13,4 +14,5 @@ PYBIND11_MODULE(_core, m) {
   m.attr("__version__") = CARTPUSH_VERSION;
 #endif
   cartpush::bind::bind_kinematics(m);
+  cartpush::bind::bind_controllers(m);
 }

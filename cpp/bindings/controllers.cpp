@@ -1,0 +1,154 @@
+#include <memory>
+#include <string>
+
+#include <pybind11/stl.h>
+
+#include "arrays.hpp"
+#include "cartpush/benchmark_controller.hpp"
+#include "cartpush/controllers.hpp"
+#include "cartpush/local_plant.hpp"
+#include "dual_arm_handle.hpp"
+
+namespace cartpush::bind {
+
+namespace {
+
+ParameterList to_parameters(const py::dict& kwargs) {
+  ParameterList out;
+  for (const auto& [key, value] : kwargs) {
+    const std::string name = py::str(key);
+    double v;
+    try {
+      v = value.cast<double>();
+    } catch (const py::cast_error&) {
+      throw py::value_error("parameter " + name + " must be a number");
+    }
+    out.emplace_back(name, v);
+  }
+  return out;
+}
+
+Measurement measurement_arg(const py::handle& q, const py::handle& dq) {
+  Measurement m;
+  m.q = vector_arg<6>(q, "q");
+  m.dq = vector_arg<6>(dq, "dq");
+  return m;
+}
+
+// Owns the controller; keeps the DualArm (whose model it uses) alive through keep_alive.
+struct ControllerHandle {
+  std::unique_ptr<Controller> c;
+};
+
+struct PlantHandle {
+  std::unique_ptr<LocalPlant> p;
+};
+
+}  // namespace
+
+void bind_controllers(py::module_& m) {
+  m.attr("CONTROLLER_NAMES") = controller_names();
+
+  py::class_<ControllerHandle>(m, "Controller",
+                               "An arm controller of the paper's adaptive-control experiment (see\n"
+                               "cartpush.make_controller). step() maps a joint measurement and a local-coordinate\n"
+                               "reference to six saturated joint torques and never allocates.")
+      .def(py::init([](const std::string& name, DualArm& arm, const py::kwargs& params) {
+             try {
+               return new ControllerHandle{make_controller(name, arm.model, to_parameters(params))};
+             } catch (const std::invalid_argument& e) {
+               throw py::value_error(e.what());
+             }
+           }),
+           py::arg("name"), py::arg("arm"), py::keep_alive<1, 3>(),
+           "Controller(name, arm, **params): name in CONTROLLER_NAMES; params override defaults by name.")
+      .def(
+          "step",
+          [](ControllerHandle& h, const py::handle& q, const py::handle& dq, const py::handle& z_ref,
+             double grasp_width, double dt) {
+            const Measurement meas = measurement_arg(q, dq);
+            Reference ref;
+            ref.z = vector_arg<3>(z_ref, "z_ref");
+            check_finite_scalar(grasp_width, "grasp_width");
+            check_finite_scalar(dt, "dt");
+            if (!(dt > 0.0)) throw py::value_error("dt must be positive");
+            ref.grasp_width = grasp_width;
+            return to_numpy(h.c->step(meas, ref, dt));
+          },
+          py::arg("q"), py::arg("dq"), py::arg("z_ref"), py::arg("grasp_width"), py::arg("dt"),
+          "One control period: joint angles q (6,), rates dq (6,), reference z_ref = (theta1, theta2, R),\n"
+          "grasp width L, period dt -> joint torques (6,), saturated to the motor limits.")
+      .def(
+          "reset", [](ControllerHandle& h, const py::handle& q, const py::handle& dq) { h.c->reset(measurement_arg(q, dq)); },
+          py::arg("q"), py::arg("dq"), "Clears the state and aligns it with the measurement (q, dq).")
+      .def_property_readonly("name", [](const ControllerHandle& h) { return h.c->name(); })
+      .def_property_readonly(
+          "parameters",
+          [](const ControllerHandle& h) {
+            py::dict d;
+            for (const auto& [k, v] : h.c->parameters()) d[py::str(k)] = v;
+            return d;
+          },
+          "The parameter set in force, by name.")
+      .def_property_readonly("nonfinite_count", [](const ControllerHandle& h) { return h.c->nonfinite_count(); })
+      .def_property_readonly("invalid_state_count",
+                             [](const ControllerHandle& h) { return h.c->invalid_state_count(); })
+      .def_property_readonly("unreachable_reference_count",
+                             [](const ControllerHandle& h) { return h.c->unreachable_reference_count(); })
+      .def_property_readonly(
+          "disturbance_estimate", [](const ControllerHandle& h) { return to_numpy(h.c->disturbance_estimate()); },
+          "xi_hat of the observer (zeros for controllers without one).")
+      .def_property_readonly(
+          "shaped_reference", [](const ControllerHandle& h) { return to_numpy(h.c->shaped_reference()); },
+          "The reference the feedback acts on (TD output, reference model, ...).")
+      .def_property_readonly(
+          "local_state",
+          [](const ControllerHandle& h) {
+            const LocalState& s = h.c->local_state();
+            py::dict d;
+            d["psi"] = to_numpy(s.psi);
+            d["dz"] = to_numpy(s.dz);
+            return d;
+          },
+          "psi and z' as the controller last measured them.");
+
+  py::class_<PlantHandle>(m, "LocalPlant",
+                          "Nominal plant for the controllers: the cart held rigidly, a mass system in local\n"
+                          "coordinates (inertia, damping per axis of z) with the arms following kinematically.")
+      .def(py::init([](DualArm& arm, const py::handle& inertia, const py::handle& damping, double grasp_width) {
+             const Eigen::Vector3d in = vector_arg<3>(inertia, "inertia");
+             if ((in.array() <= 0.0).any()) throw py::value_error("inertia must be positive");
+             return new PlantHandle{
+                 std::make_unique<LocalPlant>(arm.model, in, vector_arg<3>(damping, "damping"), grasp_width)};
+           }),
+           py::arg("arm"), py::arg("inertia"), py::arg("damping"), py::arg("grasp_width") = 0.4,
+           py::keep_alive<1, 2>())
+      .def(
+          "reset",
+          [](PlantHandle& h, const py::handle& z) {
+            if (!h.p->reset(vector_arg<3>(z, "z"))) throw py::value_error("z is not reachable by the arms");
+          },
+          py::arg("z"))
+      .def(
+          "step",
+          [](PlantHandle& h, const py::handle& tau, const py::handle& disturbance, double dt) {
+            return h.p->step(vector_arg<6>(tau, "tau"), vector_arg<3>(disturbance, "disturbance"), dt);
+          },
+          py::arg("tau"), py::arg("disturbance"), py::arg("dt"),
+          "Advances one step; False once the arms can no longer reach z.")
+      .def_property_readonly("q", [](const PlantHandle& h) { return to_numpy(h.p->measurement().q); })
+      .def_property_readonly("dq", [](const PlantHandle& h) { return to_numpy(h.p->measurement().dq); })
+      .def_property_readonly("z", [](const PlantHandle& h) { return to_numpy(h.p->z()); })
+      .def_property_readonly("dz", [](const PlantHandle& h) { return to_numpy(h.p->dz()); });
+
+  m.def(
+      "benchmark_controller",
+      [](const std::string& name, DualArm& arm, int steps) {
+        py::gil_scoped_release release;
+        return benchmark_controller(name, arm.model, steps);
+      },
+      py::arg("name"), py::arg("arm"), py::arg("steps") = 200000,
+      "Times Controller.step in C++ over `steps` periods in closed loop with the nominal plant.");
+}
+
+}  // namespace cartpush::bind

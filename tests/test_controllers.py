@@ -1,0 +1,121 @@
+"""The arm controllers through the Python API, on the nominal plant."""
+
+import math
+
+import numpy as np
+import pytest
+
+import cartpush
+
+DT = 1.0 / 3000.0
+INERTIA = [10.0, 5.0, 20.0]
+DAMPING = [2.0, 1.0, 5.0]
+
+
+def closed_loop(ctrl, arm, z0, z_ref, seconds, disturbance=(0.0, 0.0, 0.0)):
+    plant = cartpush.LocalPlant(arm, INERTIA, DAMPING, 0.4)
+    plant.reset(z0)
+    ctrl.reset(plant.q, plant.dq)
+    log = []
+    for _ in range(int(seconds / DT)):
+        tau = ctrl.step(plant.q, plant.dq, z_ref, 0.4, DT)
+        assert plant.step(tau, disturbance, DT)
+        log.append(plant.z.copy())
+    return plant, np.array(log)
+
+
+@pytest.mark.parametrize("name", cartpush.CONTROLLER_NAMES)
+def test_every_controller_regulates_the_nominal_plant(arm, name):
+    ctrl = cartpush.make_controller(name, arm)
+    plant, _ = closed_loop(ctrl, arm, [0.2, -0.15, 0.5], [0.0, 0.0, 0.45], 6.0)
+    assert np.linalg.norm(plant.z - [0.0, 0.0, 0.45]) < 5e-3
+    assert ctrl.nonfinite_count == 0
+
+
+def test_gob_estimates_a_constant_disturbance(arm):
+    # With matched b, the observer's xi_hat converges to the injected acceleration.
+    d = np.array([1.2, -0.8, 0.5])
+    ctrl = cartpush.make_controller("gob", arm)
+    plant, log = closed_loop(ctrl, arm, [0.0, 0.0, 0.45], [0.0, 0.0, 0.45], 10.0, d)
+    np.testing.assert_allclose(ctrl.disturbance_estimate, d, rtol=0.05)
+    assert np.abs(log[-3000:] - [0.0, 0.0, 0.45]).max() < 1e-3
+
+
+def test_xi_hat_is_clipped_to_the_paper_bounds(arm):
+    # A 1 rad/s^2 push on theta1 against xi in [-0.5, 0.5]: the estimate saturates at 0.5.
+    ctrl = cartpush.make_controller("gob", arm, xi_min=-0.5, xi_max=0.5)
+    plant = cartpush.LocalPlant(arm, INERTIA, DAMPING, 0.4)
+    plant.reset([0.0, 0.0, 0.45])
+    ctrl.reset(plant.q, plant.dq)
+    peak = 0.0
+    for _ in range(int(4.0 / DT)):
+        assert plant.step(ctrl.step(plant.q, plant.dq, [0.0, 0.0, 0.45], 0.4, DT), (1.0, 0.0, 0.0), DT)
+        peak = max(peak, ctrl.disturbance_estimate[0])
+    assert peak == 0.5
+
+
+def test_pd_keeps_an_offset_under_disturbance_that_gob_removes(arm):
+    d = (0.8, 0.0, 0.0)
+    pd, _ = closed_loop(cartpush.make_controller("pd", arm), arm, [0.0, 0.0, 0.45], [0.0, 0.0, 0.45], 8.0, d)
+    gob, _ = closed_loop(cartpush.make_controller("gob", arm), arm, [0.0, 0.0, 0.45], [0.0, 0.0, 0.45], 8.0, d)
+    assert abs(pd.z[0]) > 20 * abs(gob.z[0])
+
+
+def test_eta_one_drives_only_the_left_arm(arm):
+    ctrl = cartpush.make_controller("gob", arm, eta=1.0, kp_joint=0.0, kd_joint=0.0)
+    plant = cartpush.LocalPlant(arm, INERTIA, DAMPING, 0.4)
+    plant.reset([0.1, 0.0, 0.45])
+    ctrl.reset(plant.q, plant.dq)
+    tau = ctrl.step(plant.q, plant.dq, [0.0, 0.0, 0.45], 0.4, DT)
+    assert np.all(tau[3:] == 0.0) and np.any(tau[:3] != 0.0)
+
+
+def test_parameters_are_exposed_and_validated(arm):
+    ctrl = cartpush.make_controller("gob", arm)
+    p = ctrl.parameters
+    assert (p["l1"], p["l2"], p["l3"]) == (12.0, 48.0, 60.0)
+    assert (p["sigma1"], p["delta1"], p["sigma3"], p["delta3"]) == (0.2, 0.5, 0.5, 0.7)
+    assert (p["xi_min"], p["xi_max"]) == (-3.0, 3.0)
+    pd = cartpush.make_controller("pd", arm).parameters
+    assert pd["kp"] == 15.0 and pd["kd"] == pytest.approx(math.sqrt(30.0))
+    with pytest.raises(ValueError) as err:
+        cartpush.make_controller("gob", arm, l3=-1.0)
+    assert str(err.value) == "gob parameter l3 must be positive"
+    with pytest.raises(ValueError) as err:
+        cartpush.make_controller("mrac", arm, speed=1.0)
+    assert str(err.value) == "unknown parameter 'speed' for controller 'mrac'"
+    with pytest.raises(ValueError) as err:
+        cartpush.make_controller("lqr", arm)
+    assert str(err.value) == "unknown controller 'lqr' (choose from gob, leso, pd, pd+l, dpd, mrac)"
+
+
+def test_step_rejects_bad_input_with_exact_messages(arm):
+    ctrl = cartpush.make_controller("gob", arm)
+    q = arm.psi_to_q([0.0, 0.0, 0.45, 0.4])
+    dq = np.zeros(6)
+    ctrl.reset(q, dq)
+    bad_q = q.copy()
+    bad_q[3] = np.nan
+    cases = [
+        (lambda: ctrl.step(bad_q, dq, [0, 0, 0.45], 0.4, DT), "q must be finite, got nan at index 3"),
+        (lambda: ctrl.step(q, dq[:5], [0, 0, 0.45], 0.4, DT), "dq must have shape (6,), got (5,)"),
+        (lambda: ctrl.step(q, dq, [0, 0], 0.4, DT), "z_ref must have shape (3,), got (2,)"),
+        (lambda: ctrl.step(q, dq, [0, 0, 0.45], float("inf"), DT), "grasp_width must be finite, got inf"),
+        (lambda: ctrl.step(q, dq, [0, 0, 0.45], 0.4, 0.0), "dt must be positive"),
+    ]
+    for call, message in cases:
+        with pytest.raises(ValueError) as err:
+            call()
+        assert str(err.value) == message
+    assert ctrl.nonfinite_count == 0  # rejected at the boundary, never reached the loop
+
+
+def test_q_outside_limits_holds_the_last_command(arm):
+    ctrl = cartpush.make_controller("pd", arm)
+    q = arm.psi_to_q([0.1, 0.0, 0.45, 0.4])
+    ctrl.reset(q, np.zeros(6))
+    tau = ctrl.step(q, np.zeros(6), [0.0, 0.0, 0.45], 0.4, DT)
+    outside = q.copy()
+    outside[0] = 3.0
+    np.testing.assert_array_equal(ctrl.step(outside, np.zeros(6), [0.0, 0.0, 0.45], 0.4, DT), tau)
+    assert ctrl.invalid_state_count == 1
