@@ -101,7 +101,7 @@ def test_other_elbow_branch_reaches_the_same_grippers(arm):
 def test_unreachable_psi_is_reported_not_clamped(arm):
     with pytest.raises(cartpush.UnreachableError) as err:
         arm.psi_to_q([0.0, 0.0, 1.5, 0.4])
-    assert str(err.value) == "psi_to_q: left wrist at 1.4209 m from the shoulder, reachable range is [0.0000, 0.5000] m"
+    assert str(err.value) == "psi_to_q: left wrist at 1.4209 m from the shoulder, reachable range is [0.0000, 0.6000] m"
     assert isinstance(err.value, ValueError)
 
 

@@ -117,13 +117,13 @@
   <!-- Left SCARA arm: shoulder 0.15 m to the left of Joint1. -->
   <link name="left_link1">
     <inertial>
-      <origin xyz="0.125 0 0"/>
+      <origin xyz="0.15 0 0"/>
       <mass value="1.2"/>
-      <inertia ixx="0.00072" iyy="0.00661" izz="0.00661" ixy="0" ixz="0" iyz="0"/>
+      <inertia ixx="0.00072" iyy="0.00936" izz="0.00936" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <collision>
-      <origin xyz="0.125 0 0"/>
-      <geometry><box size="0.25 0.06 0.06"/></geometry>
+      <origin xyz="0.15 0 0"/>
+      <geometry><box size="0.3 0.06 0.06"/></geometry>
     </collision>
   </link>
   <joint name="left_shoulder" type="revolute">
@@ -136,19 +136,19 @@
   </joint>
   <link name="left_link2">
     <inertial>
-      <origin xyz="0.125 0 0"/>
+      <origin xyz="0.15 0 0"/>
       <mass value="0.9"/>
-      <inertia ixx="0.000375" iyy="0.004875" izz="0.004875" ixy="0" ixz="0" iyz="0"/>
+      <inertia ixx="0.000375" iyy="0.006938" izz="0.006938" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <collision>
-      <origin xyz="0.125 0 0"/>
-      <geometry><box size="0.25 0.05 0.05"/></geometry>
+      <origin xyz="0.15 0 0"/>
+      <geometry><box size="0.3 0.05 0.05"/></geometry>
     </collision>
   </link>
   <joint name="left_elbow" type="revolute">
     <parent link="left_link1"/>
     <child link="left_link2"/>
-    <origin xyz="0.25 0 0"/>
+    <origin xyz="0.3 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-2.6" upper="2.6" effort="18" velocity="8"/>
     <dynamics damping="0.05" friction="0.1"/>
@@ -167,7 +167,7 @@
   <joint name="left_wrist" type="revolute">
     <parent link="left_link2"/>
     <child link="left_link3"/>
-    <origin xyz="0.25 0 0"/>
+    <origin xyz="0.3 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-2.6" upper="2.6" effort="9" velocity="8"/>
     <dynamics damping="0.02" friction="0.05"/>
@@ -187,13 +187,13 @@
   <!-- Right SCARA arm: mirror of the left, 0.15 m to the right of Joint1. -->
   <link name="right_link1">
     <inertial>
-      <origin xyz="0.125 0 0"/>
+      <origin xyz="0.15 0 0"/>
       <mass value="1.2"/>
-      <inertia ixx="0.00072" iyy="0.00661" izz="0.00661" ixy="0" ixz="0" iyz="0"/>
+      <inertia ixx="0.00072" iyy="0.00936" izz="0.00936" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <collision>
-      <origin xyz="0.125 0 0"/>
-      <geometry><box size="0.25 0.06 0.06"/></geometry>
+      <origin xyz="0.15 0 0"/>
+      <geometry><box size="0.3 0.06 0.06"/></geometry>
     </collision>
   </link>
   <joint name="right_shoulder" type="revolute">
@@ -206,19 +206,19 @@
   </joint>
   <link name="right_link2">
     <inertial>
-      <origin xyz="0.125 0 0"/>
+      <origin xyz="0.15 0 0"/>
       <mass value="0.9"/>
-      <inertia ixx="0.000375" iyy="0.004875" izz="0.004875" ixy="0" ixz="0" iyz="0"/>
+      <inertia ixx="0.000375" iyy="0.006938" izz="0.006938" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <collision>
-      <origin xyz="0.125 0 0"/>
-      <geometry><box size="0.25 0.05 0.05"/></geometry>
+      <origin xyz="0.15 0 0"/>
+      <geometry><box size="0.3 0.05 0.05"/></geometry>
     </collision>
   </link>
   <joint name="right_elbow" type="revolute">
     <parent link="right_link1"/>
     <child link="right_link2"/>
-    <origin xyz="0.25 0 0"/>
+    <origin xyz="0.3 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-2.6" upper="2.6" effort="18" velocity="8"/>
     <dynamics damping="0.05" friction="0.1"/>
@@ -237,7 +237,7 @@
   <joint name="right_wrist" type="revolute">
     <parent link="right_link2"/>
     <child link="right_link3"/>
-    <origin xyz="0.25 0 0"/>
+    <origin xyz="0.3 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-2.6" upper="2.6" effort="9" velocity="8"/>
     <dynamics damping="0.02" friction="0.05"/>

@@ -1,0 +1,122 @@
+"""The receding-horizon planner around one OCP: warm start from the shifted previous
+solution, and the failure policy.
+
+Every tick the solver's status is checked. A failed, non-finite or late solution is never
+executed: the shifted previous plan is used for at most ``max_fallback`` ticks, then the
+robot stops (zero velocities); after a failure the next solve starts cold.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from cartpush.planning.geometry import wrap
+from cartpush.planning.models import ReducedModel, make_model
+from cartpush.planning.ocp import OcpConfig, build_ocp
+from cartpush.planning.solvers import DEFAULT_SOLVER, make_solver
+
+#: Planner names of the command line and the paper, and their reduced-order models.
+PLANNERS = {
+    "nmpc": "unicycle",
+    "wb-mpc": "whole_body",
+    "tt-mpc": "truck_trailer",
+    "lf-mpc": "leader_follower",
+}
+
+
+RECOVERY_PER_STAGE = 0.05  # rad per stage back into the arm bounds from outside them
+
+
+@dataclass
+class PlanResult:
+    u: np.ndarray  # the input to execute now (model inputs)
+    action: str  # "solved", "fallback" or "stop"
+    status: str  # the solver's word on this tick
+    solve_ms: float
+    x_plan: np.ndarray | None  # (N+1, nx) predicted states of the executed plan
+
+
+class MpcPlanner:
+    def __init__(
+        self,
+        planner: str,
+        solver: str = DEFAULT_SOLVER,
+        config: OcpConfig = OcpConfig(),
+        max_fallback: int = 5,
+        deadline_ms: float | None = None,
+        max_iter: int = 100,
+    ):
+        if planner not in PLANNERS:
+            raise ValueError(f"unknown planner '{planner}' (choose from {', '.join(PLANNERS)})")
+        self.name = planner
+        self.solver_name = solver
+        self.model: ReducedModel = make_model(PLANNERS[planner])
+        self.config = config
+        self.ocp = build_ocp(self.model, config)
+        self.solver = make_solver(self.ocp, solver, max_iter=max_iter)
+        self.max_fallback = max_fallback
+        self.deadline_ms = deadline_ms
+        self.failures = 0
+        self.reset()
+
+    def reset(self) -> None:
+        self._plan: tuple[np.ndarray, np.ndarray] | None = None  # (xs, us) last good or shifted
+        self._fallbacks = 0
+        self._warm = False
+
+    # ------------------------------------------------------------------ one tick
+    def plan(self, x: np.ndarray, ref: np.ndarray, cart_points=None, base_points=None) -> PlanResult:
+        """x: model state now; ref: (N+1, 3) reference cart poses over the horizon."""
+        x = np.asarray(x, dtype=float)
+        ref = np.array(ref, dtype=float)
+        # Reference headings continuous along the horizon and next to the current heading.
+        d = np.unwrap(ref[:, 2] - x[2])
+        d += wrap(d[0]) - d[0]
+        ref[:, 2] = x[2] + d
+        p = self.ocp.parameters(x, ref, cart_points, base_points)
+        w0 = self._initial_guess(x)
+        t0 = time.perf_counter()
+        lbw, ubw, lbg, ubg = self.ocp.bounds_from(x, RECOVERY_PER_STAGE)
+        sol = self.solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+        solve_ms = (time.perf_counter() - t0) * 1e3
+        stats = self.solver.stats()
+        status = str(stats.get("return_status", stats.get("success")))
+        w = np.asarray(sol["x"], dtype=float).ravel()
+        good = bool(stats.get("success", False)) and np.all(np.isfinite(w))
+        if good and self.deadline_ms is not None and solve_ms > self.deadline_ms:
+            good, status = False, f"late ({solve_ms:.1f} ms > {self.deadline_ms:.1f} ms)"
+        return self._accept(w, solve_ms, status) if good else self._fail(solve_ms, status)
+
+    def _accept(self, w: np.ndarray, solve_ms: float, status: str) -> PlanResult:
+        xs, us = self.ocp.unpack(w)
+        self._plan = (xs, us)
+        self._fallbacks = 0
+        self._warm = True
+        return PlanResult(us[0].copy(), "solved", status, solve_ms, xs)
+
+    def _fail(self, solve_ms: float, status: str) -> PlanResult:
+        self.failures += 1
+        self._warm = False  # the next solve starts cold
+        if self._plan is not None and self._fallbacks < self.max_fallback:
+            self._fallbacks += 1
+            xs, us = self._plan
+            self._plan = (xs[1:], us[1:]) if len(us) > 1 else None
+            if self._plan is not None:
+                return PlanResult(self._plan[1][0].copy(), "fallback", status, solve_ms, self._plan[0])
+        self._plan = None
+        return PlanResult(np.zeros(self.model.nu), "stop", status, solve_ms, None)
+
+    def _initial_guess(self, x: np.ndarray) -> np.ndarray:
+        n = self.config.horizon
+        if self._warm and self._plan is not None and len(self._plan[1]) == n:
+            xs, us = self._plan  # shift by one stage, repeat the last
+            xs = np.vstack([xs[1:], xs[-1:]])
+            us = np.vstack([us[1:], us[-1:]])
+            xs[0] = x
+        else:
+            xs = np.tile(x, (n + 1, 1))
+            us = np.zeros((n, self.model.nu))
+        return self.ocp.pack(xs, us)

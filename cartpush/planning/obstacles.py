@@ -1,0 +1,73 @@
+"""The obstacle set and the N_obs nearest obstacle points of a capsule, by python-fcl
+distance queries (points, boxes, discs), as the CBF constraints of the planners need."""
+
+from __future__ import annotations
+
+import math
+
+import fcl
+import numpy as np
+
+_HEIGHT = 1.0  # obstacles and capsules are prisms around the plane z = 0
+_POINT_RADIUS = 1e-3  # a point obstacle is a tiny sphere
+
+
+def _transform(x: float, y: float, yaw: float, axis_along_x: bool = False) -> fcl.Transform:
+    cz, sz = math.cos(yaw), math.sin(yaw)
+    rz = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
+    if axis_along_x:  # FCL capsules lie along z: turn z onto x first
+        ry = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+        rz = rz @ ry
+    return fcl.Transform(rz, np.array([x, y, 0.0]))
+
+
+class ObstacleSet:
+    """Static obstacles in the world frame: points (n, 2), boxes (cx, cy, yaw, size_x,
+    size_y) and discs (cx, cy, r). Moving ones (pedestrians) are re-set every tick."""
+
+    def __init__(self, points=(), boxes=(), discs=()):
+        self._objects: list[fcl.CollisionObject] = []
+        self._centres: list[tuple[float, float, float]] = []  # (x, y, bounding radius)
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("obstacle points must be finite")
+        for x, y in pts:
+            self._add(fcl.Sphere(_POINT_RADIUS), _transform(x, y, 0.0), x, y, 0.0)
+        for cx, cy, yaw, sx, sy in boxes:
+            if not (sx > 0 and sy > 0):
+                raise ValueError("box sizes must be positive")
+            self._add(fcl.Box(sx, sy, _HEIGHT), _transform(cx, cy, yaw), cx, cy, 0.5 * math.hypot(sx, sy))
+        for cx, cy, r in discs:
+            if not r > 0:
+                raise ValueError("disc radii must be positive")
+            self._add(fcl.Cylinder(r, _HEIGHT), _transform(cx, cy, 0.0), cx, cy, r)
+        self._xyr = np.array(self._centres).reshape(-1, 3)
+
+    def _add(self, geom, tf, x, y, r):
+        self._objects.append(fcl.CollisionObject(geom, tf))
+        self._centres.append((x, y, r))
+
+    def __len__(self) -> int:
+        return len(self._objects)
+
+    def nearest_points(self, centre, heading, half_length, radius, n, reach=4.0) -> np.ndarray:
+        """The nearest obstacle point of each of the n closest obstacles to the capsule
+        (centre, heading, half length, radius), sorted by distance: (k <= n, 2)."""
+        if not len(self._objects):
+            return np.zeros((0, 2))
+        # Cheap pre-selection by centre distance, then exact FCL distances.
+        d_centre = np.hypot(self._xyr[:, 0] - centre[0], self._xyr[:, 1] - centre[1]) - self._xyr[:, 2]
+        candidates = np.flatnonzero(d_centre < reach + half_length + radius)
+        if candidates.size > 4 * n:
+            candidates = candidates[np.argsort(d_centre[candidates])[: 4 * n]]
+        capsule = fcl.CollisionObject(
+            fcl.Capsule(radius, 2.0 * half_length), _transform(centre[0], centre[1], heading, axis_along_x=True)
+        )
+        found = []
+        for i in candidates:
+            request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+            result = fcl.DistanceResult()
+            dist = fcl.distance(capsule, self._objects[i], request, result)
+            found.append((dist, result.nearest_points[1][:2]))
+        found.sort(key=lambda item: item[0])
+        return np.array([p for _, p in found[:n]]).reshape(-1, 2)

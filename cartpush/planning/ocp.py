@@ -1,0 +1,223 @@
+"""One optimal-control-problem builder for all four planners (paper eq. "optimization" and
+"optLF"): the cost of the paper (Q = blkdiag(diag(2, 2, 0.5), 0.1 I), R = 0.1 I, N = 50),
+input bounds, the arms' bounds, the base-velocity bounds of the paper's intermediate
+variables (eliminated, see models.py), and the CBF constraints from N_obs obstacle points per capsule.
+
+Decision variables are ordered x0, u0, x1, u1, ..., x_N and every constraint depends on one
+stage (dynamics as x_{k+1} - F(x_k, u_k)), which is the structure FATROP detects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from cartpush.planning.cbf import GAMMA, capsule_sdf
+from cartpush.planning.models import HEADING_MAX, V_MAX, W_BASE_MAX, ReducedModel
+
+FAR = 1.0e3  # where unused obstacle slots are parked (h is large there)
+
+
+@dataclass(frozen=True)
+class OcpConfig:
+    horizon: int = 50
+    dt: float = 0.1
+    n_obs: int = 5  # obstacle points per capsule
+    gamma: float = GAMMA
+    q_pose: tuple[float, float, float] = (2.0, 2.0, 0.5)
+    q_arm: float = 0.1
+    r_input: float = 0.1
+
+
+@dataclass
+class Ocp:
+    """The transcribed problem: the NLP dict, bounds, and how to read a solution."""
+
+    model: ReducedModel
+    config: OcpConfig
+    nlp: dict
+    lbw: np.ndarray
+    ubw: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    equality: list[bool]
+    heading_rows: np.ndarray  # row of theta1 + theta2 in g for stages 0..N (empty if none)
+
+    def state_slice(self, k: int) -> slice:
+        nx, nu = self.model.nx, self.model.nu
+        return slice(k * (nx + nu), k * (nx + nu) + nx)
+
+    def bounds_from(self, x0: np.ndarray, recovery: float) -> tuple[np.ndarray, ...]:
+        """(lbw, ubw, lbg, ubg) for a solve from x0. An arm state outside its bounds (a
+        push, or integration error at the boundary) would make the problem infeasible: the
+        bounds are widened to x0 and close back at `recovery` per stage."""
+        lbw, ubw, lbg, ubg = self.lbw.copy(), self.ubw.copy(), self.lbg.copy(), self.ubg.copy()
+        x_lo, x_hi = self.model.x_bounds()
+        ks = np.arange(1, self.config.horizon + 1)
+        for i in range(3, self.model.nx):
+            lo = np.minimum(x_lo[i], x0[i] + recovery * ks)
+            hi = np.maximum(x_hi[i], x0[i] - recovery * ks)
+            for k, a, b in zip(ks, lo, hi):
+                lbw[self.state_slice(k).start + i] = a
+                ubw[self.state_slice(k).start + i] = b
+        if self.heading_rows.size:
+            h0 = x0[3] + x0[4]
+            k_all = np.arange(self.config.horizon + 1)
+            lbg[self.heading_rows] = np.minimum(lbg[self.heading_rows], h0 + recovery * k_all)
+            ubg[self.heading_rows] = np.maximum(ubg[self.heading_rows], h0 - recovery * k_all)
+        return lbw, ubw, lbg, ubg
+
+    @property
+    def n_w(self) -> int:
+        return self.lbw.size
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Solution vector -> states (N+1, nx), inputs (N, nu)."""
+        nx, nu, n = self.model.nx, self.model.nu, self.config.horizon
+        w = np.asarray(w, dtype=float).ravel()
+        stage = w[: n * (nx + nu)].reshape(n, nx + nu)
+        xs = np.vstack([stage[:, :nx], w[n * (nx + nu) :].reshape(1, nx)])
+        return xs, stage[:, nx:]
+
+    def pack(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
+        n = self.config.horizon
+        return np.concatenate([np.hstack([xs[:n], us]).ravel(), xs[n]])
+
+    def parameters(self, x_init, ref, cart_points, base_points) -> np.ndarray:
+        """p = (x_init, reference poses (N+1, 3), cart points (n_obs, 2), base points (n_obs, 2))."""
+        return np.concatenate(
+            [
+                np.asarray(x_init, dtype=float).ravel(),
+                np.asarray(ref, dtype=float).ravel(),
+                _slots(cart_points, self.config.n_obs),
+                _slots(base_points, self.config.n_obs),
+            ]
+        )
+
+
+def _slots(points, n) -> np.ndarray:
+    out = np.full((n, 2), FAR)
+    if points is not None and len(points):
+        p = np.asarray(points, dtype=float).reshape(-1, 2)[:n]
+        out[: len(p)] = p
+    return out.ravel()
+
+
+def _capsules(model: ReducedModel, x):
+    """(centre, heading) of the cart and base capsules for a symbolic state."""
+    g = model.geom
+    th1, th2 = model.arms(x)
+    thc = x[2]
+    phi = thc - th2
+    th0 = phi - th1
+    base = ca.vertcat(
+        x[0] - g.l1 * ca.cos(thc) - g.radius * ca.cos(phi) - g.r_f * ca.cos(th0),
+        x[1] - g.l1 * ca.sin(thc) - g.radius * ca.sin(phi) - g.r_f * ca.sin(th0),
+    )
+    return (x[:2], thc), (base, th0)
+
+
+def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
+    nx, nu, n, dt = model.nx, model.nu, config.horizon, config.dt
+    g = model.geom
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u", nu)
+    # The paper's discretisation x_{k+1} = x_k + f(x_k, u_k) dt (explicit Euler).
+    F = ca.Function("F", [x, u], [x + dt * model.f(x, u)])
+
+    # CBF of every obstacle slot, one stage: h(F(x, u)) - (1 - gamma) h(x) >= 0.
+    pc = ca.SX.sym("pc", config.n_obs, 2)
+    pb = ca.SX.sym("pb", config.n_obs, 2)
+    xn = F(x, u)
+    (cc, hc), (cb, hb) = _capsules(model, x)
+    (cc1, hc1), (cb1, hb1) = _capsules(model, xn)
+    rows = []
+    for j in range(config.n_obs):
+        for (c0, h0), (c1, h1), pts in (((cc, hc), (cc1, hc1), pc), ((cb, hb), (cb1, hb1), pb)):
+            p = pts[j, :].T
+            h_now = capsule_sdf(c0, h0, p, g.cap_half_length, g.cap_radius, g.d_safe)
+            h_next = capsule_sdf(c1, h1, p, g.cap_half_length, g.cap_radius, g.d_safe)
+            rows.append(h_next - (1.0 - config.gamma) * h_now)
+    cbf = ca.Function("cbf", [x, u, pc, pb], [ca.vertcat(*rows)])
+
+    q = np.diag(list(config.q_pose) + [config.q_arm] * (nx - 3))
+    r = config.r_input * np.eye(nu)
+
+    # One stage as SX functions (generated once, called N times from the MX problem):
+    # cost, and the path constraints [theta1 + theta2, (v0, w0), CBF rows].
+    xref = ca.SX.sym("xref", 3)
+    err = ca.vertcat(xref, ca.DM.zeros(nx - 3)) - x
+    stage_cost = ca.mtimes([err.T, q, err]) + ca.mtimes([u.T, r, u])
+    path, path_lo, path_hi = [], [], []
+    if model.arm_inequality.size1_out(0):
+        path.append(model.arm_inequality(x))
+        path_lo.append(-HEADING_MAX)
+        path_hi.append(HEADING_MAX)
+    if model.derived_base_velocity:
+        # the paper's intermediate variables (v0_bar, w0_bar), eliminated: bounded and penalised
+        base_vel = model.full_inputs(x, u)[:2]
+        path.append(base_vel)
+        path_lo += [-V_MAX, -W_BASE_MAX]
+        path_hi += [V_MAX, W_BASE_MAX]
+        stage_cost += config.r_input * ca.sumsqr(base_vel)
+    path.append(cbf(x, u, pc, pb))
+    path_lo += [0.0] * (2 * config.n_obs)
+    path_hi += [np.inf] * (2 * config.n_obs)
+    L = ca.Function("stage_cost", [x, u, xref], [stage_cost])
+    P = ca.Function("stage_path", [x, u, pc, pb], [ca.vertcat(*path)])
+    terminal = ca.Function("terminal_cost", [x, xref], [ca.mtimes([err.T, q, err])])
+    arm_ineq = model.arm_inequality
+
+    x_init = ca.MX.sym("x_init", nx)
+    ref = ca.MX.sym("ref", (n + 1) * 3)
+    p_cart = ca.MX.sym("p_cart", config.n_obs * 2)
+    p_base = ca.MX.sym("p_base", config.n_obs * 2)
+    pc_m = ca.reshape(p_cart, 2, config.n_obs).T
+    pb_m = ca.reshape(p_base, 2, config.n_obs).T
+
+    xs = [ca.MX.sym(f"x{k}", nx) for k in range(n + 1)]
+    us = [ca.MX.sym(f"u{k}", nu) for k in range(n)]
+    w, lbw, ubw = [], [], []
+    gs, lbg, ubg, eq = [], [], [], []
+    x_lo, x_hi = model.x_bounds()
+
+    heading_rows = []
+
+    def add(expr, lo, hi):
+        gs.append(expr)
+        lbg.extend(lo)
+        ubg.extend(hi)
+        eq.extend([a == b for a, b in zip(lo, hi)])
+
+    cost = 0
+    # Per stage, FATROP's order: the gap-closing row x_{k+1} - F(x_k, u_k) first, then the
+    # stage's path constraints (the initial condition is a stage-0 path equality).
+    free = [-np.inf] * nx  # x0 is the measurement: bounded only by its equality
+    for k in range(n):
+        w += [xs[k], us[k]]
+        lbw += (free if k == 0 else list(x_lo)) + list(model.u_lower)
+        ubw += ([np.inf] * nx if k == 0 else list(x_hi)) + list(model.u_upper)
+        cost += L(xs[k], us[k], ref[3 * k : 3 * k + 3])
+        add(xs[k + 1] - F(xs[k], us[k]), [0.0] * nx, [0.0] * nx)
+        if k == 0:
+            add(xs[0] - x_init, [0.0] * nx, [0.0] * nx)
+        if model.arm_inequality.size1_out(0):
+            heading_rows.append(len(lbg))  # stage k's path block starts with theta1 + theta2
+        add(P(xs[k], us[k], pc_m, pb_m), path_lo, path_hi)
+    w.append(xs[n])
+    lbw += list(x_lo)
+    ubw += list(x_hi)
+    cost += terminal(xs[n], ref[3 * n : 3 * n + 3])
+    if arm_ineq.size1_out(0):
+        heading_rows.append(len(lbg))
+        add(arm_ineq(xs[n]), [-HEADING_MAX], [HEADING_MAX])
+
+    nlp = {
+        "x": ca.vertcat(*w),
+        "p": ca.vertcat(x_init, ref, p_cart, p_base),
+        "f": cost,
+        "g": ca.vertcat(*gs),
+    }
+    return Ocp(model, config, nlp, np.array(lbw), np.array(ubw), np.array(lbg), np.array(ubg), eq, np.array(heading_rows, dtype=int))

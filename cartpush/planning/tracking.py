@@ -1,0 +1,135 @@
+"""The paper's reference-tracking experiment in the kinematic simulator: one planner on one
+reference, closed loop, with the tracking error e = 2 |p_d - p_c|^2 + 0.5 (theta_d - theta_c)^2."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cartpush.planning.geometry import wrap
+from cartpush.planning.kinematic_sim import KinematicSimulator
+from cartpush.planning.mpc import MpcPlanner
+from cartpush.planning.obstacles import ObstacleSet
+from cartpush.planning.references import Reference
+
+SETTLE_S = 8.0  # simulated after the reference ends
+CUSP_SPEED = 0.03  # m/s: a reversal counts once the cart moves this fast the other way
+
+
+def tracking_error(ref_pose, cart_pose) -> np.ndarray:
+    ref_pose, cart_pose = np.asarray(ref_pose), np.asarray(cart_pose)
+    dp = ref_pose[..., :2] - cart_pose[..., :2]
+    dth = wrap(ref_pose[..., 2] - cart_pose[..., 2])
+    return 2.0 * np.sum(dp * dp, axis=-1) + 0.5 * dth * dth
+
+
+def count_cusps(t, cart) -> int:
+    """Reversals of the cart's direction of travel (with hysteresis at CUSP_SPEED)."""
+    v = np.sum(np.diff(cart[:, :2], axis=0) * np.column_stack([np.cos(cart[:-1, 2]), np.sin(cart[:-1, 2])]), axis=1)
+    v /= np.diff(t)
+    sign, cusps = 0, 0
+    for vi in v:
+        s = 1 if vi > CUSP_SPEED else (-1 if vi < -CUSP_SPEED else 0)
+        if s and sign and s != sign:
+            cusps += 1
+        sign = s or sign
+    return cusps
+
+
+@dataclass
+class TrackingRun:
+    planner: str
+    solver: str
+    reference: Reference
+    t: np.ndarray
+    cart: np.ndarray
+    base: np.ndarray
+    arms: np.ndarray  # (n, 2) theta1, theta2
+    ref_poses: np.ndarray
+    error: np.ndarray
+    solve_ms: np.ndarray
+    actions: list[str] = field(default_factory=list)
+
+    def metrics(self) -> dict:
+        finite = bool(np.all(np.isfinite(self.cart)) and np.all(np.isfinite(self.error)))
+        e0 = float(self.error[0]) if finite else float("inf")
+        late = self.t > min(5.0, self.t[-1] / 2)
+        diverged = (not finite) or bool(np.max(self.error[late]) > 2.0 * max(e0, 0.5))
+        failures = sum(a != "solved" for a in self.actions)
+        final = float(self.error[-1]) if finite else float("inf")
+        return {
+            "ok": bool(not diverged and final < 0.25 and "stop" not in self.actions),
+            "planner": self.planner,
+            "solver": self.solver,
+            "reference": self.reference.name,
+            "mean_error": float(np.mean(self.error)),
+            "max_error": float(np.max(self.error)),
+            "final_error": final,
+            "cusps": count_cusps(self.t, self.cart),
+            "diverged": diverged,
+            "solve_ms_median": float(np.median(self.solve_ms)),
+            "solve_ms_p95": float(np.percentile(self.solve_ms, 95)),
+            "solver_failures": int(failures),
+            "max_arm_deflection_rad": [float(np.max(np.abs(self.arms[:, 0]))), float(np.max(np.abs(self.arms[:, 1])))],
+            "duration_s": float(self.t[-1]),
+        }
+
+
+def run_tracking(
+    reference: Reference,
+    planner: MpcPlanner,
+    obstacles: ObstacleSet | None = None,
+    pose_noise: float = 0.0,
+    seed: int = 0,
+    settle_s: float = SETTLE_S,
+    progress=None,
+) -> TrackingRun:
+    """Closed loop: plan at the planner's dt, execute the first input, repeat."""
+    dt, n = planner.config.dt, planner.config.horizon
+    model, geom = planner.model, planner.model.geom
+    rng = np.random.default_rng(seed)
+    start = reference.poses[0].copy()
+    if reference.name == "u_turn_pose":
+        start = np.zeros(3)  # the static task starts at the origin facing +x
+    sim = KinematicSimulator.from_cart_pose(start)
+    planner.reset()
+    steps = int(round((reference.duration + settle_s) / dt))
+    t_log, cart, base, arms, refs, solve_ms, actions = [], [], [], [], [], [], []
+    for k in range(steps + 1):
+        t = k * dt
+        t_log.append(t)
+        cart.append(sim.cart)
+        base.append(sim.base.copy())
+        arms.append([sim.theta1, sim.theta2])
+        refs.append(reference.at(t))
+        if k == steps:
+            break
+        x = sim.model_state(model, rng, pose_noise)
+        cart_pts = base_pts = None
+        if obstacles is not None and len(obstacles):
+            base_pose = model.base_pose(x)
+            cart_pts = obstacles.nearest_points(x[:2], x[2], geom.cap_half_length, geom.cap_radius, planner.config.n_obs)
+            base_pts = obstacles.nearest_points(base_pose[:2], base_pose[2], geom.cap_half_length, geom.cap_radius, planner.config.n_obs)
+        result = planner.plan(x, reference.window(t, n, dt), cart_pts, base_pts)
+        solve_ms.append(result.solve_ms)
+        actions.append(result.action)
+        sim.execute(model, result.u, dt)
+        if progress is not None:
+            progress(k + 1, steps)
+        if not np.all(np.isfinite(sim.base)):
+            break
+    cart, refs = np.array(cart), np.array(refs)
+    return TrackingRun(
+        planner.name,
+        planner.solver_name,
+        reference,
+        np.array(t_log),
+        cart,
+        np.array(base),
+        np.array(arms),
+        refs,
+        tracking_error(refs, cart),
+        np.array(solve_ms),
+        actions,
+    )

@@ -1,0 +1,172 @@
+"""The MPC planners: solver configurations, warm start, failure policy, CBF avoidance."""
+
+import numpy as np
+import pytest
+
+from cartpush.planning.cbf import capsule_sdf_batch
+from cartpush.planning.geometry import GEOMETRY
+from cartpush.planning.mpc import PLANNERS, MpcPlanner
+from cartpush.planning.obstacles import ObstacleSet
+from cartpush.planning.ocp import OcpConfig
+from cartpush.planning.references import Reference, sharp_sine
+from cartpush.planning.tracking import run_tracking, tracking_error
+
+SMALL = OcpConfig(horizon=15, n_obs=2)
+
+
+def straight(length=3.0, speed=0.3):
+    t = np.linspace(0.0, length / speed, 31)
+    return Reference("straight", t, np.column_stack([speed * t, 0 * t, 0 * t]))
+
+
+@pytest.fixture(scope="module", params=["ipopt", "fatrop"])
+def lf(request):
+    return MpcPlanner("lf-mpc", request.param, config=SMALL)
+
+
+def test_every_planner_solves_with_both_solvers():
+    ref = straight().window(0.0, SMALL.horizon, SMALL.dt)
+    for name in PLANNERS:
+        for solver in ("ipopt", "fatrop"):
+            p = MpcPlanner(name, solver, config=SMALL)
+            x = np.zeros(p.model.nx)
+            r = p.plan(x, ref)
+            assert r.action == "solved", (name, solver, r.status)
+            assert r.u[0] > 0.05  # drives forward along the reference
+
+
+def test_both_solvers_find_the_same_plan():
+    ref = sharp_sine().window(2.0, SMALL.horizon, SMALL.dt)
+    x = np.array([0.5, 0.3, 0.6, 0.1, -0.1])
+    a = MpcPlanner("lf-mpc", "ipopt", config=SMALL).plan(x, ref)
+    b = MpcPlanner("lf-mpc", "fatrop", config=SMALL).plan(x, ref)
+    np.testing.assert_allclose(a.x_plan, b.x_plan, atol=1e-3)
+
+
+def test_warm_start_reuses_the_shifted_plan(lf):
+    lf.reset()
+    ref = straight().window(0.0, SMALL.horizon, SMALL.dt)
+    x = np.zeros(5)
+    first = lf.plan(x, ref)
+    guess = lf.ocp.unpack(lf._initial_guess(first.x_plan[1]))
+    np.testing.assert_allclose(guess[0][:-1], np.vstack([first.x_plan[1:-1], first.x_plan[-1:]]), atol=1e-12)
+
+
+def _fail_with(planner, inject):
+    """Runs one good tick, then ticks with `inject` applied; returns the actions seen."""
+    planner.reset()
+    ref = straight().window(0.0, SMALL.horizon, SMALL.dt)
+    x = np.zeros(5)
+    assert planner.plan(x, ref).action == "solved"
+    actions = []
+    with inject(planner):
+        for _ in range(planner.max_fallback + 2):
+            actions.append(planner.plan(x, ref))
+    return actions
+
+
+class _patch:
+    def __init__(self, obj, name, value):
+        self.obj, self.name, self.value = obj, name, value
+
+    def __enter__(self):
+        self.old = getattr(self.obj, self.name)
+        setattr(self.obj, self.name, self.value)
+
+    def __exit__(self, *exc):
+        setattr(self.obj, self.name, self.old)
+
+
+def _check_fallback_then_stop(results, planner):
+    actions = [r.action for r in results]
+    assert actions[: planner.max_fallback] == ["fallback"] * planner.max_fallback
+    assert actions[planner.max_fallback :] == ["stop", "stop"]
+    assert np.all(results[-1].u == 0.0)  # a safe stop: zero velocities
+    # a fallback executes the previous plan shifted, never the failed solution
+    assert np.all(np.isfinite([r.u for r in results]))
+    assert not planner._warm  # the next solve starts cold
+
+
+def test_nan_solution_is_never_executed(lf):
+    real = lf.solver
+
+    def nan_solver(**kw):
+        out = real(**kw)
+        out["x"] = out["x"] * np.nan
+        return out
+
+    class Fake:
+        def __call__(self, **kw):
+            return nan_solver(**kw)
+
+        def stats(self):
+            return real.stats()
+
+    results = _fail_with(lf, lambda p: _patch(p, "solver", Fake()))
+    _check_fallback_then_stop(results, lf)
+
+
+def test_infeasible_problem_falls_back(lf):
+    real = lf.ocp.bounds_from
+
+    def impossible(x0, rec):
+        lbw, ubw, lbg, ubg = real(x0, rec)
+        row = lf.ocp.heading_rows[1]
+        lbg[row] = ubg[row] = 0.85  # theta1 + theta2 = 0.85 after one 0.1 s step: out of reach
+        return lbw, ubw, lbg, ubg
+
+    results = _fail_with(lf, lambda p: _patch(p.ocp, "bounds_from", impossible))
+    _check_fallback_then_stop(results, lf)
+    assert all(r.status not in ("True", "0", "Solve_Succeeded") for r in results)
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
+def test_iteration_limit_falls_back(solver):
+    planner = MpcPlanner("lf-mpc", solver, config=SMALL)
+    ref = straight().window(0.0, SMALL.horizon, SMALL.dt)
+    assert planner.plan(np.zeros(5), ref).action == "solved"
+    limited = MpcPlanner("lf-mpc", solver, config=SMALL, max_iter=1)
+    limited._plan, limited._warm = planner._plan, False
+    results = [limited.plan(np.array([0.0, 0.4, 0.5, 0.2, -0.3]), ref) for _ in range(limited.max_fallback + 2)]
+    _check_fallback_then_stop(results, limited)
+
+
+def test_late_solution_is_refused():
+    planner = MpcPlanner("lf-mpc", "ipopt", config=SMALL, deadline_ms=1e-6)
+    r = planner.plan(np.zeros(5), straight().window(0.0, SMALL.horizon, SMALL.dt))
+    assert r.action == "stop" and r.status.startswith("late (")
+
+
+def test_cbf_keeps_the_cart_and_base_clear_of_an_obstacle_on_the_path():
+    ref = straight(length=4.0)
+    post = np.array([[1.6, 0.05]])  # a post right on the reference line
+    free = run_tracking(ref, MpcPlanner("lf-mpc", "fatrop", config=OcpConfig(horizon=30, n_obs=2)), settle_s=3.0)
+    avoid = run_tracking(
+        ref, MpcPlanner("lf-mpc", "fatrop", config=OcpConfig(horizon=30, n_obs=2)), ObstacleSet(points=post), settle_s=3.0
+    )
+    g = GEOMETRY
+
+    def clearance(run):
+        cart = min(capsule_sdf_batch(c[:2], c[2], post, g.cap_half_length, g.cap_radius)[0] for c in run.cart)
+        base = min(capsule_sdf_batch(b[:2], b[2], post, g.cap_half_length, g.cap_radius)[0] for b in run.base)
+        return min(cart, base)
+
+    assert clearance(free) < 0.0  # without the CBF the cart drives through the post
+    assert clearance(avoid) >= g.d_safe - 0.02  # with it, d_safe is kept (up to the discretisation)
+    assert avoid.error[-1] < 0.3  # and it still ends near the reference's end
+
+
+def test_fcl_nearest_points_of_points_boxes_and_discs():
+    obs = ObstacleSet(points=[[1.0, 0.5]], boxes=[(0.0, 2.0, 0.0, 1.0, 0.5)], discs=[(-1.5, 0.0, 0.3)])
+    pts = obs.nearest_points((0.0, 0.0), 0.0, 0.35, 0.2, n=3)
+    np.testing.assert_allclose(pts[0], [0.999, 0.5], atol=2e-3)  # point: |(0.65, 0.5)| - 0.2 = 0.62 away
+    np.testing.assert_allclose(pts[1], [-1.2, 0.0], atol=1e-6)  # disc: 1.2 - 0.35 - 0.2 = 0.65 away
+    # box: its face y = 1.75 runs parallel to the capsule, any x over the segment is nearest
+    assert pts[2][1] == pytest.approx(1.75, abs=1e-6) and abs(pts[2][0]) <= 0.35
+    assert len(obs.nearest_points((0.0, 0.0), 0.0, 0.35, 0.2, n=2)) == 2
+
+
+def test_tracking_error_is_the_papers():
+    e = tracking_error([1.0, 2.0, 0.5], [0.0, 0.0, 0.0])
+    assert e == pytest.approx(2 * 5.0 + 0.5 * 0.25)
+    assert tracking_error([0, 0, np.pi - 0.1], [0, 0, -np.pi + 0.1]) == pytest.approx(0.5 * 0.04)
