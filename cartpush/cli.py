@@ -1,7 +1,7 @@
 """The ``cartpush`` command line (also ``python -m cartpush``).
 
-Every subcommand writes ``DIR/metrics.json``; bad input exits non-zero with one line
-naming the problem and writes nothing.
+Every subcommand writes ``DIR/metrics.json`` (last, atomically); bad input exits with
+status 2 and one line naming the problem, and writes nothing.
 """
 
 from __future__ import annotations
@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from cartpush import __version__
 
@@ -17,13 +18,114 @@ class InputError(Exception):
     """Bad input from the command line: reported as one line, exit status 2."""
 
 
+def _out_dir(path: str) -> Path:
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a directory")
+    return out
+
+
+def _progress(label: str):
+    """A progress bar on stderr: redrawn in place on a terminal, a line per 10 % in a log."""
+    tty = sys.stderr.isatty()
+    last = [-1]
+
+    def update(done: int, total: int) -> None:
+        pct = 100 * done // max(total, 1)
+        step = pct if tty else pct // 10 * 10
+        if step == last[0]:
+            return
+        last[0] = step
+        filled = 30 * pct // 100
+        bar = f"{label} [{'#' * filled}{'.' * (30 - filled)}] {pct:3d}%"
+        sys.stderr.write(("\r" + bar + ("\n" if done >= total else "")) if tty else bar + "\n")
+        sys.stderr.flush()
+
+    return update
+
+
+# ---------------------------------------------------------------------- track
+def cmd_track(args) -> int:
+    from cartpush.planning.mpc import MpcPlanner
+    from cartpush.planning.references import ReferenceError, read_csv
+    from cartpush.planning.tracking import run_tracking
+    from cartpush.report.files import write_metrics
+    from cartpush.report.plots import plot_tracking
+
+    out = _out_dir(args.out)
+    try:
+        reference = read_csv(args.reference)
+    except ReferenceError as err:
+        raise InputError(str(err)) from None
+    if not (args.noise >= 0.0):
+        raise InputError(f"--noise must be a non-negative number, got {args.noise}")
+    planner = MpcPlanner(args.planner, args.solver)
+    run = run_tracking(reference, planner, pose_noise=args.noise, seed=args.seed, progress=_progress(f"track {args.planner}"))
+    out.mkdir(parents=True, exist_ok=True)
+    figures = plot_tracking(run, out)
+    metrics = run.metrics()
+    metrics["figures"] = [f.name for f in figures]
+    write_metrics(out, metrics)
+    print(
+        f"{args.planner} ({args.solver}) on {reference.name}: mean e {metrics['mean_error']:.4f}, "
+        f"final e {metrics['final_error']:.4f}, cusps {metrics['cusps']}, "
+        f"solve {metrics['solve_ms_median']:.1f} ms median -> {out / 'metrics.json'}"
+    )
+    return 0 if metrics["ok"] else 1
+
+
+# ---------------------------------------------------------------------- demo
+def cmd_demo(args) -> int:
+    from cartpush.experiments.demo import run_demo
+
+    out = _out_dir(args.out)
+    m = run_demo(out, progress=_progress("demo: narrow-space U-turn"))
+    print(
+        f"demo: {'reached the goal' if m['reached'] else 'did NOT reach the goal'}, {m['collisions']} collisions, "
+        f"min clearance {m['min_clearance_m']:.3f} m, {m['duration_s']:.1f} s, planner {m['planner_hz_median']:.0f} Hz "
+        f"median -> {out / 'metrics.json'}, {out / 'demo.png'}"
+    )
+    return 0 if m["ok"] else 1
+
+
+# ---------------------------------------------------------------------- bench
+def cmd_bench(args) -> int:
+    from cartpush.experiments.bench import run_bench
+
+    out = _out_dir(args.out)
+    metrics = run_bench(out, solver=args.solver, progress=_progress)
+    print(f"bench: report in {out / 'report.md'}")
+    return 0 if metrics["ok"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from cartpush.planning.mpc import PLANNERS
+    from cartpush.planning.solvers import DEFAULT_SOLVER, SOLVER_NAMES
+
     parser = argparse.ArgumentParser(
         prog="cartpush",
         description="Maneuverable planning and adaptive control for dual-arm robot cart-pushing.",
     )
     parser.add_argument("--version", action="version", version=f"cartpush {__version__}")
-    parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    demo = sub.add_parser("demo", help="the narrow-space U-turn, end to end on the default stack")
+    demo.add_argument("--out", default="cartpush-demo", metavar="DIR", help="output directory (default: cartpush-demo)")
+    demo.set_defaults(run=cmd_demo)
+
+    track = sub.add_parser("track", help="kinematic tracking of a reference with one planner")
+    track.add_argument("--reference", required=True, metavar="REF.csv", help="CSV with header x,y,theta[,t]")
+    track.add_argument("--planner", required=True, choices=list(PLANNERS))
+    track.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES))
+    track.add_argument("--noise", type=float, default=0.0, help="std of the measured pose noise (m)")
+    track.add_argument("--seed", type=int, default=0)
+    track.add_argument("--out", required=True, metavar="DIR")
+    track.set_defaults(run=cmd_track)
+
+    bench = sub.add_parser("bench", help="every experiment of the paper: a report with figures")
+    bench.add_argument("--out", required=True, metavar="DIR")
+    bench.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES))
+    bench.set_defaults(run=cmd_bench)
     return parser
 
 

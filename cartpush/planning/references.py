@@ -30,6 +30,11 @@ class Reference:
     name: str
     t: np.ndarray  # (n,) strictly increasing
     poses: np.ndarray  # (n, 3)
+    start: np.ndarray | None = None  # where the cart starts, if not at the first pose (static tasks)
+
+    @property
+    def start_pose(self) -> np.ndarray:
+        return self.poses[0].copy() if self.start is None else np.asarray(self.start, dtype=float).copy()
 
     @property
     def duration(self) -> float:
@@ -100,7 +105,7 @@ def u_turn_pose(noise: float = 0.0, seed: int = 0, duration: float = 30.0) -> Re
     goal = np.array([0.0, 1.6, math.pi])
     if noise > 0:
         goal[:2] += np.random.default_rng(seed).normal(0.0, noise, 2)
-    return Reference("u_turn_pose", np.array([0.0, duration]), np.vstack([goal, goal]))
+    return Reference("u_turn_pose", np.array([0.0, duration]), np.vstack([goal, goal]), start=np.zeros(3))
 
 
 GENERATORS = {

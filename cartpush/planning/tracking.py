@@ -37,6 +37,14 @@ def count_cusps(t, cart) -> int:
     return cusps
 
 
+def lateral_slip(t, cart) -> np.ndarray:
+    """Sideways speed of the cart centre (m/s). The cart's fixed wheels forbid it; the
+    kinematic simulator does not, so a planner whose model lets the cart skid shows it here."""
+    d = np.diff(cart[:, :2], axis=0)
+    mid = cart[:-1, 2] + 0.5 * wrap(np.diff(cart[:, 2]))
+    return np.abs(-np.sin(mid) * d[:, 0] + np.cos(mid) * d[:, 1]) / np.diff(t)
+
+
 @dataclass
 class TrackingRun:
     planner: str
@@ -67,6 +75,7 @@ class TrackingRun:
             "max_error": float(np.max(self.error)),
             "final_error": final,
             "cusps": count_cusps(self.t, self.cart),
+            "cart_slip_max_mps": float(np.max(lateral_slip(self.t, self.cart))) if finite else float("inf"),
             "diverged": diverged,
             "solve_ms_median": float(np.median(self.solve_ms)),
             "solve_ms_p95": float(np.percentile(self.solve_ms, 95)),
@@ -89,10 +98,7 @@ def run_tracking(
     dt, n = planner.config.dt, planner.config.horizon
     model, geom = planner.model, planner.model.geom
     rng = np.random.default_rng(seed)
-    start = reference.poses[0].copy()
-    if reference.name == "u_turn_pose":
-        start = np.zeros(3)  # the static task starts at the origin facing +x
-    sim = KinematicSimulator.from_cart_pose(start)
+    sim = KinematicSimulator.from_cart_pose(reference.start_pose)
     planner.reset()
     steps = int(round((reference.duration + settle_s) / dt))
     t_log, cart, base, arms, refs, solve_ms, actions = [], [], [], [], [], [], []

@@ -1,0 +1,76 @@
+"""LF-MPC solve time, the paper's configuration (CasADi + IPOPT) against ours (FATROP on
+compiled functions), on the same closed-loop run: N = 50, 10 obstacle points within reach
+of the path (5 nearest per capsule enter the CBF constraints). Prints one JSON object.
+
+    python benchmarks/planner_speed.py [--reference sharp_sine]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from cartpush.planning.mpc import MpcPlanner
+from cartpush.planning.obstacles import ObstacleSet
+from cartpush.planning.ocp import OcpConfig
+from cartpush.planning.references import GENERATORS
+from cartpush.planning.solvers import DEFAULT_SOLVER, PAPER_SOLVER
+from cartpush.planning.tracking import run_tracking
+
+
+def obstacles_along(ref, count=10, offset=1.1, seed=3) -> ObstacleSet:
+    """`count` posts beside the reference path, alternately left and right of it."""
+    rng = np.random.default_rng(seed)
+    idx = np.linspace(2, len(ref.poses) - 3, count).astype(int)
+    pts = []
+    for j, i in enumerate(idx):
+        x, y, th = ref.poses[i]
+        side = 1 if j % 2 == 0 else -1
+        d = offset + rng.uniform(-0.1, 0.1)
+        pts.append([x - side * d * np.sin(th), y + side * d * np.cos(th)])
+    return ObstacleSet(points=pts)
+
+
+def measure(solver: str, ref, obstacles, horizon: int) -> dict:
+    planner = MpcPlanner("lf-mpc", solver, config=OcpConfig(horizon=horizon, n_obs=5))
+    run = run_tracking(ref, planner, obstacles)
+    m = run.metrics()
+    return {
+        "solver": solver,
+        "median_ms": round(float(np.median(run.solve_ms)), 3),
+        "p95_ms": round(float(np.percentile(run.solve_ms, 95)), 3),
+        "mean_error": m["mean_error"],
+        "solver_failures": m["solver_failures"],
+        "ticks": len(run.solve_ms),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--reference", default="sharp_sine", choices=list(GENERATORS))
+    parser.add_argument("--horizon", type=int, default=50)
+    args = parser.parse_args()
+    ref = GENERATORS[args.reference]()
+    obstacles = obstacles_along(ref)
+    ours = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon)
+    paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon)
+    print(
+        json.dumps(
+            {
+                "horizon": args.horizon,
+                "obstacle_points": len(obstacles),
+                "reference": args.reference,
+                "ours": ours,
+                "paper": paper,
+                "speedup": round(paper["median_ms"] / ours["median_ms"], 2),
+                "error_ratio": round(ours["mean_error"] / paper["mean_error"], 4),
+            },
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,76 @@
+"""``cartpush bench``: every experiment of the paper that the package implements, as a
+Markdown report with PNG figures and a metrics.json."""
+
+from __future__ import annotations
+
+import platform
+import time
+from pathlib import Path
+
+from cartpush.planning.mpc import PLANNERS, MpcPlanner
+from cartpush.planning.references import GENERATORS
+from cartpush.planning.tracking import run_tracking
+from cartpush.report.files import write_metrics
+from cartpush.report.plots import plot_tracking_grid
+
+
+def tracking_table(solver: str, progress=None) -> tuple[list[dict], dict]:
+    """All four planners on the five references (the paper's motion-planning experiment)."""
+    rows, runs_by_ref = [], {name: [] for name in GENERATORS}
+    total, done = len(PLANNERS) * len(GENERATORS), 0
+    for planner_name in PLANNERS:
+        planner = MpcPlanner(planner_name, solver)
+        for ref_name, make in GENERATORS.items():
+            run = run_tracking(make(), planner)
+            runs_by_ref[ref_name].append(run)
+            rows.append(run.metrics())
+            done += 1
+            if progress:
+                progress(done, total)
+    return rows, runs_by_ref
+
+
+def _markdown_table(rows: list[dict], columns: list[str]) -> str:
+    def fmt(v):
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return str(v)
+
+    head = "| " + " | ".join(columns) + " |\n|" + "---|" * len(columns) + "\n"
+    return head + "".join("| " + " | ".join(fmt(r[c]) for c in columns) + " |\n" for r in rows)
+
+
+def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
+    out = Path(out)
+    t0 = time.time()
+    rows, runs_by_ref = tracking_table(solver, progress("tracking: 4 planners x 5 references") if progress else None)
+    out.mkdir(parents=True, exist_ok=True)
+    grid = plot_tracking_grid(runs_by_ref, out / "tracking.png")
+    lf_rows = [r for r in rows if r["planner"] == "lf-mpc"]
+    lf_ok = all(r["ok"] and r["cusps"] == 0 and not r["diverged"] for r in lf_rows)
+    columns = ["planner", "reference", "ok", "mean_error", "max_error", "final_error", "cusps", "diverged",
+               "cart_slip_max_mps", "solver_failures", "solve_ms_median", "solve_ms_p95"]
+    report = [
+        "# cartpush bench",
+        "",
+        f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
+        f"solver `{solver}`; {time.time() - t0:.0f} s.",
+        "",
+        "## Motion planning: reference tracking (kinematic simulation)",
+        "",
+        "e = 2‖p_d − p_c‖² + 0.5 (θ_d − θ_c)²; cusps are reversals of the cart's direction of travel; "
+        "cart slip is the sideways speed of the cart's axle, which its fixed wheels forbid but the "
+        "kinematic simulator allows: NMPC and WB-MPC plan on models that let the cart skid. "
+        f"LF-MPC tracks all five references without cusps or divergence: **{'yes' if lf_ok else 'no'}**.",
+        "",
+        _markdown_table(rows, columns),
+        "",
+        f"![tracking]({grid.name})",
+        "",
+    ]
+    (out / "report.md").write_text("\n".join(report))
+    metrics = {"ok": lf_ok, "solver": solver, "tracking": rows, "figures": [grid.name], "report": "report.md"}
+    write_metrics(out, metrics)
+    return metrics

@@ -1,0 +1,1 @@
+"""Figures and files the commands write: PNGs, and metrics.json written atomically."""

@@ -1,0 +1,148 @@
+"""Figures of the planning experiments: trajectories with push poses, and tracking errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cartpush.planning.geometry import GEOMETRY  # noqa: E402
+
+PLANNER_COLOURS = {"nmpc": "tab:blue", "wb-mpc": "tab:purple", "tt-mpc": "tab:orange", "lf-mpc": "tab:cyan"}
+
+
+def _capsule_outline(centre, heading, half_length, radius, n=24):
+    a = np.linspace(-np.pi / 2, np.pi / 2, n)
+    right = np.column_stack([half_length + radius * np.cos(a), radius * np.sin(a)])
+    left = np.column_stack([-half_length - radius * np.cos(a), -radius * np.sin(a)])
+    pts = np.vstack([right, left, right[:1]])
+    c, s = np.cos(heading), np.sin(heading)
+    return pts @ np.array([[c, s], [-s, c]]) + np.asarray(centre)[:2]
+
+
+def _box_outline(centre, heading, length, width):
+    pts = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1], [1, 1]]) * [length / 2, width / 2]
+    c, s = np.cos(heading), np.sin(heading)
+    return pts @ np.array([[c, s], [-s, c]]) + np.asarray(centre)[:2]
+
+
+def draw_push_pose(ax, base, arms, colour, alpha=0.6, geom=GEOMETRY):
+    """Base box, the virtual arm (Joint1 -> Joint2 -> cart centre), and the cart capsule."""
+    x0, y0, th0 = base
+    th1, th2 = arms
+    j1 = np.array([x0, y0]) + geom.r_f * np.array([np.cos(th0), np.sin(th0)])
+    j2 = j1 + geom.radius * np.array([np.cos(th0 + th1), np.sin(th0 + th1)])
+    thc = th0 + th1 + th2
+    c = j2 + geom.l1 * np.array([np.cos(thc), np.sin(thc)])
+    b = _box_outline(base, th0, 0.7, 0.4)
+    ax.plot(b[:, 0], b[:, 1], color="0.35", lw=0.8, alpha=alpha)
+    cap = _capsule_outline(c, thc, geom.cap_half_length, geom.cap_radius)
+    ax.plot(cap[:, 0], cap[:, 1], color=colour, lw=0.9, alpha=alpha)
+    ax.plot([j1[0], j2[0], c[0]], [j1[1], j2[1], c[1]], color="k", lw=1.0, alpha=alpha, marker=".", ms=3)
+
+
+def draw_run(ax, run, colour, poses_every_s=3.0, label=None):
+    ax.plot(run.cart[:, 0], run.cart[:, 1], color=colour, lw=1.6, label=label or f"{run.planner} cart")
+    ax.plot(run.base[:, 0], run.base[:, 1], color=colour, lw=0.8, ls=":", alpha=0.8)
+    step = max(1, int(round(poses_every_s / max(run.t[1] - run.t[0], 1e-9))))
+    for k in range(0, len(run.t), step):
+        draw_push_pose(ax, run.base[k], run.arms[k], colour, alpha=0.45)
+
+
+def draw_reference(ax, ref):
+    ax.plot(ref.poses[:, 0], ref.poses[:, 1], "k--", lw=0.8, label="reference")
+    ax.plot(ref.poses[:, 0], ref.poses[:, 1], "k.", ms=3)
+
+
+def plot_tracking(run, out_dir: Path) -> list[Path]:
+    """trajectory.png (reference, cart and base paths, push poses) and error.png."""
+    out_dir = Path(out_dir)
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    draw_reference(ax, run.reference)
+    draw_run(ax, run, PLANNER_COLOURS.get(run.planner, "tab:red"))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{run.planner} ({run.solver}) on {run.reference.name}: cart (solid), base (dotted), push poses")
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    traj = out_dir / "trajectory.png"
+    fig.savefig(traj, dpi=130)
+    plt.close(fig)
+
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    a1.plot(run.t, run.error, color=PLANNER_COLOURS.get(run.planner, "tab:red"))
+    a1.set_ylabel("e = 2|dp|^2 + 0.5 dθ^2")
+    a1.set_yscale("symlog", linthresh=1e-2)
+    a1.grid(alpha=0.3)
+    a2.plot(run.t, run.arms[:, 0], label="θ1")
+    a2.plot(run.t, run.arms[:, 1], label="θ2")
+    a2.set_ylabel("arm angles [rad]")
+    a2.set_xlabel("t [s]")
+    a2.legend(fontsize=8)
+    a2.grid(alpha=0.3)
+    fig.tight_layout()
+    err = out_dir / "error.png"
+    fig.savefig(err, dpi=130)
+    plt.close(fig)
+    return [traj, err]
+
+
+def plot_tracking_grid(runs_by_ref: dict, out_path: Path) -> Path:
+    """The paper's tracking figure: for each reference, every planner's trajectory and error."""
+    refs = list(runs_by_ref)
+    fig, axes = plt.subplots(len(refs), 2, figsize=(13, 2.8 * len(refs)), gridspec_kw={"width_ratios": [2.2, 1]})
+    axes = np.atleast_2d(axes)
+    for row, name in enumerate(refs):
+        runs = runs_by_ref[name]
+        ax, ae = axes[row]
+        draw_reference(ax, runs[0].reference)
+        for run in runs:
+            colour = PLANNER_COLOURS.get(run.planner, "tab:red")
+            ax.plot(run.cart[:, 0], run.cart[:, 1], color=colour, lw=1.3, label=run.planner)
+            ae.plot(run.t, run.error, color=colour, lw=1.0, label=run.planner)
+        ax.set_aspect("equal")
+        ax.set_title(name, fontsize=9)
+        ae.set_yscale("symlog", linthresh=1e-2)
+        ae.set_ylabel("e")
+        ae.grid(alpha=0.3)
+        if row == 0:
+            ax.legend(fontsize=7, ncol=5, loc="upper left")
+    axes[-1, 1].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)
+    return out_path
+
+
+def plot_demo(run, wall_points, clearance, out_dir: Path) -> list[Path]:
+    """demo.png: the corridor, the cart and base paths, push poses; clearance over time."""
+    out_dir = Path(out_dir)
+    fig, (ax, ac) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [1.4, 1]})
+    ax.plot(wall_points[:, 0], wall_points[:, 1], "s", color="0.2", ms=1.5)
+    draw_run(ax, run, PLANNER_COLOURS["lf-mpc"], poses_every_s=2.0, label="lf-mpc cart")
+    goal = run.reference.poses[-1]
+    ax.annotate("", xy=goal[:2] + 0.4 * np.array([np.cos(goal[2]), np.sin(goal[2])]), xytext=goal[:2],
+                arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 2})
+    ax.plot(*goal[:2], "o", color="tab:red", label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlim(-2.0, 3.6)
+    ax.set_ylim(-1.3, 2.5)
+    ax.set_title("narrow-space U-turn: cart (solid), base (dotted), push poses every 2 s")
+    ax.legend(loc="lower left", fontsize=8)
+    ac.plot(run.t, clearance, color="tab:green")
+    ac.axhline(GEOMETRY.d_safe, color="tab:red", ls="--", lw=0.8, label="d_safe")
+    ac.axhline(0.0, color="k", lw=0.8)
+    ac.set_xlabel("t [s]")
+    ac.set_ylabel("min clearance of cart and base capsules [m]")
+    ac.legend(fontsize=8)
+    ac.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out_dir / "demo.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
