@@ -128,9 +128,9 @@ void test_unreachable_reported(const DualArmModel& model) {
   CHECK(r.status == KinematicsStatus::kInvalidInput && r.psi_index == 2);
   r = psi_to_q(model, Psi(0.0, 0.0, 0.45, 0.4), 0, 1, q);
   CHECK(r.status == KinematicsStatus::kInvalidInput);
-  // Right arm out of reach only: the grippers far to the right.
-  r = psi_to_q(model, Psi(-1.2, 1.2, 0.55, 0.4), -1, 1, q);
-  CHECK(!r.ok());
+  // Right arm out of reach only (link 1 swung right, the handle turned back left).
+  r = psi_to_q(model, Psi(-1.0, 1.2, 0.6, 0.4), -1, 1, q);
+  CHECK(r.status == KinematicsStatus::kOutOfReach && r.joint == 3);
   // A wrist angle past its limit: IK of a pose made with q3 = 2.7 finds q3 = 2.7 and says so.
   const PlanarArm& left = model.arm(Side::kLeft);
   Eigen::Vector3d qa(0.2, -1.0, 2.7), out = Eigen::Vector3d::Constant(9.0);
