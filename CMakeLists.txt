@@ -35,12 +35,19 @@ add_library(cartpush_cpp STATIC
   cpp/src/dual_arm.cpp
   cpp/src/controllers.cpp
   cpp/src/benchmark_kinematics.cpp
-  cpp/src/benchmark_controller.cpp)
+  cpp/src/benchmark_controller.cpp
+  cpp/src/can/mit_protocol.cpp
+  cpp/src/can/can_bus.cpp
+  cpp/src/can/socketcan.cpp
+  cpp/src/can/sim_motor.cpp
+  cpp/src/can/motor_group.cpp
+  cpp/src/runtime.cpp)
 target_include_directories(cartpush_cpp PUBLIC cpp/include)
-target_link_libraries(cartpush_cpp PUBLIC pinocchio::pinocchio_default pinocchio::pinocchio_parsers)
+find_package(Threads REQUIRED)
+target_link_libraries(cartpush_cpp PUBLIC pinocchio::pinocchio_default pinocchio::pinocchio_parsers Threads::Threads)
 target_compile_options(cartpush_cpp PRIVATE -Wall -Wextra)
 
-pybind11_add_module(_core MODULE cpp/bindings/module.cpp cpp/bindings/kinematics.cpp cpp/bindings/controllers.cpp)
+pybind11_add_module(_core MODULE cpp/bindings/module.cpp cpp/bindings/kinematics.cpp cpp/bindings/controllers.cpp cpp/bindings/hardware.cpp)
 target_link_libraries(_core PRIVATE cartpush_cpp)
 # The installed module finds Pinocchio's shared libraries in the cmeel prefix that
 # pip installs beside it in site-packages: no LD_LIBRARY_PATH needed.
@@ -66,4 +73,5 @@ if(CARTPUSH_BUILD_TESTS)
   endfunction()
   cartpush_test(test_kinematics "${CMAKE_CURRENT_SOURCE_DIR}/urdf/cartpush_robot.urdf")
   cartpush_test(test_controllers "${CMAKE_CURRENT_SOURCE_DIR}/urdf/cartpush_robot.urdf")
+  cartpush_test(test_can)
 endif()

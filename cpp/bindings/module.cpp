@@ -6,6 +6,7 @@ namespace py = pybind11;
 namespace cartpush::bind {
 void bind_kinematics(py::module_& m);
 void bind_controllers(py::module_& m);
+void bind_hardware(py::module_& m);
 }
 
 PYBIND11_MODULE(_core, m) {
@@ -15,4 +16,5 @@ PYBIND11_MODULE(_core, m) {
 #endif
   cartpush::bind::bind_kinematics(m);
   cartpush::bind::bind_controllers(m);
+  cartpush::bind::bind_hardware(m);
 }

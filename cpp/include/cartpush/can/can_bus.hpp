@@ -1,0 +1,47 @@
+// A CAN bus over a file descriptor of `struct can_frame`s: a SocketCAN CAN_RAW socket on a
+// robot, one end of socketpair(AF_UNIX, SOCK_SEQPACKET) in tests (message boundaries kept,
+// one frame per read/write either way). Opening a real interface is open_socketcan().
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include <linux/can.h>
+
+namespace cartpush::can {
+
+struct BusCounters {
+  uint64_t tx_frames = 0, rx_frames = 0;
+  uint64_t tx_errors = 0;  // write failed or short
+  uint64_t rx_errors = 0;  // read failed or a frame of the wrong size
+};
+
+class CanBus {
+ public:
+  // Takes ownership of fd when `owns` (closed in the destructor).
+  CanBus(int fd, bool owns);
+  ~CanBus();
+  CanBus(const CanBus&) = delete;
+  CanBus& operator=(const CanBus&) = delete;
+
+  bool send(const can_frame& f);
+  // Waits up to timeout_us for one frame: 1 received, 0 timed out, -1 error (counted).
+  int receive(can_frame& f, int64_t timeout_us);
+  // Reads and drops whatever is queued (stale replies from a timed-out cycle).
+  int drain();
+
+  const BusCounters& counters() const { return counters_; }
+  int fd() const { return fd_; }
+
+ private:
+  int fd_;
+  bool owns_;
+  BusCounters counters_;
+};
+
+// Opens and binds a CAN_RAW socket on `ifname` (e.g. "can0"); throws std::runtime_error
+// naming the interface and the errno text. Needs AF_CAN in the kernel: exercised only on a
+// robot (the development and CI machines have no AF_CAN and no vcan).
+int open_socketcan(const std::string& ifname);
+
+}  // namespace cartpush::can

@@ -1,0 +1,120 @@
+// The six arm motors on one bus: one command per motor per cycle, replies matched by id,
+// per-motor state, and the safety a real robot needs:
+//   - lifecycle: unconfigured -> configure() -> inactive -> activate() -> active ->
+//     deactivate() -> inactive; commands are refused unless active; an error (a motor fault,
+//     replies lost) puts the group in `error` (motors sent to exit motor mode: the SCARA arms
+//     move in the horizontal plane, so zero torque is safe); recover() returns to inactive,
+//     and a second error finalizes the group for good.
+//   - command watchdog: no fresh command within the timeout -> bounded damping (kd only) for
+//     a while, then zero torque; latched until reset_watchdog().
+//   - e-stop: the same stop sequence, latched until reset_estop().
+//   - limits applied last, after the finiteness check: torque, velocity, position, gains.
+//   - faults latched per motor with a code (the motor's own, or the host's: timeout, overspeed).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "cartpush/can/can_bus.hpp"
+#include "cartpush/can/mit_protocol.hpp"
+
+namespace cartpush::can {
+
+// Host-side fault codes (motor-reported codes are 1..0x7F).
+constexpr uint8_t kFaultReplyTimeout = 0x81;
+constexpr uint8_t kFaultOverspeed = 0x82;
+
+struct MotorConfig {
+  std::string name;
+  uint8_t id = 1;
+  MotorRange range;
+  double torque_limit = 18.0;    // N m, <= the range's t_max
+  double velocity_limit = 8.0;   // rad/s: commands clipped to it, measured beyond 1.5x is a fault
+  double p_min = -2.6, p_max = 2.6;  // rad: command positions clipped to the joint limits
+};
+
+struct GroupConfig {
+  std::vector<MotorConfig> motors;
+  int64_t reply_timeout_us = 1500;   // per cycle, for all replies
+  int max_missed_replies = 3;        // consecutive, per motor, before it is a fault
+  double watchdog_timeout_s = 0.05;  // a command older than this trips the watchdog
+  double damping_kd = 0.8;           // N m s / rad during the stop
+  double damping_duration_s = 0.5;   // then zero torque
+  // Empty when valid, else the first problem, naming the motor or field.
+  std::string validate() const;
+};
+
+enum class Lifecycle { kUnconfigured, kInactive, kActive, kError, kFinalized };
+enum class StopMode { kNone, kDamping, kZeroTorque };
+
+struct MotorState {
+  double p = 0.0, v = 0.0, tau = 0.0;
+  int temperature_c = 0;
+  uint8_t fault = 0;  // latched, 0 = none
+  int consecutive_missed = 0;
+  uint64_t replies = 0, missed = 0;
+  double last_reply_s = -1.0;
+};
+
+struct CycleReport {
+  int sent = 0, received = 0, missed = 0, unexpected = 0, corrupt = 0;
+  uint8_t saturated = 0;  // OR of the SaturatedField bits of this cycle's commands
+  StopMode stop = StopMode::kNone;
+  bool watchdog = false, estop = false;
+};
+
+class MotorGroup {
+ public:
+  MotorGroup(CanBus& bus, GroupConfig config);  // throws std::invalid_argument from validate()
+
+  bool configure();
+  bool activate(double now_s);
+  bool deactivate();
+  bool recover();  // from error back to inactive, faults cleared; not from finalized
+
+  // Stores the commands for the next cycles; false (refused, counted) unless active or if
+  // any value is non-finite.
+  bool set_commands(const std::vector<MitCommand>& commands, double now_s);
+  // One bus cycle at time now_s; does nothing unless active.
+  CycleReport cycle(double now_s);
+
+  void estop(double now_s);
+  void reset_estop();
+  void reset_watchdog();
+
+  Lifecycle lifecycle() const { return lifecycle_; }
+  const std::vector<MotorState>& states() const { return states_; }
+  const GroupConfig& config() const { return config_; }
+  int error_count() const { return errors_; }
+  uint64_t refused_commands() const { return refused_; }
+  bool watchdog_tripped() const { return watchdog_; }
+  bool estopped() const { return estop_; }
+  std::string last_error() const { return last_error_; }
+  // Called between sending a cycle's frames and reading the replies: lets a benchmark or a
+  // test serve simulated motors on the same thread (no thread hand-off in the measurement).
+  void set_after_send(std::function<void()> hook) { after_send_ = std::move(hook); }
+
+ private:
+  void fail(const std::string& why);
+  bool exchange(std::vector<can_frame>& frames, double now_s, CycleReport& report);
+  MitCommand limited(size_t i, const MitCommand& c, uint8_t& saturated) const;
+  MitCommand stop_command(size_t i, StopMode mode) const;
+
+  CanBus& bus_;
+  GroupConfig config_;
+  Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
+  std::vector<MotorState> states_;
+  std::vector<MitCommand> commands_;
+  std::vector<can_frame> frames_;
+  double command_time_s_ = -1.0;
+  bool watchdog_ = false, estop_ = false;
+  double stop_since_s_ = 0.0;
+  int errors_ = 0;
+  uint64_t refused_ = 0;
+  std::string last_error_;
+  std::function<void()> after_send_;
+};
+
+}  // namespace cartpush::can

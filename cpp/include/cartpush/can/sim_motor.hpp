@@ -1,0 +1,64 @@
+// Simulated MIT motors behind the other end of the bus: each applies the motor's impedance
+// law tau = kp (p_cmd - p) + kd (v_cmd - v) + tau_ff, saturated to its own torque limit, to a
+// simple inertia, and replies to every frame it receives. Faults can be injected per motor.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "cartpush/can/can_bus.hpp"
+#include "cartpush/can/mit_protocol.hpp"
+
+namespace cartpush::can {
+
+enum class Fault : uint8_t { kNone, kNoReply, kLateReply, kCorruptFrame, kWrongId, kErrorCode };
+
+struct SimulatedMotor {
+  uint8_t id = 1;
+  MotorRange range;
+  double inertia = 0.02;   // kg m^2 (rotor + link, reflected)
+  double damping = 0.05;   // N m s / rad
+  double torque_limit = 18.0;
+  double p_min = -2.6, p_max = 2.6;  // the joint's hard stops
+  double step_s = 1.0 / 500.0;       // physics advanced per command frame
+  bool extended_reply = true;
+  // state
+  double p = 0.0, v = 0.0, tau = 0.0;
+  bool enabled = false;
+  // faults
+  Fault fault = Fault::kNone;
+  int64_t late_us = 0;      // for kLateReply
+  uint8_t error_code = 0;   // for kErrorCode
+  uint64_t frames_seen = 0;
+
+  // Handles one frame addressed to this motor; fills `reply` and returns whether to send it
+  // (after `delay_us`, for a late reply; the other motors are not held up meanwhile).
+  bool handle(const can_frame& f, can_frame& reply, int64_t& delay_us);
+};
+
+// Serves a set of motors on one bus end, on its own thread.
+class SimulatedMotorBus {
+ public:
+  SimulatedMotorBus(int fd, std::vector<SimulatedMotor> motors);
+  ~SimulatedMotorBus();
+  void start();
+  void stop();
+  // Handles every frame already queued, on the caller's thread (deterministic tests).
+  int serve_pending();
+  std::vector<SimulatedMotor>& motors() { return motors_; }
+
+ private:
+  void serve_one(const can_frame& f);
+  void flush_due();
+  CanBus bus_;
+  std::vector<std::pair<std::chrono::steady_clock::time_point, can_frame>> pending_;  // late replies
+  std::vector<SimulatedMotor> motors_;
+  std::atomic<bool> running_{false};
+  std::thread thread_;
+};
+
+}  // namespace cartpush::can

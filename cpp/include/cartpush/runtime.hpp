@@ -1,0 +1,102 @@
+// The on-robot runtime: the arm controller at its rate (3 kHz default) on one thread, the
+// motor bus at the CAN rate (500 Hz default) on another (a bus exchange waits for replies and
+// must not delay the control loop), plans from the planner in Python at its own rate, and
+// the base commanded by velocity through a small driver interface. They meet in two small
+// mutex-guarded buffers: the motors' latest state and the latest torque command. A plan older
+// than the plan timeout is a safe stop: the base stops and the arms hold where they are.
+// Deadline misses of both loops are counted.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include <Eigen/Core>
+
+#include "cartpush/can/motor_group.hpp"
+#include "cartpush/controllers.hpp"
+#include "cartpush/dual_arm.hpp"
+
+namespace cartpush {
+
+class BaseDriver {
+ public:
+  virtual ~BaseDriver() = default;
+  virtual void command(double v, double w, double now_s) = 0;
+};
+
+// A unicycle that integrates the last command: the base of the simulation and the tests.
+class SimulatedBase final : public BaseDriver {
+ public:
+  void command(double v, double w, double now_s) override;
+  Eigen::Vector3d pose() const;
+  Eigen::Vector2d last_command() const;
+
+ private:
+  mutable std::mutex mutex_;
+  Eigen::Vector3d pose_ = Eigen::Vector3d::Zero();
+  Eigen::Vector2d cmd_ = Eigen::Vector2d::Zero();
+  double t_ = -1.0;
+};
+
+struct Plan {
+  Eigen::Vector3d z = Eigen::Vector3d(0.0, 0.0, 0.45);  // arm reference (theta1, theta2, R)
+  double grasp_width = 0.4;
+  double v0 = 0.0, w0 = 0.0;  // base command
+  double stamp_s = -1.0;      // runtime clock; < 0: never set
+};
+
+struct RuntimeConfig {
+  double control_hz = 3000.0;
+  double can_hz = 500.0;
+  double plan_timeout_s = 0.3;
+  std::string validate() const;
+};
+
+struct RuntimeStats {
+  uint64_t control_ticks = 0, can_cycles = 0;
+  uint64_t control_misses = 0, can_misses = 0;  // a period that ended after its deadline
+  double max_lateness_us = 0.0;                 // worst wake-up lateness of the control loop
+  double max_can_lateness_us = 0.0;             // and of the bus loop
+  uint64_t stale_plan_stops = 0;                // transitions into the safe stop
+  bool stopped_for_stale_plan = false;
+  uint64_t missed_replies = 0;
+  double elapsed_s = 0.0;
+};
+
+class Runtime {
+ public:
+  Runtime(const DualArmModel& model, can::MotorGroup& group, BaseDriver& base, std::unique_ptr<Controller> controller,
+          RuntimeConfig config);
+  ~Runtime();
+
+  double now_s() const;  // seconds since construction, monotonic
+  void set_plan(Plan plan);  // thread-safe; stamp_s < 0 means "now"
+  // Runs the loops on the calling thread for `seconds` (the binding releases the GIL).
+  RuntimeStats run_for(double seconds);
+  void start();  // on a thread of its own
+  void stop();
+  RuntimeStats stats() const;
+
+ private:
+  void control_loop(double until_s);
+  void can_loop(double until_s);
+
+  const DualArmModel& model_;
+  can::MotorGroup& group_;
+  BaseDriver& base_;
+  std::unique_ptr<Controller> controller_;
+  RuntimeConfig config_;
+  std::chrono::steady_clock::time_point t0_;
+  mutable std::mutex plan_mutex_, stats_mutex_, io_mutex_;
+  Plan plan_;
+  Vector6d q_ = Vector6d::Zero(), dq_ = Vector6d::Zero(), tau_ = Vector6d::Zero();  // io buffers
+  bool held_ = false;
+  RuntimeStats stats_;
+  std::atomic<bool> running_{false};
+  std::thread thread_, can_thread_;
+};
+
+}  // namespace cartpush

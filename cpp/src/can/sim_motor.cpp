@@ -1,0 +1,100 @@
+#include "cartpush/can/sim_motor.hpp"
+
+#include <chrono>
+#include <cmath>
+
+namespace cartpush::can {
+
+bool SimulatedMotor::handle(const can_frame& f, can_frame& reply, int64_t& delay_us) {
+  ++frames_seen;
+  delay_us = 0;
+  Special which;
+  if (is_special(f, which)) {
+    if (which == Special::kEnterMotorMode) enabled = true;
+    if (which == Special::kExitMotorMode) enabled = false, tau = 0.0;
+    if (which == Special::kSetZero) p = 0.0;
+  } else {
+    MitCommand c;
+    if (decode_command(f, range, c) != DecodeStatus::kOk) return false;
+    tau = enabled ? c.kp * (c.p - p) + c.kd * (c.v - v) + c.tau : 0.0;
+    tau = std::fmin(torque_limit, std::fmax(-torque_limit, tau));
+    // semi-implicit Euler on the inertia; hard stops absorb the motion
+    v += step_s * (tau - damping * v) / inertia;
+    p += step_s * v;
+    if (p < p_min || p > p_max) {
+      p = std::fmin(p_max, std::fmax(p_min, p));
+      v = 0.0;
+    }
+  }
+  if (fault == Fault::kNoReply) return false;
+  MitReply r;
+  r.id = fault == Fault::kWrongId ? static_cast<uint8_t>(id + 100) : id;
+  r.p = p, r.v = v, r.tau = tau;
+  r.temperature_c = 35;
+  r.error = fault == Fault::kErrorCode ? error_code : 0;
+  encode_reply(r, range, extended_reply, reply);
+  if (fault == Fault::kCorruptFrame) reply.len = 3;
+  if (fault == Fault::kLateReply) delay_us = late_us;
+  return true;
+}
+
+SimulatedMotorBus::SimulatedMotorBus(int fd, std::vector<SimulatedMotor> motors)
+    : bus_(fd, true), motors_(std::move(motors)) {}
+
+SimulatedMotorBus::~SimulatedMotorBus() { stop(); }
+
+void SimulatedMotorBus::serve_one(const can_frame& f) {
+  for (SimulatedMotor& m : motors_) {
+    if (f.can_id == m.id) {
+      can_frame reply;
+      int64_t delay_us = 0;
+      if (!m.handle(f, reply, delay_us)) return;
+      if (delay_us > 0) {
+        pending_.emplace_back(std::chrono::steady_clock::now() + std::chrono::microseconds(delay_us), reply);
+      } else {
+        bus_.send(reply);
+      }
+      return;
+    }
+  }
+}
+
+void SimulatedMotorBus::flush_due() {
+  const auto now = std::chrono::steady_clock::now();
+  for (size_t i = 0; i < pending_.size();) {
+    if (pending_[i].first <= now) {
+      bus_.send(pending_[i].second);
+      pending_.erase(pending_.begin() + static_cast<long>(i));
+    } else {
+      ++i;
+    }
+  }
+}
+
+void SimulatedMotorBus::start() {
+  if (running_.exchange(true)) return;
+  thread_ = std::thread([this] {
+    can_frame f;
+    while (running_.load(std::memory_order_relaxed)) {
+      if (bus_.receive(f, pending_.empty() ? 2000 : 200) == 1) serve_one(f);
+      flush_due();
+    }
+  });
+}
+
+void SimulatedMotorBus::stop() {
+  if (running_.exchange(false) && thread_.joinable()) thread_.join();
+}
+
+int SimulatedMotorBus::serve_pending() {
+  can_frame f;
+  int n = 0;
+  while (bus_.receive(f, 0) == 1) {
+    serve_one(f);
+    ++n;
+  }
+  flush_due();
+  return n;
+}
+
+}  // namespace cartpush::can

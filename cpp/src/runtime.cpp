@@ -1,0 +1,206 @@
+#include "cartpush/runtime.hpp"
+
+#include <time.h>
+
+#include <cmath>
+#include <stdexcept>
+
+namespace cartpush {
+
+void SimulatedBase::command(double v, double w, double now_s) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (t_ >= 0.0) {  // integrate the previous command up to now
+    const double dt = now_s - t_;
+    pose_[0] += dt * cmd_[0] * std::cos(pose_[2]);
+    pose_[1] += dt * cmd_[0] * std::sin(pose_[2]);
+    pose_[2] += dt * cmd_[1];
+  }
+  cmd_ = Eigen::Vector2d(v, w);
+  t_ = now_s;
+}
+
+Eigen::Vector3d SimulatedBase::pose() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return pose_;
+}
+
+Eigen::Vector2d SimulatedBase::last_command() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return cmd_;
+}
+
+std::string RuntimeConfig::validate() const {
+  if (!(control_hz > 0.0) || !std::isfinite(control_hz)) return "control_hz must be positive";
+  if (!(can_hz > 0.0) || !std::isfinite(can_hz)) return "can_hz must be positive";
+  if (can_hz > control_hz) return "can_hz must not exceed control_hz";
+  const double ratio = control_hz / can_hz;
+  if (std::abs(ratio - std::round(ratio)) > 1e-9) return "control_hz must be a whole multiple of can_hz";
+  if (!(plan_timeout_s > 0.0) || !std::isfinite(plan_timeout_s)) return "plan_timeout_s must be positive";
+  return "";
+}
+
+Runtime::Runtime(const DualArmModel& model, can::MotorGroup& group, BaseDriver& base,
+                 std::unique_ptr<Controller> controller, RuntimeConfig config)
+    : model_(model), group_(group), base_(base), controller_(std::move(controller)), config_(config),
+      t0_(std::chrono::steady_clock::now()) {
+  const std::string problem = config_.validate();
+  if (!problem.empty()) throw std::invalid_argument(problem);
+  if (group_.config().motors.size() != 6) throw std::invalid_argument("the runtime drives exactly six arm motors");
+}
+
+Runtime::~Runtime() { stop(); }
+
+double Runtime::now_s() const {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+}
+
+void Runtime::set_plan(Plan plan) {
+  if (plan.stamp_s < 0.0) plan.stamp_s = now_s();
+  std::lock_guard<std::mutex> lock(plan_mutex_);
+  plan_ = plan;
+}
+
+RuntimeStats Runtime::stats() const {
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  return stats_;
+}
+
+namespace {
+timespec to_timespec(std::chrono::steady_clock::time_point t) {
+  const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+  return {static_cast<time_t>(ns / 1000000000), static_cast<long>(ns % 1000000000)};
+}
+}  // namespace
+
+namespace {
+// Sleeps until `next`, then returns how late it woke (us).
+double sleep_until(std::chrono::steady_clock::time_point next) {
+  const timespec ts = to_timespec(next);
+  clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
+  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - next).count();
+}
+}  // namespace
+
+void Runtime::control_loop(double until_s) {
+  using clock = std::chrono::steady_clock;
+  const auto period = std::chrono::nanoseconds(static_cast<int64_t>(std::llround(1e9 / config_.control_hz)));
+  const double dt = 1.0 / config_.control_hz;
+  Measurement m;
+  Reference ref;
+  bool held = false;
+  Eigen::Vector3d hold_z = Eigen::Vector3d::Zero();
+  {
+    std::lock_guard<std::mutex> lock(io_mutex_);
+    m.q = q_, m.dq = dq_;
+  }
+  controller_->reset(m);
+  const double start = now_s();
+  auto next = clock::now();
+  while (running_.load(std::memory_order_relaxed) && now_s() < until_s) {
+    next += period;
+    const double t = now_s();
+    {
+      std::lock_guard<std::mutex> lock(io_mutex_);
+      m.q = q_, m.dq = dq_;
+    }
+    Plan plan;
+    {
+      std::lock_guard<std::mutex> lock(plan_mutex_);
+      plan = plan_;
+    }
+    const bool stale = plan.stamp_s < 0.0 || t - plan.stamp_s > config_.plan_timeout_s;
+    if (stale && !held) {  // safe stop: hold the arms where they are (the base stops in can_loop)
+      hold_z = controller_->local_state().valid ? Eigen::Vector3d(controller_->local_state().psi.head<3>()) : plan.z;
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      ++stats_.stale_plan_stops;
+    }
+    held = stale;
+    ref.z = held ? hold_z : plan.z;
+    ref.grasp_width = plan.grasp_width;
+    const Vector6d tau = controller_->step(m, ref, dt);
+    {
+      std::lock_guard<std::mutex> lock(io_mutex_);
+      tau_ = tau;
+      held_ = held;
+    }
+    double late;
+    const bool missed = clock::now() > next;
+    late = sleep_until(next);
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.control_ticks;
+    stats_.control_misses += missed;
+    stats_.stopped_for_stale_plan = held;
+    stats_.elapsed_s = now_s() - start;
+    if (late > stats_.max_lateness_us) stats_.max_lateness_us = late;
+  }
+}
+
+void Runtime::can_loop(double until_s) {
+  using clock = std::chrono::steady_clock;
+  const auto period = std::chrono::nanoseconds(static_cast<int64_t>(std::llround(1e9 / config_.can_hz)));
+  std::vector<can::MitCommand> commands(6);
+  auto next = clock::now();
+  while (running_.load(std::memory_order_relaxed) && now_s() < until_s) {
+    next += period;
+    const double t = now_s();
+    Vector6d tau, q;
+    bool held;
+    {
+      std::lock_guard<std::mutex> lock(io_mutex_);
+      tau = tau_, q = q_, held = held_;
+    }
+    for (int i = 0; i < 6; ++i) commands[i] = {q[i], 0.0, 0.0, 0.0, tau[i]};  // torque mode
+    group_.set_commands(commands, t);
+    const can::CycleReport r = group_.cycle(t);
+    {
+      std::lock_guard<std::mutex> lock(io_mutex_);
+      for (int i = 0; i < 6; ++i) q_[i] = group_.states()[i].p, dq_[i] = group_.states()[i].v;
+    }
+    Plan plan;
+    {
+      std::lock_guard<std::mutex> lock(plan_mutex_);
+      plan = plan_;
+    }
+    base_.command(held ? 0.0 : plan.v0, held ? 0.0 : plan.w0, t);
+    const bool missed = clock::now() > next;
+    const double late = sleep_until(next);
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.can_cycles;
+    stats_.missed_replies += r.missed;
+    stats_.can_misses += missed;
+    if (late > stats_.max_can_lateness_us) stats_.max_can_lateness_us = late;
+  }
+}
+
+RuntimeStats Runtime::run_for(double seconds) {
+  if (running_.exchange(true)) throw std::runtime_error("the runtime is already running");
+  const double until = now_s() + seconds;
+  {
+    std::lock_guard<std::mutex> lock(io_mutex_);
+    for (int i = 0; i < 6; ++i) q_[i] = group_.states()[i].p, dq_[i] = group_.states()[i].v;
+  }
+  can_thread_ = std::thread([this, until] { can_loop(until); });
+  control_loop(until);
+  can_thread_.join();
+  running_ = false;
+  return stats();
+}
+
+void Runtime::start() {
+  if (running_.exchange(true)) return;
+  {
+    std::lock_guard<std::mutex> lock(io_mutex_);
+    for (int i = 0; i < 6; ++i) q_[i] = group_.states()[i].p, dq_[i] = group_.states()[i].v;
+  }
+  can_thread_ = std::thread([this] { can_loop(INFINITY); });
+  thread_ = std::thread([this] { control_loop(INFINITY); });
+}
+
+void Runtime::stop() {
+  if (running_.exchange(false)) {
+    if (thread_.joinable()) thread_.join();
+    if (can_thread_.joinable()) can_thread_.join();
+  }
+}
+
+}  // namespace cartpush

@@ -1,0 +1,54 @@
+"""Starting the on-robot runtime.
+
+    python examples/robot_run.py --config examples/robot.toml            # on the robot (can0 up)
+    python examples/robot_run.py --config examples/robot.toml --simulate # anywhere: simulated motors
+
+The runtime runs the arm controller at control_hz and the motor bus at can_hz on its own
+thread; this script plays the planner, sending a plan every 50 ms (here: hold the centred
+push pose and creep forward). Stop sending plans and the runtime stops the robot safely.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from cartpush.hardware import ArmMotors, ConfigError, MotorFaultError, load_config, make_runtime, open_bus
+from cartpush.robot import CENTRED_PSI
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", required=True)
+    parser.add_argument("--simulate", action="store_true", help="simulated motors on a socketpair")
+    parser.add_argument("--seconds", type=float, default=5.0)
+    args = parser.parse_args()
+    try:
+        config = load_config(args.config)
+        bus, _sim = open_bus(config, simulate=args.simulate)
+    except (ConfigError, ValueError) as err:
+        print(f"robot_run: error: {err}", file=sys.stderr)
+        return 2
+    motors = ArmMotors(bus, config)
+    motors.configure()
+    try:
+        motors.activate(0.0)
+        runtime, base = make_runtime(config, motors)
+        runtime.start()
+        t_end = time.monotonic() + args.seconds
+        while time.monotonic() < t_end:
+            runtime.set_plan(CENTRED_PSI[:3], CENTRED_PSI[3], 0.05, 0.0)
+            time.sleep(0.05)
+        runtime.stop()
+        print(runtime.stats)
+    except MotorFaultError as err:
+        print(f"robot_run: motor fault on {err.motor} (code {err.code}): {err}", file=sys.stderr)
+        return 1
+    finally:
+        motors.deactivate()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
