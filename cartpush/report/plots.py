@@ -15,6 +15,13 @@ from cartpush.planning.geometry import GEOMETRY  # noqa: E402
 PLANNER_COLOURS = {"nmpc": "tab:blue", "wb-mpc": "tab:purple", "tt-mpc": "tab:orange", "lf-mpc": "tab:cyan"}
 
 
+def _save(fig, path: Path, dpi: int) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def _capsule_outline(centre, heading, half_length, radius, n=24):
     a = np.linspace(-np.pi / 2, np.pi / 2, n)
     right = np.column_stack([half_length + radius * np.cos(a), radius * np.sin(a)])
@@ -69,10 +76,7 @@ def plot_tracking(run, out_dir: Path) -> list[Path]:
     ax.set_ylabel("y [m]")
     ax.set_title(f"{run.planner} ({run.solver}) on {run.reference.name}: cart (solid), base (dotted), push poses")
     ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    traj = out_dir / "trajectory.png"
-    fig.savefig(traj, dpi=130)
-    plt.close(fig)
+    traj = _save(fig, out_dir / "trajectory.png", 130)
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     a1.plot(run.t, run.error, color=PLANNER_COLOURS.get(run.planner, "tab:red"))
@@ -85,11 +89,7 @@ def plot_tracking(run, out_dir: Path) -> list[Path]:
     a2.set_xlabel("t [s]")
     a2.legend(fontsize=8)
     a2.grid(alpha=0.3)
-    fig.tight_layout()
-    err = out_dir / "error.png"
-    fig.savefig(err, dpi=130)
-    plt.close(fig)
-    return [traj, err]
+    return [traj, _save(fig, out_dir / "error.png", 130)]
 
 
 def plot_tracking_grid(runs_by_ref: dict, out_path: Path) -> Path:
@@ -113,10 +113,7 @@ def plot_tracking_grid(runs_by_ref: dict, out_path: Path) -> Path:
         if row == 0:
             ax.legend(fontsize=7, ncol=5, loc="upper left")
     axes[-1, 1].set_xlabel("t [s]")
-    fig.tight_layout()
-    fig.savefig(out_path, dpi=110)
-    plt.close(fig)
-    return out_path
+    return _save(fig, out_path, 110)
 
 
 def plot_demo(run, wall_points, clearance, out_dir: Path) -> list[Path]:
@@ -141,8 +138,4 @@ def plot_demo(run, wall_points, clearance, out_dir: Path) -> list[Path]:
     ac.set_ylabel("min clearance of cart and base capsules [m]")
     ac.legend(fontsize=8)
     ac.grid(alpha=0.3)
-    fig.tight_layout()
-    path = out_dir / "demo.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return [path]
+    return [_save(fig, out_dir / "demo.png", 120)]
