@@ -1,0 +1,1 @@
+"""Dynamic simulation of robot, cart and payload (MuJoCo), built from the URDFs."""

@@ -1,0 +1,128 @@
+"""The MuJoCo model of the robot pushing the cart, built from the two URDFs (one source of
+truth) with MjSpec: a free base on wheels, the linear stage held at the handle's height,
+the two SCARA arms driven by joint torques, the grippers welded to the cart's handle, a
+cart on two fixed wheels and two casters, and an optional payload with a CoM offset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from cartpush.robot import CART_URDF, CENTRED_PSI, L1, ROBOT_URDF, load_robot
+
+WHEEL_RADIUS = 0.08
+CART_WHEEL_RADIUS = 0.06
+HANDLE_HEIGHT = 0.74 + CART_WHEEL_RADIUS  # above the floor
+ARM_BASE_HEIGHT = WHEEL_RADIUS + 0.35 + 0.05  # with the stage at 0
+R_F = 0.1  # base axle -> Joint1 (the URDF's lift joint origin)
+ARM_JOINTS = ("left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist")
+TIMESTEP = 0.0005  # s: 2 kHz physics
+
+
+@dataclass(frozen=True)
+class Scenario:
+    payload_kg: float = 0.0
+    payload_offset: tuple[float, float, float] = (0.1, 0.05, 0.35)  # CoM in the cart frame (m)
+    rolling_resistance: float = 0.02
+
+
+def _robot_spec() -> mujoco.MjSpec:
+    spec = mujoco.MjSpec.from_file(str(ROBOT_URDF))
+    spec.compiler.fusestatic = False  # keep arm_base and the grippers as bodies
+    spec.option.timestep = TIMESTEP
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    return spec
+
+
+def build_spec(scenario: Scenario = Scenario()) -> mujoco.MjSpec:
+    spec = _robot_spec()
+    world = spec.worldbody
+    world.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[20, 20, 0.1], friction=[1.0, 0.005, 0.0001], name="floor")
+    # The arms and grippers work above the cart's deck and hold its handle: they touch the
+    # cart only through the grasp welds, so their geoms take no part in contacts.
+    for name in ("left", "right"):
+        for link in ("link1", "link2", "link3"):
+            for g in spec.body(f"{name}_{link}").geoms:
+                g.contype = g.conaffinity = 0
+    for g in spec.body("lift_link").geoms:
+        g.contype = g.conaffinity = 0
+    base = spec.body("base_link")
+    base.pos = [0.0, 0.0, WHEEL_RADIUS]
+    base.add_freejoint(name="base_free")
+
+    # the cart, placed where the grippers hold its handle in the centred pose
+    cart_spec = mujoco.MjSpec.from_file(str(CART_URDF))
+    cart_spec.compiler.fusestatic = False
+    x_cart = R_F + CENTRED_PSI[2] + L1
+    frame = world.add_frame(pos=[x_cart, 0.0, CART_WHEEL_RADIUS])
+    cart = frame.attach_body(cart_spec.body("cart_link"), "cart_", "")
+    for g in spec.body("cart_cart_handle").geoms:
+        g.contype = g.conaffinity = 0
+    cart.add_freejoint(name="cart_free")
+    if scenario.payload_kg > 0:
+        payload = cart.add_body(name="payload", pos=list(scenario.payload_offset))
+        payload.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.15, 0.15, 0.1], mass=scenario.payload_kg,
+                         rgba=[0.8, 0.5, 0.2, 1])
+    for side, y in (("left", 0.5 * CENTRED_PSI[3]), ("right", -0.5 * CENTRED_PSI[3])):
+        cart.add_site(name=f"grasp_{side}", pos=[-L1, y, HANDLE_HEIGHT - CART_WHEEL_RADIUS])
+        spec.body(f"{side}_gripper").add_site(name=f"gripper_{side}")
+        spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_SITE,
+                          name1=f"gripper_{side}", name2=f"grasp_{side}", name=f"grasp_{side}")
+    # actuators: wheel velocity servos, the stage held in position, arm joint torques
+    for w in ("left_wheel_joint", "right_wheel_joint"):
+        spec.add_actuator(name=w.replace("_joint", ""), target=w, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                          gainprm=[40.0] + [0] * 9, biasprm=[0, 0, -40.0] + [0] * 7,
+                          ctrlrange=[-15, 15], ctrllimited=True, forcerange=[-40, 40], forcelimited=True)
+    spec.add_actuator(name="lift", target="lift", trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                      gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                      gainprm=[2e4] + [0] * 9, biasprm=[0, -2e4, -2e3] + [0] * 7)
+    arm = load_robot()
+    for j, effort in zip(ARM_JOINTS, arm.effort_limit):
+        spec.add_actuator(name=j, target=j, trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-effort, effort],
+                          ctrllimited=True)
+    return spec
+
+
+def lift_for_handle() -> float:
+    return HANDLE_HEIGHT - ARM_BASE_HEIGHT
+
+
+class CartPushSim:
+    """Model, data and the names that matter; starts in the centred push pose."""
+
+    def __init__(self, scenario: Scenario = Scenario()):
+        self.spec = build_spec(scenario)
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.arm_qpos = np.array([m.joint(j).qposadr[0] for j in ARM_JOINTS])
+        self.arm_dof = np.array([m.joint(j).dofadr[0] for j in ARM_JOINTS])
+        self.arm_act = np.array([m.actuator(j).id for j in ARM_JOINTS])
+        self.lift_act = m.actuator("lift").id
+        self.wheel_act = np.array([m.actuator("left_wheel").id, m.actuator("right_wheel").id])
+        self.reset()
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        q0 = load_robot().psi_to_q(CENTRED_PSI)
+        self.data.qpos[self.arm_qpos] = q0
+        self.data.qpos[self.model.joint("lift").qposadr[0]] = lift_for_handle()
+        self.data.ctrl[self.lift_act] = lift_for_handle()
+        mujoco.mj_forward(self.model, self.data)
+
+    def gripper_poses_in_arm_base(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y, yaw) of both gripper frames in the arm_base frame (compare with Pinocchio)."""
+        d = self.data
+        b = self.model.body("arm_base").id
+        out = []
+        for side in ("left", "right"):
+            g = self.model.body(f"{side}_gripper").id
+            rb = d.xmat[b].reshape(3, 3)
+            p = rb.T @ (d.xpos[g] - d.xpos[b])
+            r = rb.T @ d.xmat[g].reshape(3, 3)
+            out.append(np.array([p[0], p[1], np.arctan2(r[1, 0], r[0, 0])]))
+        return out[0], out[1]
