@@ -88,6 +88,35 @@ def cmd_demo(args) -> int:
     return 0 if m["ok"] else 1
 
 
+# ---------------------------------------------------------------------- control
+def cmd_control(args) -> int:
+    import math
+
+    from cartpush.report.files import write_metrics
+    from cartpush.report.plots import plot_control
+    from cartpush.sim.control_experiment import run_control
+
+    out = _out_dir(args.out)
+    if not (math.isfinite(args.payload) and 0.0 <= args.payload <= 100.0):
+        raise InputError(f"--payload must be between 0 and 100 kg, got {args.payload}")
+    if not (math.isfinite(args.impact) and abs(args.impact) <= 5000.0):
+        raise InputError(f"--impact must be a force in N up to 5000, got {args.impact}")
+    if not (math.isfinite(args.can_hz) and 1.0 <= args.can_hz <= 3000.0):
+        raise InputError(f"--can-hz must be between 1 and 3000, got {args.can_hz}")
+    run = run_control(args.controller, args.payload, args.arm_failure, args.impact, can_hz=args.can_hz)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = run.metrics()
+    metrics.update({"arm_failure": args.arm_failure, "impact_n": args.impact, "can_hz": args.can_hz,
+                    "warnings": run.warnings})
+    metrics["figures"] = [p.name for p in plot_control(run, out)]
+    write_metrics(out, metrics)
+    print(
+        f"{args.controller}, {args.payload:g} kg: rmse {metrics['rmse_rad']:.4f} rad, max {metrics['max_error_rad']:.4f} rad, "
+        f"lag {metrics['lag_s']:.3f} s -> {out / 'metrics.json'}"
+    )
+    return 0 if metrics["ok"] else 1
+
+
 # ---------------------------------------------------------------------- bench
 def cmd_bench(args) -> int:
     from cartpush.experiments.bench import run_bench
@@ -121,6 +150,15 @@ def build_parser() -> argparse.ArgumentParser:
     track.add_argument("--seed", type=int, default=0)
     track.add_argument("--out", required=True, metavar="DIR")
     track.set_defaults(run=cmd_track)
+
+    control = sub.add_parser("control", help="the theta1 tracking experiment in the MuJoCo simulation")
+    control.add_argument("--controller", required=True, choices=["gob", "leso", "pd", "pd+l", "dpd", "mrac"])
+    control.add_argument("--payload", type=float, default=0.0, metavar="KG")
+    control.add_argument("--arm-failure", choices=["left", "right"], default=None)
+    control.add_argument("--impact", type=float, default=0.0, metavar="N", help="lateral push on the cart at t = 3 s")
+    control.add_argument("--can-hz", type=float, default=120.0, help="motor command rate (default 120, the paper's)")
+    control.add_argument("--out", required=True, metavar="DIR")
+    control.set_defaults(run=cmd_control)
 
     bench = sub.add_parser("bench", help="every experiment of the paper: a report with figures")
     bench.add_argument("--out", required=True, metavar="DIR")

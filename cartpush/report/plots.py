@@ -139,3 +139,19 @@ def plot_demo(run, wall_points, clearance, out_dir: Path) -> list[Path]:
     ac.legend(fontsize=8)
     ac.grid(alpha=0.3)
     return [_save(fig, out_dir / "demo.png", 120)]
+
+
+def plot_control(run, out_dir: Path) -> list[Path]:
+    """theta1.png: theta1 and its reference, and the error, over time."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    a1.plot(run.t, run.theta1_ref, "k--", lw=1, label="reference")
+    a1.plot(run.t, run.theta1, color="tab:red", lw=1.2, label=run.controller)
+    a1.set_ylabel("θ1 [rad]")
+    a1.legend(fontsize=8)
+    a1.grid(alpha=0.3)
+    a1.set_title(f"{run.controller}, payload {run.payload_kg:g} kg")
+    a2.plot(run.t, run.theta1 - run.theta1_ref, color="tab:red", lw=1.0)
+    a2.set_ylabel("θ1 error [rad]")
+    a2.set_xlabel("t [s]")
+    a2.grid(alpha=0.3)
+    return [_save(fig, Path(out_dir) / "theta1.png", 130)]

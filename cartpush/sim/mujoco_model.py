@@ -58,6 +58,8 @@ def build_spec(scenario: Scenario = Scenario()) -> mujoco.MjSpec:
     cart_spec.compiler.fusestatic = False
     x_cart = R_F + CENTRED_PSI[2] + L1
     frame = world.add_frame(pos=[x_cart, 0.0, CART_WHEEL_RADIUS])
+    for j in cart_spec.joints:  # rolling resistance of the cart's wheels and casters
+        j.damping = [scenario.rolling_resistance, 0.0, 0.0]
     cart = frame.attach_body(cart_spec.body("cart_link"), "cart_", "")
     for g in spec.body("cart_cart_handle").geoms:
         g.contype = g.conaffinity = 0

@@ -102,6 +102,16 @@ void bind_controllers(py::module_& m) {
           "shaped_reference", [](const ControllerHandle& h) { return to_numpy(h.c->shaped_reference()); },
           "The reference the feedback acts on (TD output, reference model, ...).")
       .def_property_readonly(
+          "impedance",
+          [](const ControllerHandle& h) {
+            const Impedance& z = h.c->impedance();
+            py::dict d;
+            d["q_d"] = to_numpy(z.q_d), d["dq_d"] = to_numpy(z.dq_d), d["tau_ff"] = to_numpy(z.tau_ff);
+            d["kp"] = z.kp, d["kd"] = z.kd;
+            return d;
+          },
+          "The last command as MIT impedance fields: kp (q_d - q) + kd (dq_d - dq) + tau_ff.")
+      .def_property_readonly(
           "local_state",
           [](const ControllerHandle& h) {
             const LocalState& s = h.c->local_state();

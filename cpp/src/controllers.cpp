@@ -79,6 +79,7 @@ const Vector6d& Controller::step(const Measurement& m, const Reference& ref, dou
   } else {
     // Saturation last: the motors' torque limits from the URDF.
     command_ = tau.cwiseMax(-model_.effort_limit()).cwiseMin(model_.effort_limit());
+    impedance_.tau_ff = tau - pd_torque_;  // the motor adds its PD back, then saturates
   }
   applied(command_, dt);
   return command_;
@@ -86,6 +87,9 @@ const Vector6d& Controller::step(const Measurement& m, const Reference& ref, dou
 
 void Controller::reset(const Measurement& m) {
   command_.setZero();
+  pd_torque_.setZero();
+  impedance_ = Impedance{};
+  impedance_.q_d = m.q;
   q_target_ = m.q;
   nonfinite_ = invalid_state_ = unreachable_ref_ = 0;
   compute_local_state(model_, data_, m.q, m.dq, local_);
@@ -111,7 +115,9 @@ Vector6d Controller::joint_pd(const Measurement& m, const Eigen::Vector3d& z_d, 
   dq_d.tail<3>() = local_.j_right.partialPivLu().solve(local_.jv_right * dz_d);
   Vector6d err;
   for (int i = 0; i < 6; ++i) err[i] = wrap_angle(q_target_[i] - m.q[i]);
-  return kp * err + kd * (dq_d - m.dq);
+  pd_torque_ = kp * err + kd * (dq_d - m.dq);
+  impedance_.q_d = q_target_, impedance_.dq_d = dq_d, impedance_.kp = kp, impedance_.kd = kd;
+  return pd_torque_;
 }
 
 Eigen::Vector3d Controller::local_force(const Vector6d& tau) const {

@@ -35,6 +35,14 @@ struct Measurement {
   Vector6d dq = Vector6d::Zero();  // joint rates
 };
 
+// The last command as an MIT impedance command per joint: the motor applies
+// kp (q_d - q) + kd (dq_d - dq) + tau_ff itself, at its own (fast) rate, so the joint PD
+// part runs in the motor and only tau_ff has to cross the slow CAN bus.
+struct Impedance {
+  Vector6d q_d = Vector6d::Zero(), dq_d = Vector6d::Zero(), tau_ff = Vector6d::Zero();
+  double kp = 0.0, kd = 0.0;
+};
+
 struct Reference {
   Eigen::Vector3d z = Eigen::Vector3d::Zero();  // desired (theta1, theta2, R)
   double grasp_width = 0.4;                     // L, held by the joint PD
@@ -65,6 +73,7 @@ class Controller {
   // The reference the feedback acts on (smoothed for TD / low-pass controllers).
   virtual Eigen::Vector3d shaped_reference() const { return last_ref_.z; }
   const LocalState& local_state() const { return local_; }
+  const Impedance& impedance() const { return impedance_; }
 
  protected:
   Controller(const DualArmModel& model, std::string name);
@@ -106,6 +115,8 @@ class Controller {
   std::vector<Entry> table_;
   Vector6d command_ = Vector6d::Zero();
   Vector6d q_target_ = Vector6d::Zero();
+  Vector6d pd_torque_ = Vector6d::Zero();
+  Impedance impedance_;
   long nonfinite_ = 0, invalid_state_ = 0, unreachable_ref_ = 0;
 };
 

@@ -1,0 +1,132 @@
+"""The paper's adaptive-control experiment in the MuJoCo simulation: the arms turn the cart
+in place (about its axle, the motion its fixed wheels allow: the steering task) while the
+base stands still, following a steep step of the cart's yaw; the controller runs at 3 kHz,
+its commands reach the motors as MIT impedance commands at the CAN rate (120 Hz default)
+and each motor applies kp (q_d - q) + kd (dq_d - dq) + tau_ff, saturated, at the physics
+rate. The reference and the error are in theta1, as the paper's figure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from cartpush import _core
+from cartpush.robot import CENTRED_PSI, L1, load_robot
+from cartpush.sim.mujoco_model import CartPushSim, Scenario
+
+CONTROL_HZ = 3000.0
+CAN_HZ = 120.0
+STEP_AT_S = 1.0
+STEP_BACK_S = 6.0
+DURATION_S = 10.0
+YAW_STEP = 0.3  # rad of cart yaw
+IMPACT_AT_S = 3.0
+IMPACT_DURATION_S = 0.05
+
+
+def z_for_cart_yaw(alpha: float) -> np.ndarray:
+    """Local coordinates that turn the cart by alpha about its axle centre, base fixed."""
+    d = CENTRED_PSI[2] + L1  # Joint1 -> cart centre in the centred pose
+    jx, jy = d - L1 * math.cos(alpha), -L1 * math.sin(alpha)  # Joint2
+    theta1 = math.atan2(jy, jx)
+    return np.array([theta1, alpha - theta1, math.hypot(jx, jy)])
+
+
+def yaw_reference(t: float) -> float:
+    return YAW_STEP if STEP_AT_S <= t < STEP_BACK_S else 0.0
+
+
+@dataclass
+class ControlRun:
+    controller: str
+    payload_kg: float
+    t: np.ndarray
+    theta1: np.ndarray
+    theta1_ref: np.ndarray
+    diverged: bool
+    warnings: list[str] = field(default_factory=list)
+    can_updates: int = 0
+    tau_ff: np.ndarray | None = None  # (n, 6) feed-forward torque the motors held at each step
+    hold_every: int = 1
+
+    def metrics(self) -> dict:
+        err = self.theta1 - self.theta1_ref
+        finite = bool(np.all(np.isfinite(err)))
+        target = z_for_cart_yaw(YAW_STEP)[0]
+        after = (self.t >= STEP_AT_S) & (self.t < STEP_BACK_S)
+        reach = np.flatnonzero(after & (np.abs(self.theta1) >= 0.9 * abs(target)))
+        return {
+            "ok": bool(finite and not self.diverged),
+            "controller": self.controller,
+            "payload_kg": self.payload_kg,
+            "rmse_rad": float(np.sqrt(np.mean(err**2))) if finite else float("inf"),
+            "max_error_rad": float(np.max(np.abs(err))) if finite else float("inf"),
+            "lag_s": float(self.t[reach[0]] - STEP_AT_S) if reach.size else float("inf"),
+            "diverged": self.diverged,
+            "can_updates": self.can_updates,
+        }
+
+
+def run_control(
+    controller: str,
+    payload_kg: float = 0.0,
+    arm_failure: str | None = None,
+    impact_n: float = 0.0,
+    can_hz: float = CAN_HZ,
+    duration_s: float = DURATION_S,
+) -> ControlRun:
+    if arm_failure not in (None, "left", "right"):
+        raise ValueError("arm_failure must be 'left' or 'right'")
+    sim = CartPushSim(Scenario(payload_kg=payload_kg))
+    model, data = sim.model, sim.data
+    model.opt.timestep = 1.0 / CONTROL_HZ
+    arm = load_robot()
+    params = {}
+    if arm_failure is not None:
+        params["eta"] = 0.0 if arm_failure == "left" else 1.0
+    ctrl = _core.Controller(controller, arm, **params)
+    limits = arm.effort_limit
+    dead = np.zeros(6, dtype=bool)
+    if arm_failure == "left":
+        dead[:3] = True
+    elif arm_failure == "right":
+        dead[3:] = True
+    hold_every = max(1, int(round(CONTROL_HZ / can_hz)))
+    cart = model.body("cart_cart_link").id
+    q = data.qpos[sim.arm_qpos].copy()
+    dq = data.qvel[sim.arm_dof].copy()
+    ctrl.reset(q, dq)
+    steps = int(duration_s * CONTROL_HZ)
+    t_log, th, th_ref = np.zeros(steps), np.zeros(steps), np.zeros(steps)
+    ff_log = np.zeros((steps, 6))
+    mit = None
+    diverged, warnings, updates = False, [], 0
+    for k in range(steps):
+        t = k / CONTROL_HZ
+        q = data.qpos[sim.arm_qpos]
+        dq = data.qvel[sim.arm_dof]
+        z_ref = z_for_cart_yaw(yaw_reference(t))
+        ctrl.step(q, dq, z_ref, CENTRED_PSI[3], 1.0 / CONTROL_HZ)
+        if k % hold_every == 0:  # a CAN cycle: the motors get a new impedance command
+            imp = ctrl.impedance
+            mit = (imp["q_d"], imp["dq_d"], imp["kp"], imp["kd"], imp["tau_ff"])
+            updates += 1
+        q_d, dq_d, kp, kd, tau_ff = mit
+        tau = np.clip(kp * (q_d - q) + kd * (dq_d - dq) + tau_ff, -limits, limits)
+        tau[dead] = 0.0  # a switched-off arm
+        data.ctrl[sim.arm_act] = tau
+        data.xfrc_applied[cart, 1] = impact_n if IMPACT_AT_S <= t < IMPACT_AT_S + IMPACT_DURATION_S else 0.0
+        mujoco.mj_step(model, data)
+        t_log[k], th[k], th_ref[k] = t, ctrl.local_state["psi"][0], z_ref[0]
+        ff_log[k] = tau_ff
+        bad = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        if bad or not np.all(np.isfinite(data.qpos)):
+            diverged = True
+            warnings.append(f"simulation diverged at t = {t:.3f} s (mjWARN_BADQACC {bad})")
+            t_log, th, th_ref, ff_log = t_log[: k + 1], th[: k + 1], th_ref[: k + 1], ff_log[: k + 1]
+            break
+    return ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, updates, ff_log, hold_every)

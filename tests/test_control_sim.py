@@ -1,0 +1,60 @@
+"""The controller experiment in MuJoCo: the actuation path and its failure handling."""
+
+import json
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+from cartpush.sim.control_experiment import run_control, z_for_cart_yaw
+from cartpush.robot import CENTRED_PSI, L1
+
+
+def test_reference_turns_the_cart_about_its_axle():
+    z = z_for_cart_yaw(0.3)
+    # Joint2 + L1 h(theta1 + theta2) is the cart centre, where it was in the centred pose
+    centre = z[2] * np.array([np.cos(z[0]), np.sin(z[0])]) + L1 * np.array([np.cos(z[0] + z[1]), np.sin(z[0] + z[1])])
+    np.testing.assert_allclose(centre, [CENTRED_PSI[2] + L1, 0.0], atol=1e-12)
+    assert abs(z[0] + z[1] - 0.3) < 1e-12
+    np.testing.assert_allclose(z_for_cart_yaw(0.0), CENTRED_PSI[:3], atol=1e-12)
+
+
+def test_motor_commands_change_only_at_can_ticks():
+    run = run_control("gob", duration_s=0.5, can_hz=120.0)
+    changes = np.flatnonzero(np.any(np.diff(run.tau_ff, axis=0) != 0.0, axis=1)) + 1
+    assert changes.size > 10  # it does change ...
+    assert np.all(changes % run.hold_every == 0)  # ... but only when a CAN cycle delivers
+    assert run.hold_every == 25 and run.can_updates == 60
+
+
+def test_divergence_is_reported_not_raised():
+    run = run_control("pd", duration_s=4.0, impact_n=1e12)
+    m = run.metrics()
+    assert run.diverged and not m["ok"]
+    assert run.warnings and run.warnings[0].startswith("simulation diverged at t = 3.")
+
+
+def test_adaptive_controller_beats_pd_under_the_heavy_payload():
+    ours = run_control("gob", payload_kg=22.2).metrics()
+    pd = run_control("pd", payload_kg=22.2).metrics()
+    assert ours["ok"] and pd["ok"]
+    assert ours["rmse_rad"] < pd["rmse_rad"] and ours["lag_s"] < pd["lag_s"]
+
+
+def test_control_command_writes_metrics_and_refuses_bad_input(tmp_path):
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "cartpush", "control", *args], capture_output=True, text=True,
+                              cwd=tempfile.gettempdir())
+
+    out = tmp_path / "c"
+    res = run("--controller", "leso", "--payload", "5.1", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("ok", "controller", "payload_kg", "rmse_rad", "max_error_rad", "lag_s"):
+        assert key in m
+    assert m["controller"] == "leso" and m["payload_kg"] == 5.1 and (out / "theta1.png").exists()
+    bad = run("--controller", "gob", "--payload", "nan", "--out", str(tmp_path / "bad"))
+    assert bad.returncode == 2
+    assert bad.stderr == "cartpush control: error: --payload must be between 0 and 100 kg, got nan\n"
+    assert not (tmp_path / "bad").exists()
