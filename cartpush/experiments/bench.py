@@ -48,6 +48,9 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
     rows, runs_by_ref = tracking_table(solver, progress("tracking: 4 planners x 5 references") if progress else None)
     out.mkdir(parents=True, exist_ok=True)
     grid = plot_tracking_grid(runs_by_ref, out / "tracking.png")
+    from cartpush.experiments.control_bench import control_experiments
+
+    control = control_experiments(out, progress("control: MuJoCo experiments") if progress else None)
     lf_rows = [r for r in rows if r["planner"] == "lf-mpc"]
     lf_ok = all(r["ok"] and r["cusps"] == 0 and not r["diverged"] for r in lf_rows)
     columns = ["planner", "reference", "ok", "mean_error", "max_error", "final_error", "cusps", "diverged",
@@ -69,8 +72,37 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "",
         f"![tracking]({grid.name})",
         "",
+        "## Adaptive control (MuJoCo): θ1 tracking while the arms turn the cart in place",
+        "",
+        "A steep 0.3 rad step of the cart's yaw at 1 s and back at 6 s, base still; controller at 3 kHz, "
+        "MIT impedance commands at 120 Hz with the joint PD executed in the motors.",
+        "",
+        _markdown_table(control["payloads"], ["controller", "payload_kg", "ok", "rmse_rad", "max_error_rad", "lag_s"]),
+        "",
+        "![control](control_payloads.png)",
+        "",
+        "### One arm switched off (the right arm pushes alone)",
+        "",
+        _markdown_table(control["single_arm"], ["controller", "payload_kg", "arm", "ok", "rmse_rad"]),
+        "",
+        "### Impact and regulation",
+        "",
+        _markdown_table(control["impact"], ["controller", "payload_kg", "impact_n", "ok", "recovery_s",
+                                            "max_error_after_impact_rad"]),
+        "",
+        _markdown_table(control["regulation"], ["controller", "ok", "rmse_rad", "max_error_rad"]),
+        "",
+        "![impact and regulation](control_impact_regulation.png)",
+        "",
     ]
     (out / "report.md").write_text("\n".join(report))
-    metrics = {"ok": lf_ok, "solver": solver, "tracking": rows, "figures": [grid.name], "report": "report.md"}
+    metrics = {
+        "ok": lf_ok and control["ok"],
+        "solver": solver,
+        "tracking": rows,
+        "control": {k: v for k, v in control.items() if k != "figures"},
+        "figures": [grid.name] + control["figures"],
+        "report": "report.md",
+    }
     write_metrics(out, metrics)
     return metrics

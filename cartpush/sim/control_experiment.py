@@ -40,6 +40,15 @@ def yaw_reference(t: float) -> float:
     return YAW_STEP if STEP_AT_S <= t < STEP_BACK_S else 0.0
 
 
+def regulation_reference(t: float) -> float:
+    """The regulation task: the cart's yaw between +0.3 and -0.3 rad every 2 s."""
+    return YAW_STEP if int(t // 2.0) % 2 == 0 else -YAW_STEP
+
+
+REGULATION_S = 16.0
+PAYLOAD_ON_S, PAYLOAD_OFF_S = 4.0, 10.0  # the 22.2 kg load is put on, then taken off
+
+
 @dataclass
 class ControlRun:
     controller: str
@@ -52,6 +61,18 @@ class ControlRun:
     can_updates: int = 0
     tau_ff: np.ndarray | None = None  # (n, 6) feed-forward torque the motors held at each step
     hold_every: int = 1
+
+    def impact_recovery_s(self, tol: float = 0.02) -> float:
+        """Time from the impact until theta1 is back within tol of the reference for good
+        (until the reference steps back)."""
+        window = (self.t >= IMPACT_AT_S) & (self.t < STEP_BACK_S)
+        err = np.abs(self.theta1 - self.theta1_ref)[window]
+        outside = np.flatnonzero(err > tol)
+        if outside.size == 0:
+            return 0.0
+        if outside[-1] == err.size - 1:
+            return float("inf")
+        return float(self.t[window][outside[-1] + 1] - IMPACT_AT_S)
 
     def metrics(self) -> dict:
         err = self.theta1 - self.theta1_ref
@@ -78,9 +99,15 @@ def run_control(
     impact_n: float = 0.0,
     can_hz: float = CAN_HZ,
     duration_s: float = DURATION_S,
+    reference=yaw_reference,
+    payload_schedule=None,
 ) -> ControlRun:
+    """One run. `reference` maps time to the cart's yaw; `payload_schedule` maps time to the
+    payload mass (kg), for a load put on and taken off during the run."""
     if arm_failure not in (None, "left", "right"):
         raise ValueError("arm_failure must be 'left' or 'right'")
+    if payload_schedule is not None:
+        payload_kg = max(payload_kg, 1e-3)  # the payload body must exist to change its mass
     sim = CartPushSim(Scenario(payload_kg=payload_kg))
     model, data = sim.model, sim.data
     model.opt.timestep = 1.0 / CONTROL_HZ
@@ -100,6 +127,9 @@ def run_control(
     q = data.qpos[sim.arm_qpos].copy()
     dq = data.qvel[sim.arm_dof].copy()
     ctrl.reset(q, dq)
+    if payload_schedule is not None:
+        payload = model.body("payload").id
+        unit_inertia = model.body_inertia[payload] / model.body_mass[payload]
     steps = int(duration_s * CONTROL_HZ)
     t_log, th, th_ref = np.zeros(steps), np.zeros(steps), np.zeros(steps)
     ff_log = np.zeros((steps, 6))
@@ -109,7 +139,11 @@ def run_control(
         t = k / CONTROL_HZ
         q = data.qpos[sim.arm_qpos]
         dq = data.qvel[sim.arm_dof]
-        z_ref = z_for_cart_yaw(yaw_reference(t))
+        z_ref = z_for_cart_yaw(reference(t))
+        if payload_schedule is not None:
+            mass = max(payload_schedule(t), 1e-3)
+            model.body_mass[payload] = mass
+            model.body_inertia[payload] = unit_inertia * mass
         ctrl.step(q, dq, z_ref, CENTRED_PSI[3], 1.0 / CONTROL_HZ)
         if k % hold_every == 0:  # a CAN cycle: the motors get a new impedance command
             imp = ctrl.impedance
@@ -130,3 +164,15 @@ def run_control(
             t_log, th, th_ref, ff_log = t_log[: k + 1], th[: k + 1], th_ref[: k + 1], ff_log[: k + 1]
             break
     return ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, updates, ff_log, hold_every)
+
+
+def run_regulation(controller: str) -> ControlRun:
+    """The regulation experiment: +/-0.3 rad of cart yaw, 22.2 kg put on at 4 s, off at 10 s."""
+    run = run_control(
+        controller,
+        duration_s=REGULATION_S,
+        reference=regulation_reference,
+        payload_schedule=lambda t: 22.2 if PAYLOAD_ON_S <= t < PAYLOAD_OFF_S else 0.0,
+    )
+    run.payload_kg = 22.2
+    return run
