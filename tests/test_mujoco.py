@@ -64,3 +64,30 @@ def test_cart_does_not_slide_sideways_under_a_moderate_push():
         mujoco.mj_step(s.model, s.data)
         worst = max(worst, _cart_axle_lateral_speed(s))
     assert worst < 0.01  # its fixed wheels hold: below 1 cm/s sideways at the axle
+
+
+def _cart_yaw_inertia(sim) -> float:
+    """Composite inertia of the cart's subtree about the vertical axis through its axle centre."""
+    m, d = sim.model, sim.data
+    root = m.body("cart_cart_link").id
+    centre = d.xpos[root]
+    total = 0.0
+    for b in range(m.nbody):
+        k = b
+        while k not in (0, root):
+            k = m.body_parentid[k]
+        if k != root:
+            continue
+        rot = d.ximat[b].reshape(3, 3)
+        izz = (rot @ np.diag(m.body_inertia[b]) @ rot.T)[2, 2]
+        r = d.xipos[b][:2] - centre[:2]
+        total += izz + m.body_mass[b] * float(r @ r)
+    return total
+
+
+def test_payload_changes_the_cart_yaw_inertia_as_expected():
+    empty, loaded = CartPushSim(), CartPushSim(Scenario(payload_kg=22.2))
+    dx, dy, _ = Scenario().payload_offset
+    box_izz = 22.2 * (0.3**2 + 0.3**2) / 12  # the 0.3 x 0.3 m payload box
+    expected = box_izz + 22.2 * (dx**2 + dy**2)
+    assert _cart_yaw_inertia(loaded) - _cart_yaw_inertia(empty) == pytest.approx(expected, rel=1e-6)

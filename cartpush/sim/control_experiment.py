@@ -9,6 +9,7 @@ rate. The reference and the error are in theta1, as the paper's figure.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import mujoco
@@ -61,6 +62,7 @@ class ControlRun:
     can_updates: int = 0
     tau_ff: np.ndarray | None = None  # (n, 6) feed-forward torque the motors held at each step
     hold_every: int = 1
+    wall_s: float = 0.0  # wall-clock time of the run
 
     def impact_recovery_s(self, tol: float = 0.02) -> float:
         """Time from the impact until theta1 is back within tol of the reference for good
@@ -89,6 +91,7 @@ class ControlRun:
             "lag_s": float(self.t[reach[0]] - STEP_AT_S) if reach.size else float("inf"),
             "diverged": self.diverged,
             "can_updates": self.can_updates,
+            "real_time_factor": float(self.t[-1] / self.wall_s) if self.wall_s > 0 else None,
         }
 
 
@@ -135,6 +138,7 @@ def run_control(
     ff_log = np.zeros((steps, 6))
     mit = None
     diverged, warnings, updates = False, [], 0
+    wall0 = time.perf_counter()
     for k in range(steps):
         t = k / CONTROL_HZ
         q = data.qpos[sim.arm_qpos]
@@ -163,7 +167,8 @@ def run_control(
             warnings.append(f"simulation diverged at t = {t:.3f} s (mjWARN_BADQACC {bad})")
             t_log, th, th_ref, ff_log = t_log[: k + 1], th[: k + 1], th_ref[: k + 1], ff_log[: k + 1]
             break
-    return ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, updates, ff_log, hold_every)
+    return ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, updates, ff_log, hold_every,
+                      time.perf_counter() - wall0)
 
 
 def run_regulation(controller: str) -> ControlRun:
