@@ -87,22 +87,36 @@ def _check_fallback_then_stop(results, planner):
     assert not planner._warm  # the next solve starts cold
 
 
-def test_nan_solution_is_never_executed(lf):
-    real = lf.solver
+class _NanSolver:
+    """Wraps a solver: reports success, returns NaN."""
 
-    def nan_solver(**kw):
-        out = real(**kw)
+    def __init__(self, real):
+        self.real = real
+
+    def __call__(self, **kw):
+        out = self.real(**kw)
         out["x"] = out["x"] * np.nan
         return out
 
-    class Fake:
-        def __call__(self, **kw):
-            return nan_solver(**kw)
+    def stats(self):
+        return self.real.stats()
 
-        def stats(self):
-            return real.stats()
 
-    results = _fail_with(lf, lambda p: _patch(p, "solver", Fake()))
+class _patch_both:
+    def __init__(self, planner):
+        self.planner = planner
+
+    def __enter__(self):
+        self.old = (self.planner.warm_solver, self.planner.cold_solver)
+        self.planner.warm_solver = _NanSolver(self.old[0])
+        self.planner.cold_solver = _NanSolver(self.old[1])
+
+    def __exit__(self, *exc):
+        self.planner.warm_solver, self.planner.cold_solver = self.old
+
+
+def test_nan_solution_is_never_executed(lf):
+    results = _fail_with(lf, _patch_both)
     _check_fallback_then_stop(results, lf)
 
 

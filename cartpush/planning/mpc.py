@@ -56,7 +56,9 @@ class MpcPlanner:
         self.model: ReducedModel = make_model(PLANNERS[planner])
         self.config = config
         self.ocp = build_ocp(self.model, config)
-        self.solver = make_solver(self.ocp, solver, max_iter=max_iter)
+        self.cold_solver = make_solver(self.ocp, solver, max_iter=max_iter)
+        self.warm_solver = make_solver(self.ocp, solver, max_iter=max_iter, warm=True)
+        self.solver = self.cold_solver  # the one used last
         self.max_fallback = max_fallback
         self.deadline_ms = deadline_ms
         self.failures = 0
@@ -77,7 +79,9 @@ class MpcPlanner:
         d += wrap(d[0]) - d[0]
         ref[:, 2] = x[2] + d
         p = self.ocp.parameters(x, ref, cart_points, base_points)
+        warm = self._warm and self._plan is not None and len(self._plan[1]) == self.config.horizon
         w0 = self._initial_guess(x)
+        self.solver = self.warm_solver if warm else self.cold_solver
         t0 = time.perf_counter()
         lbw, ubw, lbg, ubg = self.ocp.bounds_from(x, RECOVERY_PER_STAGE)
         sol = self.solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)

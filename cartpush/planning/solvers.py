@@ -31,16 +31,21 @@ def cache_dir() -> Path:
     return Path(os.environ.get("CARTPUSH_CACHE", Path.home() / ".cache" / "cartpush"))
 
 
-def _fatrop_options(ocp: Ocp, max_iter: int) -> dict:
-    return {
+def _fatrop_options(ocp: Ocp, max_iter: int, warm: bool = False) -> dict:
+    opts = {
         "structure_detection": "auto",
         "equality": ocp.equality,
         "fatrop.print_level": 0,
         "fatrop.max_iter": max_iter,
-        "fatrop.tol": 1e-6,  # plenty for a receding horizon; 1e-8 makes FATROP stall at the noise floor
+        "fatrop.tol": 1e-5,  # plenty for a receding horizon; 1e-8 makes FATROP stall at the noise floor
         "print_time": False,
         "error_on_fail": False,
     }
+    if warm:
+        # From the shifted previous solution the iterate is nearly optimal: start the barrier
+        # low and do not push it away from its bounds (interior-point warm start).
+        opts.update({"fatrop.mu_init": 1e-6, "fatrop.bound_push": 1e-8, "fatrop.bound_frac": 1e-8})
+    return opts
 
 
 def compiled_library(ocp: Ocp, tag: str) -> Path:
@@ -65,7 +70,9 @@ def compiled_library(ocp: Ocp, tag: str) -> Path:
     return target
 
 
-def make_solver(ocp: Ocp, name: str = DEFAULT_SOLVER, max_iter: int = 100) -> ca.Function:
+def make_solver(ocp: Ocp, name: str = DEFAULT_SOLVER, max_iter: int = 100, warm: bool = False) -> ca.Function:
+    """The solver `name` for `ocp`; `warm` gives FATROP's warm-start settings (used when the
+    initial guess is the shifted previous solution; IPOPT, the paper's, is the same either way)."""
     if name == "ipopt":
         opts = {
             "ipopt.print_level": 0,
@@ -77,5 +84,5 @@ def make_solver(ocp: Ocp, name: str = DEFAULT_SOLVER, max_iter: int = 100) -> ca
         return ca.nlpsol("mpc_ipopt", "ipopt", ocp.nlp, opts)
     if name == "fatrop":
         tag = f"cartpush_{ocp.model.name}_N{ocp.config.horizon}_obs{ocp.config.n_obs}"
-        return ca.nlpsol("mpc_fatrop", "fatrop", str(compiled_library(ocp, tag)), _fatrop_options(ocp, max_iter))
+        return ca.nlpsol("mpc_fatrop", "fatrop", str(compiled_library(ocp, tag)), _fatrop_options(ocp, max_iter, warm))
     raise ValueError(f"unknown solver '{name}' (choose from {', '.join(SOLVER_NAMES)})")
