@@ -59,13 +59,14 @@ def compiled_library(ocp: Ocp, tag: str) -> Path:
         finally:
             os.chdir(cwd)
         source = Path(tmp) / f"{tag}.c"
-        digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+        flags = os.environ.get("CARTPUSH_CFLAGS", "-O2").split()
+        digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()[:16]
         target = cache_dir() / f"{tag}_{digest}.so"
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
             cc = os.environ.get("CC", "cc")
             partial = Path(tmp) / "out.so"
-            subprocess.run([cc, "-O2", "-fPIC", "-shared", str(source), "-o", str(partial)], check=True)
+            subprocess.run([cc, *flags, "-fPIC", "-shared", str(source), "-o", str(partial)], check=True)
             shutil.move(str(partial), target)  # atomic within a filesystem: no half-written cache
     return target
 
