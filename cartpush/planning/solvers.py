@@ -5,8 +5,10 @@
 - ``fatrop``: the default: FATROP, which exploits the stage structure of the OCP
   (Riccati-based linear algebra, the same filter interior-point method), on the NLP's
   functions generated as C and compiled once. The compiled library is cached under
-  ``$CARTPUSH_CACHE`` (default ``~/.cache/cartpush``) by a hash of its source, so a second
-  run does not recompile.
+  ``$CARTPUSH_CACHE`` (default ``~/.cache/cartpush``) by a hash of its source and the
+  compiler flags (``$CARTPUSH_CFLAGS``, default ``-O2``), so a second run does not recompile.
+  Warm solves (from the shifted previous solution) start the barrier low and keep the iterate
+  where it is; cold solves use FATROP's defaults.
 """
 
 from __future__ import annotations
