@@ -162,10 +162,18 @@ void gripper_poses(const DualArmModel& model, DualArmData& data, const Vector6d&
 
 void gripper_jacobians(const DualArmModel& model, DualArmData& data, const Vector6d& q, Eigen::Matrix3d& j_left,
                        Eigen::Matrix3d& j_right) {
+  Pose2 left, right;
+  gripper_poses_and_jacobians(model, data, q, left, right, j_left, j_right);
+}
+
+void gripper_poses_and_jacobians(const DualArmModel& model, DualArmData& data, const Vector6d& q, Pose2& left,
+                                 Pose2& right, Eigen::Matrix3d& j_left, Eigen::Matrix3d& j_right) {
   const auto& pm = model.pinocchio_model();
   load_q(model, data, q);
-  pinocchio::computeJointJacobians(pm, data.data, data.q);
-  pinocchio::updateFramePlacement(pm, data.data, model.base_frame());
+  pinocchio::computeJointJacobians(pm, data.data, data.q);  // runs the forward kinematics too
+  const pinocchio::SE3& o_m_b = pinocchio::updateFramePlacement(pm, data.data, model.base_frame());
+  left = planar_in(o_m_b, pinocchio::updateFramePlacement(pm, data.data, model.gripper_frame(Side::kLeft)));
+  right = planar_in(o_m_b, pinocchio::updateFramePlacement(pm, data.data, model.gripper_frame(Side::kRight)));
   planar_jacobian(model, data, Side::kLeft, j_left);
   planar_jacobian(model, data, Side::kRight, j_right);
 }

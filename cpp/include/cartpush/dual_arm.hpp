@@ -66,6 +66,10 @@ void gripper_poses(const DualArmModel& model, DualArmData& data, const Vector6d&
 void gripper_jacobians(const DualArmModel& model, DualArmData& data, const Vector6d& q, Eigen::Matrix3d& j_left,
                        Eigen::Matrix3d& j_right);
 
+// Both at once, with one pass of forward kinematics (the controller's hot path).
+void gripper_poses_and_jacobians(const DualArmModel& model, DualArmData& data, const Vector6d& q, Pose2& left,
+                                 Pose2& right, Eigen::Matrix3d& j_left, Eigen::Matrix3d& j_right);
+
 // Psi_s: q -> psi. Reports a q outside the joint limits instead of mapping it.
 KinematicsResult q_to_psi(const DualArmModel& model, DualArmData& data, const Vector6d& q, Psi& psi);
 

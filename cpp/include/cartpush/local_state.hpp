@@ -20,9 +20,11 @@ struct LocalState {
 // grasp holds; a passive failed arm still measures).
 inline void compute_local_state(const DualArmModel& model, DualArmData& data, const Vector6d& q,
                                 const Vector6d& dq, LocalState& s) {
-  s.valid = q_to_psi(model, data, q, s.psi).ok();
+  s.valid = model.arm(Side::kLeft).check_limits(q.head<3>()).ok() && model.arm(Side::kRight).check_limits(q.tail<3>()).ok();
   if (!s.valid) return;
-  gripper_jacobians(model, data, q, s.j_left, s.j_right);
+  Pose2 left, right;  // one forward-kinematics pass for the poses and the Jacobians
+  gripper_poses_and_jacobians(model, data, q, left, right, s.j_left, s.j_right);
+  s.psi = psi_from_grippers(left, right);
   s.jv_left = virtual_jacobian(s.psi, Side::kLeft);
   s.jv_right = virtual_jacobian(s.psi, Side::kRight);
   const Eigen::Vector3d dz_l = s.jv_left.partialPivLu().solve(s.j_left * dq.head<3>());

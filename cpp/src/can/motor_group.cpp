@@ -1,5 +1,6 @@
 #include "cartpush/can/motor_group.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <set>
@@ -40,6 +41,7 @@ MotorGroup::MotorGroup(CanBus& bus, GroupConfig config) : bus_(bus), config_(std
   states_.resize(config_.motors.size());
   commands_.resize(config_.motors.size());
   frames_.resize(config_.motors.size());
+  got_.resize(config_.motors.size());
 }
 
 bool MotorGroup::configure() {
@@ -63,7 +65,8 @@ void MotorGroup::fail(const std::string& why) {
 
 bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleReport& report) {
   bus_.drain();  // late replies of an earlier cycle must not be taken for this one's
-  std::vector<bool> got(frames.size(), false);
+  std::fill(got_.begin(), got_.end(), 0);
+  auto& got = got_;
   for (const can_frame& f : frames) report.sent += bus_.send(f) ? 1 : 0;
   if (after_send_) after_send_();
   const auto t_end = std::chrono::steady_clock::now() + std::chrono::microseconds(config_.reply_timeout_us);

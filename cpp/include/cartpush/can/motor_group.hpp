@@ -108,6 +108,7 @@ class MotorGroup {
   std::vector<MotorState> states_;
   std::vector<MitCommand> commands_;
   std::vector<can_frame> frames_;
+  std::vector<char> got_;  // per motor: a reply seen this cycle (preallocated: no allocation per cycle)
   double command_time_s_ = -1.0;
   bool watchdog_ = false, estop_ = false;
   double stop_since_s_ = 0.0;
