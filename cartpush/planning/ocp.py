@@ -44,6 +44,7 @@ class Ocp:
     ubg: np.ndarray
     equality: list[bool]
     heading_rows: np.ndarray  # row of theta1 + theta2 in g for stages 0..N (empty if none)
+    nlp_gn: dict | None = None  # the same NLP, its CBF rows' second derivatives left out of the Hessian
 
     def state_slice(self, k: int) -> slice:
         nx, nu = self.model.nx, self.model.nu
@@ -162,11 +163,10 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
         path_lo += [-V_MAX, -W_BASE_MAX]
         path_hi += [V_MAX, W_BASE_MAX]
         stage_cost += config.r_input * ca.sumsqr(base_vel)
-    path.append(cbf(x, u, pc, pb))
-    path_lo += [0.0] * (2 * config.n_obs)
+    path_lo += [0.0] * (2 * config.n_obs)  # the CBF rows close every stage's path block
     path_hi += [np.inf] * (2 * config.n_obs)
     L = ca.Function("stage_cost", [x, u, xref], [stage_cost])
-    P = ca.Function("stage_path", [x, u, pc, pb], [ca.vertcat(*path)])
+    P = ca.Function("stage_path", [x, u], [ca.vertcat(*path) if path else ca.SX(0, 1)])
     terminal = ca.Function("terminal_cost", [x, xref], [ca.mtimes([err.T, q, err])])
     arm_ineq = model.arm_inequality
 
@@ -180,13 +180,14 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     xs = [ca.MX.sym(f"x{k}", nx) for k in range(n + 1)]
     us = [ca.MX.sym(f"u{k}", nu) for k in range(n)]
     w, lbw, ubw = [], [], []
-    gs, lbg, ubg, eq = [], [], [], []
+    gs, gs_gn, lbg, ubg, eq = [], [], [], [], []
     x_lo, x_hi = model.x_bounds()
 
     heading_rows = []
 
-    def add(expr, lo, hi):
+    def add(expr, lo, hi, expr_gn=None):
         gs.append(expr)
+        gs_gn.append(expr if expr_gn is None else expr_gn)
         lbg.extend(lo)
         ubg.extend(hi)
         eq.extend([a == b for a, b in zip(lo, hi)])
@@ -205,7 +206,9 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
             add(xs[0] - x_init, [0.0] * nx, [0.0] * nx)
         if model.arm_inequality.size1_out(0):
             heading_rows.append(len(lbg))  # stage k's path block starts with theta1 + theta2
-        add(P(xs[k], us[k], pc_m, pb_m), path_lo, path_hi)
+        h = cbf(xs[k], us[k], pc_m, pb_m)
+        # the fast variant drops the CBF rows' curvature from the Lagrangian Hessian
+        add(ca.vertcat(P(xs[k], us[k]), h), path_lo, path_hi, ca.vertcat(P(xs[k], us[k]), ca.no_hess(h)))
     w.append(xs[n])
     lbw += list(x_lo)
     ubw += list(x_hi)
@@ -220,4 +223,6 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
         "f": cost,
         "g": ca.vertcat(*gs),
     }
-    return Ocp(model, config, nlp, np.array(lbw), np.array(ubw), np.array(lbg), np.array(ubg), eq, np.array(heading_rows, dtype=int))
+    nlp_gn = dict(nlp, g=ca.vertcat(*gs_gn))
+    return Ocp(model, config, nlp, np.array(lbw), np.array(ubw), np.array(lbg), np.array(ubg), eq,
+               np.array(heading_rows, dtype=int), nlp_gn)

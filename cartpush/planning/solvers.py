@@ -8,7 +8,9 @@
   ``$CARTPUSH_CACHE`` (default ``~/.cache/cartpush``) by a hash of its source and the
   compiler flags (``$CARTPUSH_CFLAGS``, default ``-O2``), so a second run does not recompile.
   Warm solves (from the shifted previous solution) start the barrier low and keep the iterate
-  where it is; cold solves use FATROP's defaults.
+  where it is; cold solves use FATROP's defaults. Its Lagrangian Hessian leaves out the CBF
+  rows' curvature (``no_hess``: a Gauss-Newton-like Hessian; the solution is the same KKT point,
+  the Hessian four times cheaper).
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ def _fatrop_options(ocp: Ocp, max_iter: int, warm: bool = False) -> dict:
 
 def compiled_library(ocp: Ocp, tag: str) -> Path:
     """The NLP's functions as a shared library, generated and compiled on first use."""
-    solver = ca.nlpsol(f"{tag}_gen", "fatrop", ocp.nlp, _fatrop_options(ocp, 1))
+    solver = ca.nlpsol(f"{tag}_gen", "fatrop", ocp.nlp_gn, _fatrop_options(ocp, 1))
     with tempfile.TemporaryDirectory() as tmp:
         cwd = os.getcwd()
         os.chdir(tmp)
