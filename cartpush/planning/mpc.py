@@ -28,6 +28,7 @@ PLANNERS = {
 
 
 RECOVERY_PER_STAGE = 0.05  # rad per stage back into the arm bounds from outside them
+COLD_START_SPEED = 0.1  # m/s in the initial guess of a cold solve
 
 
 @dataclass
@@ -123,4 +124,7 @@ class MpcPlanner:
         else:
             xs = np.tile(x, (n + 1, 1))
             us = np.zeros((n, self.model.nu))
+            # a little forward speed: with v = 0 a car-like model (TT) cannot feel its steering,
+            # and the problem is degenerate at the guess (the first input is a speed in every model)
+            us[:, 0] = COLD_START_SPEED
         return self.ocp.pack(xs, us)
