@@ -1,0 +1,222 @@
+"""Hybrid A* on the truck-trailer model, the paper's global planner.
+
+The search state is the cart pose and the hitch angle theta1 (theta2 = 0: the TT model);
+primitives drive the cart forward or backward along arcs of a few virtual steering angles,
+integrating the hitch as ``models.truck_trailer`` does. The steering set stops at the largest
+angle with a steady hitch inside the jackknife limit (0.2 rad: the base's short hitch,
+r_F = 0.1 m, swings fast). A node is kept only if both bodies (the cart's capsule and the
+base's) are clear of the inflated map and |theta1| stays within its limit. The heuristic is
+the larger of the straight-line distance and an obstacle-aware 2D Dijkstra distance to the
+goal; every few expansions a goal shot (a closed-loop steering rollout toward the goal pose,
+checked like a primitive) stands in for the Reeds-Shepp analytic expansion. An expansion
+limit ends the search with NoPathError("no path ...").
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from cartpush.navigation.maps import Costmap
+from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart, wrap
+from cartpush.planning.models import THETA1_MAX
+from cartpush.planning.references import Reference
+
+STEP = 0.02  # m of cart travel per integration step (the hitch is stiff: r_F / |v| is short)
+PRIMITIVE = 0.4  # m per primitive
+ALPHAS = (-0.2, -0.1, 0.0, 0.1, 0.2)  # rad of virtual steering
+XY_RES, TH_RES, HITCH_RES = 0.15, math.radians(10), 0.15
+REVERSE_COST = 2.0
+GEAR_CHANGE_COST = 0.5
+STEER_COST = 0.2
+SHOT_EVERY = 20
+MIN_TURN_RADIUS = GEOMETRY.l1 / math.tan(ALPHAS[-1])  # of the cart at full virtual steering
+
+
+class NoPathError(RuntimeError):
+    """The search ended without a path."""
+
+
+def tt_derivative(state, v, alpha, geom: ChainGeometry = GEOMETRY) -> np.ndarray:
+    """d/dt of (x_c, y_c, theta_c, theta1) for cart speed v and steering alpha (the TT model);
+    state (..., 4) with v and alpha broadcasting against its leading axes."""
+    state = np.asarray(state, dtype=float)
+    thc, th1 = state[..., 2], state[..., 3]
+    w_c = v * np.tan(alpha) / geom.l1
+    hitch = geom.l1 + geom.radius
+    w0 = (v * np.sin(th1) - hitch * w_c * np.cos(th1)) / geom.r_f
+    return np.stack([v * np.cos(thc), v * np.sin(thc), w_c, w_c - w0], axis=-1)
+
+
+def tt_step(state, direction, alpha, ds: float, geom: ChainGeometry = GEOMETRY) -> np.ndarray:
+    """RK4 over cart travel ds in `direction` (+1 forward, -1 backward), unit speed; works on
+    one state or on a batch (n, 4) with per-row direction and alpha."""
+    v = np.asarray(direction, dtype=float)
+    s = np.asarray(state, dtype=float)
+    k1 = tt_derivative(s, v, alpha, geom)
+    k2 = tt_derivative(s + ds / 2 * k1, v, alpha, geom)
+    k3 = tt_derivative(s + ds / 2 * k2, v, alpha, geom)
+    k4 = tt_derivative(s + ds * k3, v, alpha, geom)
+    out = s + ds / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    out[..., 2] = wrap(out[..., 2])
+    return out
+
+
+def footprints_clear(costmap: Costmap, states, geom: ChainGeometry = GEOMETRY, margin: float = 0.0) -> bool:
+    """Both capsules (the cart's at C, the base's at its axle) clear of the map's obstacles,
+    for every state in `states` (n, 4), checked in one vectorised look-up."""
+    st = np.atleast_2d(np.asarray(states, dtype=float))
+    x, y, thc, th1 = st.T
+    phi = thc  # theta2 = 0: link 1 along the cart
+    th0 = phi - th1
+    bx = x - geom.l1 * np.cos(thc) - geom.radius * np.cos(phi) - geom.r_f * np.cos(th0)
+    by = y - geom.l1 * np.sin(thc) - geom.radius * np.sin(phi) - geom.r_f * np.sin(th0)
+    s = np.linspace(-geom.cap_half_length, geom.cap_half_length, 5)
+    px = np.concatenate([(x[:, None] + s * np.cos(thc)[:, None]).ravel(), (bx[:, None] + s * np.cos(th0)[:, None]).ravel()])
+    py = np.concatenate([(y[:, None] + s * np.sin(thc)[:, None]).ravel(), (by[:, None] + s * np.sin(th0)[:, None]).ravel()])
+    return bool(np.all(costmap.clearance(px, py) > geom.cap_radius + margin))
+
+
+def footprint_clear(costmap: Costmap, state, geom: ChainGeometry = GEOMETRY, margin: float = 0.0) -> bool:
+    """Both capsules of one state clear of the map's obstacles."""
+    return footprints_clear(costmap, [state], geom, margin)
+
+
+def _dijkstra(costmap: Costmap, goal_xy) -> np.ndarray:
+    """Obstacle-aware distance (m) from every cell to the goal's cell, 8-connected."""
+    blocked = costmap.distance <= GEOMETRY.cap_radius
+    rows, cols = blocked.shape
+    dist = np.full(blocked.shape, np.inf)
+    r0, c0 = (int(v) for v in costmap.map.world_to_cell(*goal_xy))
+    if not (0 <= r0 < rows and 0 <= c0 < cols):
+        return dist
+    dist[r0, c0] = 0.0
+    heap = [(0.0, r0, c0)]
+    res = costmap.map.resolution
+    moves = [(dr, dc, res * math.hypot(dr, dc)) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+    while heap:
+        d, r, c = heapq.heappop(heap)
+        if d > dist[r, c]:
+            continue
+        for dr, dc, w in moves:
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < rows and 0 <= cc < cols and not blocked[rr, cc] and d + w < dist[rr, cc]:
+                dist[rr, cc] = d + w
+                heapq.heappush(heap, (d + w, rr, cc))
+    return dist
+
+
+def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0.25, 0.25)) -> list[np.ndarray]:
+    """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
+    at the start. Raises ValueError for a start or goal in collision, NoPathError otherwise."""
+    start = np.array([*start, 0.0], dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    if not footprint_clear(costmap, start):
+        raise ValueError("start pose is in collision")
+    if not footprint_clear(costmap, np.array([*goal, 0.0])):
+        raise ValueError("goal pose is in collision")
+    h2d = _dijkstra(costmap, goal[:2])
+
+    def heuristic(s):
+        r, c = (int(v) for v in costmap.map.world_to_cell(s[0], s[1]))
+        inside = 0 <= r < h2d.shape[0] and 0 <= c < h2d.shape[1]
+        # obstacle-aware distance, plus the arc the heading still has to turn through
+        turn = MIN_TURN_RADIUS * abs(wrap(goal[2] - s[2]))
+        return max(math.hypot(s[0] - goal[0], s[1] - goal[1]), h2d[r, c] if inside else math.inf) + 0.5 * turn
+
+    def key(s):
+        return (round(s[0] / XY_RES), round(s[1] / XY_RES), round(wrap(s[2]) / TH_RES), round(s[3] / HITCH_RES))
+
+    def at_goal(s):
+        return math.hypot(s[0] - goal[0], s[1] - goal[1]) < goal_tol[0] and abs(wrap(s[2] - goal[2])) < goal_tol[1]
+
+    motions = [(d, a) for d in (1, -1) for a in ALPHAS]
+    dirs = np.array([d for d, _ in motions], dtype=float)
+    alps = np.array([a for _, a in motions])
+
+    def expand(s):
+        """Every primitive from s at once: (direction, alpha, states) of the admissible ones."""
+        states = np.tile(s, (len(motions), 1))
+        traj = [states]
+        for _ in range(int(round(PRIMITIVE / STEP))):
+            states = tt_step(states, dirs, alps, STEP)
+            traj.append(states)
+        traj = np.stack(traj, axis=1)  # (motions, steps + 1, 4)
+        out = []
+        for m, (d, a) in enumerate(motions):
+            seg = traj[m]
+            if np.any(np.abs(seg[:, 3]) > THETA1_MAX):  # jackknife
+                continue
+            # both bodies every 4 cm of cart travel (the map's cells are coarser), one look-up
+            if footprints_clear(costmap, seg[2::2]):
+                out.append((d, a, list(seg)))
+        return out
+
+    def shot(s):
+        """Pure pursuit of a point behind the goal along its heading, forward only; the
+        footprints are checked once, at the end, in one look-up."""
+        path = [s]
+        ds = 2.5 * STEP
+        for _ in range(int(8.0 / ds)):
+            d_goal = math.hypot(goal[0] - s[0], goal[1] - s[1])
+            look = goal[:2] - min(0.8, d_goal) * np.array([math.cos(goal[2]), math.sin(goal[2])])
+            if d_goal < 0.5:
+                look = goal[:2]
+            ang = wrap(math.atan2(look[1] - s[1], look[0] - s[0]) - s[2])
+            if abs(ang) > math.pi / 2:
+                return None
+            dist = max(math.hypot(look[0] - s[0], look[1] - s[1]), 0.05)
+            alpha = float(np.clip(math.atan(2 * GEOMETRY.l1 * math.sin(ang) / dist), ALPHAS[0], ALPHAS[-1]))
+            s = tt_step(s, 1, alpha, ds)
+            if abs(s[3]) > THETA1_MAX:
+                return None
+            path.append(s)
+            if at_goal(s):
+                return path if footprints_clear(costmap, np.array(path[1:])) else None
+        return None
+
+    nodes = [(0.0, tuple(start), -1, 1)]  # (g, state, parent, direction)
+    segments = {0: [start]}
+    heap = [(heuristic(start), 0)]
+    closed = set()
+    expansions = 0
+    while heap and expansions < max_expansions:
+        _, i = heapq.heappop(heap)
+        g, state, _, direction_in = nodes[i]
+        s = np.array(state)
+        k = key(s)
+        if k in closed:
+            continue
+        closed.add(k)
+        expansions += 1
+        tail = [] if at_goal(s) else (shot(s) if expansions % SHOT_EVERY == 1 else None)
+        if tail is not None:
+            path = list(tail[1:])
+            j = i
+            while j >= 0:
+                path = list(segments[j][1:] if nodes[j][2] >= 0 else segments[j]) + path
+                j = nodes[j][2]
+            return path
+        for direction, alpha, seg in expand(s):
+            if key(seg[-1]) in closed:
+                continue
+            g2 = g + PRIMITIVE * (1.0 if direction > 0 else REVERSE_COST) + STEER_COST * abs(alpha)
+            g2 += GEAR_CHANGE_COST if direction != direction_in else 0.0
+            nodes.append((g2, tuple(seg[-1]), i, direction))
+            segments[len(nodes) - 1] = seg
+            heapq.heappush(heap, (g2 + heuristic(seg[-1]), len(nodes) - 1))
+    if heap:
+        raise NoPathError(f"no path found within {max_expansions} expansions")
+    raise NoPathError("no path: every reachable state was searched")
+
+
+def to_reference(path: list[np.ndarray], spacing: float = 0.25, speed: float = 0.3) -> Reference:
+    """The path sampled sparsely into timed waypoints of the cart pose (direction changes kept)."""
+    pts = np.array([p[:3] for p in path])
+    seg = np.hypot(*np.diff(pts[:, :2], axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    keep = np.unique(np.append(np.searchsorted(s, np.arange(0.0, s[-1], spacing)), len(s) - 1))
+    t = s[keep] / speed
+    return Reference("hybrid_astar", t - t[0], pts[keep], start=pts[0])
