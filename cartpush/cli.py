@@ -7,6 +7,7 @@ status 2 and one line naming the problem, and writes nothing.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -88,6 +89,46 @@ def cmd_demo(args) -> int:
     return 0 if m["ok"] else 1
 
 
+# ---------------------------------------------------------------------- navigate
+def _pose(text: str, what: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise InputError(f"{what} must be X,Y,THETA (three finite numbers), got '{text}'")
+    return values
+
+
+def cmd_navigate(args) -> int:
+    from cartpush.navigation.hybrid_astar import NoPathError
+    from cartpush.navigation.maps import MapError, load_map
+    from cartpush.navigation.navigate import plot_navigation, run_navigation
+    from cartpush.report.files import write_metrics
+
+    out = _out_dir(args.out)
+    start, goal = _pose(args.start, "--start"), _pose(args.goal, "--goal")
+    if args.pedestrians:
+        raise InputError("--pedestrians is not implemented yet (the crowded-hall scenario is still to come)")
+    try:
+        occupancy = load_map(args.map)
+        metrics, run, path = run_navigation(occupancy, start, goal, args.planner, progress=_progress("navigate"))
+    except MapError as err:
+        raise InputError(str(err)) from None
+    except ValueError as err:  # start or goal in collision
+        raise InputError(str(err)) from None
+    except NoPathError as err:
+        raise InputError(f"goal unreachable: {err}") from None
+    out.mkdir(parents=True, exist_ok=True)
+    metrics["figures"] = [plot_navigation(occupancy, run, path, out).name]
+    write_metrics(out, metrics)
+    print(
+        f"navigate: {'reached' if metrics['reached'] else 'did NOT reach'} the goal, {metrics['collisions']} collisions, "
+        f"min clearance {metrics['min_clearance_m']:.3f} m -> {out / 'metrics.json'}"
+    )
+    return 0 if metrics["ok"] else 1
+
+
 # ---------------------------------------------------------------------- control
 def cmd_control(args) -> int:
     import math
@@ -150,6 +191,16 @@ def build_parser() -> argparse.ArgumentParser:
     track.add_argument("--seed", type=int, default=0)
     track.add_argument("--out", required=True, metavar="DIR")
     track.set_defaults(run=cmd_track)
+
+    nav = sub.add_parser("navigate", help="Hybrid A* + LF-MPC with CBF on a ROS map (kinematic simulation)")
+    nav.add_argument("--map", required=True, metavar="MAP.yaml")
+    nav.add_argument("--start", required=True, metavar="X,Y,TH")
+    nav.add_argument("--goal", required=True, metavar="X,Y,TH")
+    nav.add_argument("--planner", default="lf-mpc", choices=list(PLANNERS))
+    nav.add_argument("--pedestrians", type=int, default=0)
+    nav.add_argument("--seed", type=int, default=0)
+    nav.add_argument("--out", required=True, metavar="DIR")
+    nav.set_defaults(run=cmd_navigate)
 
     control = sub.add_parser("control", help="the theta1 tracking experiment in the MuJoCo simulation")
     control.add_argument("--controller", required=True, choices=["gob", "leso", "pd", "pd+l", "dpd", "mrac"])

@@ -1,0 +1,66 @@
+"""cartpush navigate: end to end on a small map, and every bad input refused with one line."""
+
+import json
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import pytest
+
+
+def write_map(tmp_path, full_wall=False):
+    cells = np.full((40, 70), 254, dtype=np.uint8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 0
+    cells[0 if full_wall else 15 : 40, 35] = 0  # a wall from the bottom, leaving a gap above it
+    (tmp_path / "nav.pgm").write_bytes(b"P5\n70 40\n255\n" + cells.tobytes())
+    y = tmp_path / "nav.yaml"
+    y.write_text("image: nav.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+                 "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    return y
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "cartpush", "navigate", *args], capture_output=True, text=True,
+                          cwd=tempfile.gettempdir())
+
+
+def test_navigates_past_a_wall(tmp_path):
+    out = tmp_path / "out"
+    res = run("--map", str(write_map(tmp_path)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("ok", "reached", "collisions", "min_clearance_m", "duration_s", "path_length_m", "planner_hz_median"):
+        assert key in m
+    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["min_clearance_m"] > 0.05
+    assert (out / "navigation.png").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--start", "0.3,2.0,0", "--goal", "5.2,2.8,0"], "start pose is in collision"),
+        (["--start", "1.8,2.5,0", "--goal", "3.5,1.0,0"], "goal pose is in collision"),
+        (["--start", "1.8,2.5", "--goal", "5.2,2.8,0"], "--start must be X,Y,THETA (three finite numbers), got '1.8,2.5'"),
+        (["--start", "1.8,2.5,0", "--goal", "5,nan,0"], "--goal must be X,Y,THETA (three finite numbers), got '5,nan,0'"),
+        (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--pedestrians", "3"],
+         "--pedestrians is not implemented yet (the crowded-hall scenario is still to come)"),
+    ],
+)
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, message):
+    out = tmp_path / "out"
+    res = run("--map", str(write_map(tmp_path)), *args, "--out", str(out))
+    assert res.returncode == 2
+    assert res.stderr == f"cartpush navigate: error: {message}\n"
+    assert not out.exists()
+
+
+def test_unreachable_goal_and_bad_map(tmp_path):
+    out = tmp_path / "out"
+    res = run("--map", str(write_map(tmp_path, full_wall=True)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
+              "--out", str(out))
+    assert res.returncode == 2 and res.stderr.startswith("cartpush navigate: error: goal unreachable: ")
+    assert not out.exists()
+    res = run("--map", str(tmp_path / "none.yaml"), "--start", "1,1,0", "--goal", "2,2,0", "--out", str(out))
+    assert res.returncode == 2
+    assert res.stderr == f"cartpush navigate: error: map file not found: {tmp_path / 'none.yaml'}\n"
