@@ -108,11 +108,12 @@ def cmd_navigate(args) -> int:
 
     out = _out_dir(args.out)
     start, goal = _pose(args.start, "--start"), _pose(args.goal, "--goal")
-    if args.pedestrians:
-        raise InputError("--pedestrians is not implemented yet (the crowded-hall scenario is still to come)")
+    if args.pedestrians < 0:
+        raise InputError(f"--pedestrians must not be negative, got {args.pedestrians}")
     try:
         occupancy = load_map(args.map)
-        metrics, run, path = run_navigation(occupancy, start, goal, args.planner, progress=_progress("navigate"))
+        metrics, run, path = run_navigation(occupancy, start, goal, args.planner, args.pedestrians, args.seed,
+                                            progress=_progress("navigate"))
     except MapError as err:
         raise InputError(str(err)) from None
     except ValueError as err:  # start or goal in collision

@@ -43,8 +43,8 @@ def test_navigates_past_a_wall(tmp_path):
         (["--start", "1.8,2.5,0", "--goal", "3.5,1.0,0"], "goal pose is in collision"),
         (["--start", "1.8,2.5", "--goal", "5.2,2.8,0"], "--start must be X,Y,THETA (three finite numbers), got '1.8,2.5'"),
         (["--start", "1.8,2.5,0", "--goal", "5,nan,0"], "--goal must be X,Y,THETA (three finite numbers), got '5,nan,0'"),
-        (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--pedestrians", "3"],
-         "--pedestrians is not implemented yet (the crowded-hall scenario is still to come)"),
+        (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--pedestrians", "-1"],
+         "--pedestrians must not be negative, got -1"),
     ],
 )
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, message):
@@ -64,3 +64,29 @@ def test_unreachable_goal_and_bad_map(tmp_path):
     res = run("--map", str(tmp_path / "none.yaml"), "--start", "1,1,0", "--goal", "2,2,0", "--out", str(out))
     assert res.returncode == 2
     assert res.stderr == f"cartpush navigate: error: map file not found: {tmp_path / 'none.yaml'}\n"
+
+
+def test_pedestrians_are_seeded_and_cross_the_path(tmp_path):
+    from cartpush.navigation.maps import Costmap, load_map
+    from cartpush.navigation.pedestrians import Pedestrians
+
+    cost = Costmap.inflate(load_map(write_map(tmp_path)), 0.0)
+    path = np.column_stack([np.linspace(1.0, 6.0, 50), np.full(50, 2.8)])
+    a, b = Pedestrians(cost, path, 4, seed=3), Pedestrians(cost, path, 4, seed=3)
+    np.testing.assert_array_equal(a.advance_to(5.0), b.advance_to(5.0))
+    walkers = Pedestrians(cost, path, 4, seed=3)
+    side0 = np.sign(walkers.pos[:, 1] - 2.8)
+    crossed = np.zeros(4, dtype=bool)
+    for t in np.arange(0.1, 12.0, 0.1):
+        crossed |= np.sign(walkers.advance_to(t)[:, 1] - 2.8) != side0
+    assert crossed.all()  # every walker crosses the path
+    assert np.all(cost.clearance(walkers.pos[:, 0], walkers.pos[:, 1]) > 0.0)  # and stays in free space
+
+
+def test_navigate_with_pedestrians_reports_them(tmp_path):
+    out = tmp_path / "out"
+    res = run("--map", str(write_map(tmp_path)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
+              "--pedestrians", "3", "--seed", "1", "--out", str(out))
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["pedestrians"] == 3 and m["seed"] == 1
+    assert res.returncode == (0 if m["ok"] else 1)

@@ -2,8 +2,9 @@
 model for the global path, and LF-MPC with CBF constraints from the map's obstacle points
 (python-fcl) tracking it, closed loop in the kinematic simulator.
 
-Not yet here (see the issue): pedestrians, the MuJoCo plant with the adaptive controller
-below the planner, the shipped scenarios and their bench table.
+Pedestrians are seeded random walkers crossing the path, seen as obstacle points. Not yet
+here (see the issue): the MuJoCo plant with the adaptive controller below the planner, the
+shipped scenarios and their bench table.
 """
 
 from __future__ import annotations
@@ -15,6 +16,9 @@ import numpy as np
 
 from cartpush.navigation.hybrid_astar import plan, to_reference
 from cartpush.navigation.maps import Costmap, OccupancyMap
+from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
+from cartpush.navigation.pedestrians import Pedestrians
+from cartpush.planning.cbf import capsule_sdf_batch
 from cartpush.planning.geometry import GEOMETRY
 from cartpush.planning.mpc import MpcPlanner
 from cartpush.planning.obstacles import ObstacleSet
@@ -33,14 +37,29 @@ def capsule_clearance(costmap: Costmap, centres_headings) -> np.ndarray:
     return d.min(axis=1) - GEOMETRY.cap_radius
 
 
-def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", progress=None):
+def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
+                   seed: int = 0, progress=None):
     costmap = Costmap.inflate(occupancy, 0.0)
     path = plan(costmap, start, goal)  # ValueError (in collision) or NoPathError
     reference = to_reference(path)
     obstacles = ObstacleSet(points=occupancy.occupied_points())
     mpc = MpcPlanner(planner)
-    run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress)
+    walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
+    log = []
+
+    def moving(t):
+        p = walkers.advance_to(t)
+        log.append(p)
+        return p
+
+    run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving)
     clear = np.minimum(capsule_clearance(costmap, run.cart), capsule_clearance(costmap, run.base))
+    if pedestrians:
+        g = GEOMETRY
+        for k, ped in enumerate(log):  # the pedestrians as discs of RADIUS
+            for body in (run.cart[k], run.base[k]):
+                d = capsule_sdf_batch(body[:2], body[2], ped, g.cap_half_length, g.cap_radius) - PED_RADIUS
+                clear[k] = min(clear[k], float(d.min()))
     end = run.cart[-1]
     reached = bool(math.hypot(end[0] - goal[0], end[1] - goal[1]) < GOAL_TOLERANCE_M
                    and abs(math.remainder(end[2] - goal[2], 2 * math.pi)) < GOAL_TOLERANCE_RAD)
@@ -58,6 +77,8 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         "planner_hz_median": float(1e3 / np.median(run.solve_ms)),
         "solver_failures": m["solver_failures"],
         "simulation": "kinematic",
+        "pedestrians": pedestrians,
+        "seed": seed,
     }
     return metrics, run, np.array(path)
 

@@ -45,6 +45,16 @@ def lateral_slip(t, cart) -> np.ndarray:
     return np.abs(-np.sin(mid) * d[:, 0] + np.cos(mid) * d[:, 1]) / np.diff(t)
 
 
+def _nearest(sets, centre, heading, geom, n) -> np.ndarray:
+    """The n nearest obstacle points to a capsule over several obstacle sets (FCL for each)."""
+    from cartpush.planning.cbf import capsule_sdf_batch
+
+    pts = np.vstack([s.nearest_points(centre, heading, geom.cap_half_length, geom.cap_radius, n) for s in sets])
+    if len(pts) > n:
+        pts = pts[np.argsort(capsule_sdf_batch(centre, heading, pts, geom.cap_half_length, geom.cap_radius))[:n]]
+    return pts
+
+
 @dataclass
 class TrackingRun:
     planner: str
@@ -93,8 +103,10 @@ def run_tracking(
     seed: int = 0,
     settle_s: float = SETTLE_S,
     progress=None,
+    moving=None,
 ) -> TrackingRun:
-    """Closed loop: plan at the planner's dt, execute the first input, repeat."""
+    """Closed loop: plan at the planner's dt, execute the first input, repeat. `moving(t)`
+    gives moving obstacle points (pedestrians) at time t, seen with the static ones."""
     dt, n = planner.config.dt, planner.config.horizon
     model, geom = planner.model, planner.model.geom
     rng = np.random.default_rng(seed)
@@ -113,10 +125,11 @@ def run_tracking(
             break
         x = sim.model_state(model, rng, pose_noise)
         cart_pts = base_pts = None
-        if obstacles is not None and len(obstacles):
+        sets = [o for o in (obstacles, ObstacleSet(points=moving(t)) if moving is not None else None) if o is not None and len(o)]
+        if sets:
             base_pose = model.base_pose(x)
-            cart_pts = obstacles.nearest_points(x[:2], x[2], geom.cap_half_length, geom.cap_radius, planner.config.n_obs)
-            base_pts = obstacles.nearest_points(base_pose[:2], base_pose[2], geom.cap_half_length, geom.cap_radius, planner.config.n_obs)
+            cart_pts = _nearest(sets, x[:2], x[2], geom, planner.config.n_obs)
+            base_pts = _nearest(sets, base_pose[:2], base_pose[2], geom, planner.config.n_obs)
         result = planner.plan(x, reference.window(t, n, dt), cart_pts, base_pts)
         solve_ms.append(result.solve_ms)
         actions.append(result.action)

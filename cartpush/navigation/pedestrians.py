@@ -1,0 +1,49 @@
+"""Pedestrians for the crowded scenario: seeded random walkers that cross the global path,
+seen by the planner as obstacle points (as a LiDAR would see them), and treated as discs of
+RADIUS for collisions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cartpush.navigation.maps import Costmap
+
+RADIUS = 0.25  # m, a person's footprint
+SPEED = (0.4, 0.9)  # m/s, walking
+
+
+class Pedestrians:
+    def __init__(self, costmap: Costmap, path: np.ndarray, count: int, seed: int = 0):
+        if count < 0:
+            raise ValueError("the number of pedestrians must not be negative")
+        rng = np.random.default_rng(seed)
+        self.costmap = costmap
+        pts = np.asarray(path, dtype=float)[:, :2]
+        self.pos = np.zeros((count, 2))
+        self.vel = np.zeros((count, 2))
+        for i in range(count):
+            # start beside a point of the path (its middle 80 %), walk across it
+            k = int(rng.uniform(0.1, 0.9) * (len(pts) - 1))
+            d = pts[min(k + 1, len(pts) - 1)] - pts[max(k - 1, 0)]
+            normal = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-9)
+            side = rng.choice([-1.0, 1.0])
+            for _ in range(20):  # a free start, 1.5-3 m to the side
+                p = pts[k] + side * rng.uniform(1.5, 3.0) * normal
+                if costmap.clearance(p[0], p[1]) > RADIUS:
+                    break
+            self.pos[i] = p
+            self.vel[i] = -side * normal * rng.uniform(*SPEED)
+        self.t = 0.0
+
+    def advance_to(self, t: float, dt: float = 0.05) -> np.ndarray:
+        """Moves the walkers to time t (they turn back at obstacles and the map's edge)."""
+        while self.t < t - 1e-9:
+            step = min(dt, t - self.t)
+            nxt = self.pos + step * self.vel
+            blocked = self.costmap.clearance(nxt[:, 0], nxt[:, 1]) <= RADIUS
+            self.vel[blocked] *= -1.0
+            self.pos[~blocked] = nxt[~blocked]
+            self.t += step
+        return self.pos.copy()
