@@ -45,12 +45,23 @@ def _progress(label: str):
     return update
 
 
+def _finish(out: Path, metrics: dict, write_figures, summary: str) -> int:
+    """The common end of a command: figures, then metrics.json (last, atomically), one line
+    of summary; exit status 0 when the run did what was asked."""
+    from cartpush.report.files import write_metrics
+
+    out.mkdir(parents=True, exist_ok=True)
+    metrics["figures"] = [p.name for p in write_figures(out)]
+    write_metrics(out, metrics)
+    print(f"{summary} -> {out / 'metrics.json'}")
+    return 0 if metrics["ok"] else 1
+
+
 # ---------------------------------------------------------------------- track
 def cmd_track(args) -> int:
     from cartpush.planning.mpc import MpcPlanner
     from cartpush.planning.references import ReferenceError, read_csv
     from cartpush.planning.tracking import run_tracking
-    from cartpush.report.files import write_metrics
     from cartpush.report.plots import plot_tracking
 
     out = _out_dir(args.out)
@@ -62,17 +73,12 @@ def cmd_track(args) -> int:
         raise InputError(f"--noise must be a non-negative number, got {args.noise}")
     planner = MpcPlanner(args.planner, args.solver)
     run = run_tracking(reference, planner, pose_noise=args.noise, seed=args.seed, progress=_progress(f"track {args.planner}"))
-    out.mkdir(parents=True, exist_ok=True)
-    figures = plot_tracking(run, out)
-    metrics = run.metrics()
-    metrics["figures"] = [f.name for f in figures]
-    write_metrics(out, metrics)
-    print(
-        f"{args.planner} ({args.solver}) on {reference.name}: mean e {metrics['mean_error']:.4f}, "
-        f"final e {metrics['final_error']:.4f}, cusps {metrics['cusps']}, "
-        f"solve {metrics['solve_ms_median']:.1f} ms median -> {out / 'metrics.json'}"
+    m = run.metrics()
+    return _finish(
+        out, m, lambda d: plot_tracking(run, d),
+        f"{args.planner} ({args.solver}) on {reference.name}: mean e {m['mean_error']:.4f}, "
+        f"final e {m['final_error']:.4f}, cusps {m['cusps']}, solve {m['solve_ms_median']:.1f} ms median",
     )
-    return 0 if metrics["ok"] else 1
 
 
 # ---------------------------------------------------------------------- demo
@@ -102,9 +108,8 @@ def _pose(text: str, what: str) -> tuple[float, float, float]:
 
 def cmd_navigate(args) -> int:
     from cartpush.navigation.hybrid_astar import NoPathError
-    from cartpush.navigation.maps import MapError, load_map
+    from cartpush.navigation.maps import load_map
     from cartpush.navigation.navigate import plot_navigation, run_navigation
-    from cartpush.report.files import write_metrics
 
     out = _out_dir(args.out)
     start, goal = _pose(args.start, "--start"), _pose(args.goal, "--goal")
@@ -114,27 +119,19 @@ def cmd_navigate(args) -> int:
         occupancy = load_map(args.map)
         metrics, run, path = run_navigation(occupancy, start, goal, args.planner, args.pedestrians, args.seed,
                                             progress=_progress("navigate"))
-    except MapError as err:
-        raise InputError(str(err)) from None
-    except ValueError as err:  # start or goal in collision
+    except ValueError as err:  # a bad map (MapError), or the start or goal in collision
         raise InputError(str(err)) from None
     except NoPathError as err:
         raise InputError(f"goal unreachable: {err}") from None
-    out.mkdir(parents=True, exist_ok=True)
-    metrics["figures"] = [plot_navigation(occupancy, run, path, out).name]
-    write_metrics(out, metrics)
-    print(
+    return _finish(
+        out, metrics, lambda d: [plot_navigation(occupancy, run, path, d)],
         f"navigate: {'reached' if metrics['reached'] else 'did NOT reach'} the goal, {metrics['collisions']} collisions, "
-        f"min clearance {metrics['min_clearance_m']:.3f} m -> {out / 'metrics.json'}"
+        f"min clearance {metrics['min_clearance_m']:.3f} m",
     )
-    return 0 if metrics["ok"] else 1
 
 
 # ---------------------------------------------------------------------- control
 def cmd_control(args) -> int:
-    import math
-
-    from cartpush.report.files import write_metrics
     from cartpush.report.plots import plot_control
     from cartpush.sim.control_experiment import run_control
 
@@ -146,17 +143,13 @@ def cmd_control(args) -> int:
     if not (math.isfinite(args.can_hz) and 1.0 <= args.can_hz <= 3000.0):
         raise InputError(f"--can-hz must be between 1 and 3000, got {args.can_hz}")
     run = run_control(args.controller, args.payload, args.arm_failure, args.impact, can_hz=args.can_hz)
-    out.mkdir(parents=True, exist_ok=True)
-    metrics = run.metrics()
-    metrics.update({"arm_failure": args.arm_failure, "impact_n": args.impact, "can_hz": args.can_hz,
-                    "warnings": run.warnings})
-    metrics["figures"] = [p.name for p in plot_control(run, out)]
-    write_metrics(out, metrics)
-    print(
-        f"{args.controller}, {args.payload:g} kg: rmse {metrics['rmse_rad']:.4f} rad, max {metrics['max_error_rad']:.4f} rad, "
-        f"lag {metrics['lag_s']:.3f} s -> {out / 'metrics.json'}"
+    m = run.metrics()
+    m.update({"arm_failure": args.arm_failure, "impact_n": args.impact, "can_hz": args.can_hz, "warnings": run.warnings})
+    return _finish(
+        out, m, lambda d: plot_control(run, d),
+        f"{args.controller}, {args.payload:g} kg: rmse {m['rmse_rad']:.4f} rad, max {m['max_error_rad']:.4f} rad, "
+        f"lag {m['lag_s']:.3f} s",
     )
-    return 0 if metrics["ok"] else 1
 
 
 # ---------------------------------------------------------------------- bench
