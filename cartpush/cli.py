@@ -90,7 +90,7 @@ def cmd_demo(args) -> int:
     print(
         f"demo: {'reached the goal' if m['reached'] else 'did NOT reach the goal'}, {m['collisions']} collisions, "
         f"min clearance {m['min_clearance_m']:.3f} m, {m['duration_s']:.1f} s, planner {m['planner_hz_median']:.0f} Hz "
-        f"median -> {out / 'metrics.json'}, {out / 'demo.png'}"
+        f"median -> {out / 'metrics.json'}, {out / 'navigation.gif'}"
     )
     return 0 if m["ok"] else 1
 
@@ -109,22 +109,26 @@ def _pose(text: str, what: str) -> tuple[float, float, float]:
 def cmd_navigate(args) -> int:
     from cartpush.navigation.hybrid_astar import NoPathError
     from cartpush.navigation.maps import load_map
-    from cartpush.navigation.navigate import plot_navigation, run_navigation
+    from cartpush.navigation.figures import navigation_figures
+    from cartpush.navigation.navigate import run_navigation
 
     out = _out_dir(args.out)
     start, goal = _pose(args.start, "--start"), _pose(args.goal, "--goal")
     if args.pedestrians < 0:
         raise InputError(f"--pedestrians must not be negative, got {args.pedestrians}")
+    if not (math.isfinite(args.payload) and 0.0 <= args.payload <= 100.0):
+        raise InputError(f"--payload must be between 0 and 100 kg, got {args.payload}")
     try:
         occupancy = load_map(args.map)
-        metrics, run, path = run_navigation(occupancy, start, goal, args.planner, args.pedestrians, args.seed,
-                                            progress=_progress("navigate"))
+        metrics, run, path, peds = run_navigation(
+            occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
+            controller=args.controller, simulation=args.simulation, payload_kg=args.payload)
     except ValueError as err:  # a bad map (MapError), or the start or goal in collision
         raise InputError(str(err)) from None
     except NoPathError as err:
         raise InputError(f"goal unreachable: {err}") from None
     return _finish(
-        out, metrics, lambda d: [plot_navigation(occupancy, run, path, d)],
+        out, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, peds),
         f"navigate: {'reached' if metrics['reached'] else 'did NOT reach'} the goal, {metrics['collisions']} collisions, "
         f"min clearance {metrics['min_clearance_m']:.3f} m",
     )
@@ -163,6 +167,8 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from cartpush._core import CONTROLLER_NAMES
+    from cartpush.navigation.navigate import SIMULATIONS
     from cartpush.planning.mpc import PLANNERS
     from cartpush.planning.solvers import DEFAULT_SOLVER, SOLVER_NAMES
 
@@ -186,18 +192,22 @@ def build_parser() -> argparse.ArgumentParser:
     track.add_argument("--out", required=True, metavar="DIR")
     track.set_defaults(run=cmd_track)
 
-    nav = sub.add_parser("navigate", help="Hybrid A* + LF-MPC with CBF on a ROS map (kinematic simulation)")
+    nav = sub.add_parser("navigate", help="Hybrid A* + local MPC with CBF + arm controller on a ROS map (MuJoCo)")
     nav.add_argument("--map", required=True, metavar="MAP.yaml")
     nav.add_argument("--start", required=True, metavar="X,Y,TH")
     nav.add_argument("--goal", required=True, metavar="X,Y,TH")
     nav.add_argument("--planner", default="lf-mpc", choices=list(PLANNERS))
+    nav.add_argument("--controller", default="gob", choices=list(CONTROLLER_NAMES))
+    nav.add_argument("--simulation", default="mujoco", choices=list(SIMULATIONS),
+                     help="mujoco: controller + physics; kinematic: the planner's commands executed exactly")
+    nav.add_argument("--payload", type=float, default=0.0, metavar="KG", help="payload on the cart (MuJoCo)")
     nav.add_argument("--pedestrians", type=int, default=0)
     nav.add_argument("--seed", type=int, default=0)
     nav.add_argument("--out", required=True, metavar="DIR")
     nav.set_defaults(run=cmd_navigate)
 
     control = sub.add_parser("control", help="the theta1 tracking experiment in the MuJoCo simulation")
-    control.add_argument("--controller", required=True, choices=["gob", "leso", "pd", "pd+l", "dpd", "mrac"])
+    control.add_argument("--controller", required=True, choices=list(CONTROLLER_NAMES))
     control.add_argument("--payload", type=float, default=0.0, metavar="KG")
     control.add_argument("--arm-failure", choices=["left", "right"], default=None)
     control.add_argument("--impact", type=float, default=0.0, metavar="N", help="lateral push on the cart at t = 3 s")

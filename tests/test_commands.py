@@ -69,6 +69,13 @@ def test_demo_reaches_the_goal_without_collision(tmp_path):
     res = run("demo", "--out", str(out))
     assert res.returncode == 0, res.stderr
     m = json.loads((out / "metrics.json").read_text())
-    assert m["ok"] and m["reached"] and m["collisions"] == 0
+    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None
     assert m["min_clearance_m"] > 0.0
-    assert (out / "demo.png").exists()
+    # the whole stack: Hybrid A*, LF-MPC with CBF, GOB on the MuJoCo robot
+    assert (m["scenario"], m["planner"], m["controller"], m["simulation"]) == ("narrow_u_turn", "lf-mpc", "gob", "mujoco")
+    assert m["cart_slip_max_mps"] < 0.05  # the cart rolled on its wheels, it was not dragged
+    assert (out / "navigation.png").exists()
+    from PIL import Image
+
+    with Image.open(out / "navigation.gif") as gif:
+        assert gif.format == "GIF" and gif.n_frames > 10

@@ -33,7 +33,17 @@ def test_navigates_past_a_wall(tmp_path):
     for key in ("ok", "reached", "collisions", "min_clearance_m", "duration_s", "path_length_m", "planner_hz_median"):
         assert key in m
     assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["min_clearance_m"] > 0.05
-    assert (out / "navigation.png").exists()
+    assert (m["simulation"], m["controller"]) == ("mujoco", "gob")
+    assert (out / "navigation.png").exists() and (out / "navigation.gif").exists()
+
+
+def test_navigate_kinematic_simulation(tmp_path):
+    out = tmp_path / "out"
+    res = run("--map", str(write_map(tmp_path)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
+              "--simulation", "kinematic", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["ok"] and m["simulation"] == "kinematic" and m["controller"] is None
 
 
 @pytest.mark.parametrize(
@@ -45,6 +55,8 @@ def test_navigates_past_a_wall(tmp_path):
         (["--start", "1.8,2.5,0", "--goal", "5,nan,0"], "--goal must be X,Y,THETA (three finite numbers), got '5,nan,0'"),
         (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--pedestrians", "-1"],
          "--pedestrians must not be negative, got -1"),
+        (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--payload", "nan"],
+         "--payload must be between 0 and 100 kg, got nan"),
     ],
 )
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, message):
@@ -81,6 +93,25 @@ def test_pedestrians_are_seeded_and_cross_the_path(tmp_path):
         crossed |= np.sign(walkers.advance_to(t)[:, 1] - 2.8) != side0
     assert crossed.all()  # every walker crosses the path
     assert np.all(cost.clearance(walkers.pos[:, 0], walkers.pos[:, 1]) > 0.0)  # and stays in free space
+
+
+def test_pedestrians_make_way_for_the_robot(tmp_path):
+    from cartpush.navigation.maps import Costmap, load_map
+    from cartpush.navigation.pedestrians import RADIUS, YIELD_M, Pedestrians
+    from cartpush.planning.cbf import capsule_sdf_batch
+    from cartpush.planning.geometry import GEOMETRY as G
+
+    cost = Costmap.inflate(load_map(write_map(tmp_path)), 0.0)
+    path = np.column_stack([np.linspace(1.0, 3.0, 20), np.full(20, 2.8)])
+    walkers = Pedestrians(cost, path, 1, seed=0)
+    walkers.pos[0], walkers.vel[0] = [2.0, 1.2], [0.0, 0.8]  # walking straight at a robot body
+    body = (2.0, 2.8, 0.0)
+    for t in np.arange(0.1, 6.0, 0.1):
+        p = walkers.advance_to(t, robot=[body])
+    gap = capsule_sdf_batch(np.array(body[:2]), body[2], p, G.cap_half_length, G.cap_radius)[0] - RADIUS
+    assert YIELD_M - 0.05 < gap < YIELD_M + 0.05  # it stopped short of the robot and waited
+    walkers.advance_to(9.0)  # the robot gone: it walks on
+    assert walkers.pos[0, 1] > 2.8
 
 
 def test_navigate_with_pedestrians_reports_them(tmp_path):

@@ -2,9 +2,9 @@
 
 The search state is the cart pose and the hitch angle theta1 (theta2 = 0: the TT model);
 primitives drive the cart forward or backward along arcs of a few virtual steering angles,
-integrating the hitch as ``models.truck_trailer`` does. The steering set stops at the largest
-angle with a steady hitch inside the jackknife limit (0.2 rad: the base's short hitch,
-r_F = 0.1 m, swings fast). A node is kept only if both bodies (the cart's capsule and the
+integrating the hitch as ``models.truck_trailer`` does. 0.2 rad is the largest steering with a
+steady hitch inside the jackknife limit (the hitch point, Joint1, trails the cart's axle by
+L1 + R = 0.8 m); 0.45 rad turns sharper for as long as the hitch stays inside it. A node is kept only if both bodies (the cart's capsule and the
 base's) are clear of the inflated map and |theta1| stays within its limit. The heuristic is
 the larger of the straight-line distance and an obstacle-aware 2D Dijkstra distance to the
 goal; every few expansions a goal shot (a closed-loop steering rollout toward the goal pose,
@@ -26,7 +26,7 @@ from cartpush.planning.references import Reference
 
 STEP = 0.02  # m of cart travel per integration step (the hitch is stiff: r_F / |v| is short)
 PRIMITIVE = 0.4  # m per primitive
-ALPHAS = (-0.2, -0.1, 0.0, 0.1, 0.2)  # rad of virtual steering
+ALPHAS = (-0.45, -0.2, 0.0, 0.2, 0.45)  # rad of virtual steering
 XY_RES, TH_RES, HITCH_RES = 0.15, math.radians(10), 0.15
 REVERSE_COST = 2.0
 GEAR_CHANGE_COST = 0.5

@@ -1,10 +1,12 @@
 """``cartpush navigate``: a ROS map, the inflated costmap, Hybrid A* on the truck-trailer
-model for the global path, and LF-MPC with CBF constraints from the map's obstacle points
-(python-fcl) tracking it, closed loop in the kinematic simulator.
+model for the global path, and the local planner (LF-MPC by default) with CBF constraints
+from the N_obs nearest obstacle points (python-fcl) of the map and of the pedestrians,
+replanning every 0.1 s; below it the arm controller (GOB by default) at 3 kHz driving the
+MuJoCo robot that pushes the cart, or, with ``simulation="kinematic"``, the kinematic
+simulator in place of controller and physics.
 
-Pedestrians are seeded random walkers crossing the path, seen as obstacle points. Not yet
-here (see the issue): the MuJoCo plant with the adaptive controller below the planner, the
-shipped scenarios and their bench table.
+The frameworks of the paper's navigation experiments are planner + controller pairs
+(FRAMEWORKS): the proposed LF-MPC + GOB, and the baselines NMPC + PD and WB-MPC + PD.
 """
 
 from __future__ import annotations
@@ -25,6 +27,9 @@ from cartpush.planning.obstacles import ObstacleSet
 from cartpush.planning.tracking import run_tracking
 
 GOAL_TOLERANCE_M, GOAL_TOLERANCE_RAD = 0.3, 0.35
+SIMULATIONS = ("mujoco", "kinematic")
+#: The paper's navigation frameworks: name -> (local planner, arm controller).
+FRAMEWORKS = {"lf-mpc+gob": ("lf-mpc", "gob"), "nmpc+pd": ("nmpc", "pd"), "wb-mpc+pd": ("wb-mpc", "pd")}
 
 
 def capsule_clearance(costmap: Costmap, centres_headings) -> np.ndarray:
@@ -37,26 +42,48 @@ def capsule_clearance(costmap: Costmap, centres_headings) -> np.ndarray:
     return d.min(axis=1) - GEOMETRY.cap_radius
 
 
+def global_path(occupancy: OccupancyMap, start, goal) -> np.ndarray:
+    """Hybrid A* (TT) states from start to goal; ValueError (in collision) or NoPathError."""
+    return np.array(plan(Costmap.inflate(occupancy, 0.0), start, goal))
+
+
 def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
-                   seed: int = 0, progress=None):
+                   seed: int = 0, progress=None, controller: str = "gob", simulation: str = "mujoco",
+                   path: np.ndarray | None = None, payload_kg: float = 0.0):
+    """One navigation run; `path` reuses a global path already planned for start and goal.
+    Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
+    if simulation not in SIMULATIONS:
+        raise ValueError(f"unknown simulation '{simulation}' (choose from {', '.join(SIMULATIONS)})")
     costmap = Costmap.inflate(occupancy, 0.0)
-    path = plan(costmap, start, goal)  # ValueError (in collision) or NoPathError
-    reference = to_reference(path)
+    if path is None:
+        path = global_path(occupancy, start, goal)
+    reference = to_reference(list(path))
     obstacles = ObstacleSet(points=occupancy.occupied_points())
     mpc = MpcPlanner(planner)
     walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
     log = []
 
-    def moving(t):
-        p = walkers.advance_to(t)
+    def moving(t, cart, base):
+        p = walkers.advance_to(t, robot=(cart, base))
         log.append(p)
         return p
 
-    run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving)
+    plants = []
+
+    def make_plant(cart_pose):
+        from cartpush.sim.push_plant import MujocoPushPlant
+
+        plants.append(MujocoPushPlant(cart_pose, controller, payload_kg))
+        return plants[-1]
+
+    run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving,
+                       plant=make_plant if simulation == "mujoco" else None)
+    n = len(run.t)
     clear = np.minimum(capsule_clearance(costmap, run.cart), capsule_clearance(costmap, run.base))
+    peds = np.array(log[:n]) if pedestrians else np.zeros((n, 0, 2))
     if pedestrians:
         g = GEOMETRY
-        for k, ped in enumerate(log):  # the pedestrians as discs of RADIUS
+        for k, ped in enumerate(peds):  # the pedestrians as discs of RADIUS
             for body in (run.cart[k], run.base[k]):
                 d = capsule_sdf_batch(body[:2], body[2], ped, g.cap_half_length, g.cap_radius) - PED_RADIUS
                 clear[k] = min(clear[k], float(d.min()))
@@ -65,33 +92,39 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
                    and abs(math.remainder(end[2] - goal[2], 2 * math.pi)) < GOAL_TOLERANCE_RAD)
     collisions = int((clear[0] < 0) + np.sum((clear[1:] < 0) & (clear[:-1] >= 0)))
     m = run.metrics()
+    failure = plants[0].failure if plants else None
+    at_goal = _arrival_time(run, goal)
     metrics = {
-        "ok": bool(reached and collisions == 0),
+        "ok": bool(reached and collisions == 0 and not failure),
         "reached": reached,
         "collisions": collisions,
         "min_clearance_m": float(clear.min()),
-        "duration_s": float(run.t[-1]),
+        "duration_s": float(at_goal if at_goal is not None else run.t[-1]),
         "path_length_m": float(np.sum(np.hypot(*np.diff(run.cart[:, :2], axis=0).T))),
         "global_path_length_m": float(np.sum(np.hypot(*np.diff(np.array(path)[:, :2], axis=0).T))),
         "planner": planner,
+        "solver": mpc.solver_name,
+        "controller": controller if simulation == "mujoco" else None,
+        "simulation": simulation,
         "planner_hz_median": float(1e3 / np.median(run.solve_ms)),
+        "solve_ms_p95": m["solve_ms_p95"],
         "solver_failures": m["solver_failures"],
-        "simulation": "kinematic",
+        "cusps": m["cusps"],
+        "cart_slip_max_mps": m["cart_slip_max_mps"],
         "pedestrians": pedestrians,
         "seed": seed,
+        "payload_kg": payload_kg,
+        "failure": failure,  # why the simulation stopped early (diverged, arm out of reach)
     }
-    return metrics, run, np.array(path)
+    return metrics, run, np.array(path), peds
 
 
-def plot_navigation(occupancy: OccupancyMap, run, path, out_dir: Path) -> Path:
-    from cartpush.report.plots import PLANNER_COLOURS, _save, draw_run, plt
-
-    fig, ax = plt.subplots(figsize=(8, 6))
-    pts = occupancy.occupied_points()
-    ax.plot(pts[:, 0], pts[:, 1], "s", color="0.2", ms=2)
-    ax.plot(path[:, 0], path[:, 1], "k--", lw=1, label="Hybrid A* (TT) path")
-    draw_run(ax, run, PLANNER_COLOURS.get(run.planner, "tab:cyan"), poses_every_s=3.0)
-    ax.set_aspect("equal")
-    ax.legend(fontsize=8, loc="best")
-    ax.set_title("navigation: global path, cart (solid), base (dotted), footprints every 3 s")
-    return _save(fig, Path(out_dir) / "navigation.png", 120)
+def _arrival_time(run, goal) -> float | None:
+    """When the cart entered the goal region for good, or None."""
+    d = np.hypot(run.cart[:, 0] - goal[0], run.cart[:, 1] - goal[1])
+    a = np.abs(np.remainder(run.cart[:, 2] - goal[2] + math.pi, 2 * math.pi) - math.pi)
+    inside = (d < GOAL_TOLERANCE_M) & (a < GOAL_TOLERANCE_RAD)
+    if not inside[-1]:
+        return None
+    out = np.flatnonzero(~inside)
+    return float(run.t[out[-1] + 1]) if out.size else 0.0

@@ -1,6 +1,7 @@
 """Pedestrians for the crowded scenario: seeded random walkers that cross the global path,
 seen by the planner as obstacle points (as a LiDAR would see them), and treated as discs of
-RADIUS for collisions."""
+RADIUS for collisions. Like people, they do not walk into the robot: a walker whose next step
+would come within YIELD_M of the robot's bodies waits; the robot must keep clear of them."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from cartpush.navigation.maps import Costmap
 
 RADIUS = 0.25  # m, a person's footprint
 SPEED = (0.4, 0.9)  # m/s, walking
+YIELD_M = 0.3  # m, the gap a walker keeps to the robot's bodies
 
 
 class Pedestrians:
@@ -37,13 +39,22 @@ class Pedestrians:
             self.vel[i] = -side * normal * rng.uniform(*SPEED)
         self.t = 0.0
 
-    def advance_to(self, t: float, dt: float = 0.05) -> np.ndarray:
-        """Moves the walkers to time t (they turn back at obstacles and the map's edge)."""
+    def advance_to(self, t: float, dt: float = 0.05, robot=()) -> np.ndarray:
+        """Moves the walkers to time t (they turn back at obstacles and the map's edge, and
+        wait while the robot is in their way). `robot`: its capsules as (x, y, heading)."""
+        from cartpush.planning.cbf import capsule_sdf_batch
+        from cartpush.planning.geometry import GEOMETRY as G
+
         while self.t < t - 1e-9:
             step = min(dt, t - self.t)
             nxt = self.pos + step * self.vel
             blocked = self.costmap.clearance(nxt[:, 0], nxt[:, 1]) <= RADIUS
             self.vel[blocked] *= -1.0
-            self.pos[~blocked] = nxt[~blocked]
+            move = ~blocked
+            for body in robot:
+                gap = capsule_sdf_batch(np.asarray(body[:2]), body[2], nxt, G.cap_half_length, G.cap_radius) - RADIUS
+                now = capsule_sdf_batch(np.asarray(body[:2]), body[2], self.pos, G.cap_half_length, G.cap_radius) - RADIUS
+                move &= ~((gap < YIELD_M) & (gap < now))  # closing in on the robot: wait
+            self.pos[move] = nxt[move]
             self.t += step
         return self.pos.copy()

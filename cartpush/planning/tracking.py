@@ -104,13 +104,17 @@ def run_tracking(
     settle_s: float = SETTLE_S,
     progress=None,
     moving=None,
+    plant=None,
 ) -> TrackingRun:
-    """Closed loop: plan at the planner's dt, execute the first input, repeat. `moving(t)`
-    gives moving obstacle points (pedestrians) at time t, seen with the static ones."""
+    """Closed loop: plan at the planner's dt, execute the first input, repeat.
+    `moving(t, cart, base)` gives moving obstacle points (pedestrians) at time t, seen with
+    the static ones (it is told the robot's poses: people make way).
+    `plant(start_cart_pose)` makes what executes the plan (the kinematic simulator by
+    default; ``sim.push_plant.MujocoPushPlant`` for the dynamic one)."""
     dt, n = planner.config.dt, planner.config.horizon
     model, geom = planner.model, planner.model.geom
     rng = np.random.default_rng(seed)
-    sim = KinematicSimulator.from_cart_pose(reference.start_pose)
+    sim = (plant or KinematicSimulator.from_cart_pose)(reference.start_pose)
     planner.reset()
     steps = int(round((reference.duration + settle_s) / dt))
     t_log, cart, base, arms, refs, solve_ms, actions = [], [], [], [], [], [], []
@@ -125,7 +129,7 @@ def run_tracking(
             break
         x = sim.model_state(model, rng, pose_noise)
         cart_pts = base_pts = None
-        sets = [o for o in (obstacles, ObstacleSet(points=moving(t)) if moving is not None else None) if o is not None and len(o)]
+        sets = [o for o in (obstacles, ObstacleSet(points=moving(t, sim.cart, sim.base)) if moving is not None else None) if o is not None and len(o)]
         if sets:
             base_pose = model.base_pose(x)
             cart_pts = _nearest(sets, x[:2], x[2], geom, planner.config.n_obs)
@@ -136,7 +140,7 @@ def run_tracking(
         sim.execute(model, result.u, dt)
         if progress is not None:
             progress(k + 1, steps)
-        if not np.all(np.isfinite(sim.base)):
+        if getattr(sim, "failure", None) or not np.all(np.isfinite(sim.base)):
             break
     cart, refs = np.array(cart), np.array(refs)
     return TrackingRun(

@@ -15,12 +15,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from cartpush import _core
-from cartpush.robot import CENTRED_PSI, L1, load_robot
+from cartpush.robot import CENTRED_PSI, L1
+from cartpush.sim.arm_drive import CAN_HZ, CONTROL_HZ, ArmDrive
 from cartpush.sim.mujoco_model import CartPushSim, Scenario
 
-CONTROL_HZ = 3000.0
-CAN_HZ = 120.0
 STEP_AT_S = 1.0
 STEP_BACK_S = 6.0
 DURATION_S = 10.0
@@ -107,37 +105,23 @@ def run_control(
 ) -> ControlRun:
     """One run. `reference` maps time to the cart's yaw; `payload_schedule` maps time to the
     payload mass (kg), for a load put on and taken off during the run."""
-    if arm_failure not in (None, "left", "right"):
-        raise ValueError("arm_failure must be 'left' or 'right'")
+    drive = ArmDrive(controller, CONTROL_HZ, can_hz, arm_failure)  # ValueError for a bad arm or rate
     if payload_schedule is not None:
         payload_kg = max(payload_kg, 1e-3)  # the payload body must exist to change its mass
     sim = CartPushSim(Scenario(payload_kg=payload_kg))
     model, data = sim.model, sim.data
     model.opt.timestep = 1.0 / CONTROL_HZ
-    arm = load_robot()
-    params = {}
-    if arm_failure is not None:
-        params["eta"] = 0.0 if arm_failure == "left" else 1.0
-    ctrl = _core.Controller(controller, arm, **params)
-    limits = arm.effort_limit
-    dead = np.zeros(6, dtype=bool)
-    if arm_failure == "left":
-        dead[:3] = True
-    elif arm_failure == "right":
-        dead[3:] = True
-    hold_every = max(1, int(round(CONTROL_HZ / can_hz)))
     cart = model.body("cart_cart_link").id
     q = data.qpos[sim.arm_qpos].copy()
     dq = data.qvel[sim.arm_dof].copy()
-    ctrl.reset(q, dq)
+    drive.reset(q, dq)
     if payload_schedule is not None:
         payload = model.body("payload").id
         unit_inertia = model.body_inertia[payload] / model.body_mass[payload]
     steps = int(duration_s * CONTROL_HZ)
     t_log, th, th_ref = np.zeros(steps), np.zeros(steps), np.zeros(steps)
     ff_log = np.zeros((steps, 6))
-    mit = None
-    diverged, warnings, updates = False, [], 0
+    diverged, warnings = False, []
     wall0 = time.perf_counter()
     for k in range(steps):
         t = k / CONTROL_HZ
@@ -148,26 +132,18 @@ def run_control(
             mass = max(payload_schedule(t), 1e-3)
             model.body_mass[payload] = mass
             model.body_inertia[payload] = unit_inertia * mass
-        ctrl.step(q, dq, z_ref, CENTRED_PSI[3], 1.0 / CONTROL_HZ)
-        if k % hold_every == 0:  # a CAN cycle: the motors get a new impedance command
-            imp = ctrl.impedance
-            mit = (imp["q_d"], imp["dq_d"], imp["kp"], imp["kd"], imp["tau_ff"])
-            updates += 1
-        q_d, dq_d, kp, kd, tau_ff = mit
-        tau = np.clip(kp * (q_d - q) + kd * (dq_d - dq) + tau_ff, -limits, limits)
-        tau[dead] = 0.0  # a switched-off arm
-        data.ctrl[sim.arm_act] = tau
+        data.ctrl[sim.arm_act] = drive.torque(q, dq, z_ref, CENTRED_PSI[3])
         data.xfrc_applied[cart, 1] = impact_n if IMPACT_AT_S <= t < IMPACT_AT_S + IMPACT_DURATION_S else 0.0
         mujoco.mj_step(model, data)
-        t_log[k], th[k], th_ref[k] = t, ctrl.local_state["psi"][0], z_ref[0]
-        ff_log[k] = tau_ff
+        t_log[k], th[k], th_ref[k] = t, drive.controller.local_state["psi"][0], z_ref[0]
+        ff_log[k] = drive.tau_ff
         bad = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
         if bad or not np.all(np.isfinite(data.qpos)):
             diverged = True
             warnings.append(f"simulation diverged at t = {t:.3f} s (mjWARN_BADQACC {bad})")
             t_log, th, th_ref, ff_log = t_log[: k + 1], th[: k + 1], th_ref[: k + 1], ff_log[: k + 1]
             break
-    return ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, updates, ff_log, hold_every,
+    return ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, drive.can_updates, ff_log, drive.hold_every,
                       time.perf_counter() - wall0)
 
 

@@ -49,6 +49,9 @@ def build_spec(scenario: Scenario = Scenario()) -> mujoco.MjSpec:
                 g.contype = g.conaffinity = 0
     for g in spec.body("lift_link").geoms:
         g.contype = g.conaffinity = 0
+    for name in ("front_caster", "rear_caster"):  # ball casters roll freely: no friction
+        for g in spec.body(name).geoms:
+            g.condim, g.priority = 1, 1  # the higher priority's condim wins over the floor's
     base = spec.body("base_link")
     base.pos = [0.0, 0.0, WHEEL_RADIUS]
     base.add_freejoint(name="base_free")

@@ -1,0 +1,129 @@
+"""The dynamic plant under the planner: the MuJoCo robot pushing the cart (payload, wheels
+with friction), the arm controller at 3 kHz with its MIT commands at the CAN rate, the base
+on wheel velocity servos. Same interface as the kinematic simulator (`cart`, `base`,
+`theta1`, `theta2`, `model_state`, `execute`), so the navigation loop runs on either.
+
+The planner's input is turned into the chain's commands (v0, w0, theta1', theta2') from the
+measured state, as the kinematic simulator does; the base gets (v0, w0) as wheel speeds, the
+arms a desired z = (theta1, theta2, R) that integrates the planned arm rates (held inside the
+arm bounds). What the cart does is up to the physics: its fixed wheels do not slide unless
+pushed past their friction, so a plan that asks the cart to move sideways is not executed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart
+from cartpush.planning.models import THETA1_MAX, THETA2_MAX, ReducedModel
+from cartpush.robot import CENTRED_PSI
+from cartpush.sim.arm_drive import CAN_HZ, CONTROL_HZ, ArmDrive
+from cartpush.sim.mujoco_model import WHEEL_RADIUS, CartPushSim, Scenario
+
+WHEEL_SEPARATION = 0.46  # m (the URDF's wheels at y = +/-0.23)
+COMMAND_EVERY = 10  # control ticks between re-evaluations of the chain commands (300 Hz)
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def _planar_pose(data, body: int) -> np.ndarray:
+    m = data.xmat[body]
+    return np.array([data.xpos[body][0], data.xpos[body][1], math.atan2(m[3], m[0])])
+
+
+class MujocoPushPlant:
+    def __init__(self, cart_pose, controller: str = "gob", payload_kg: float = 0.0, can_hz: float = CAN_HZ,
+                 geom: ChainGeometry = GEOMETRY):
+        self.geom = geom
+        self.drive = ArmDrive(controller, CONTROL_HZ, can_hz)
+        self.sim = CartPushSim(Scenario(payload_kg=payload_kg))
+        m, d = self.sim.model, self.sim.data
+        m.opt.timestep = self.drive.dt
+        self._base_body = m.body("base_link").id
+        self._cart_body = m.body("cart_cart_link").id
+        # place the chain, centred, with the cart at cart_pose
+        cart_pose = np.asarray(cart_pose, dtype=float)
+        base = base_from_cart(cart_pose, 0.0, 0.0, geom)
+        for joint, pose in (("base_free", base), ("cart_free", cart_pose)):
+            adr = m.joint(joint).qposadr[0]
+            d.qpos[adr : adr + 2] = pose[:2]
+            d.qpos[adr + 3 : adr + 7] = _yaw_quat(pose[2])
+        mujoco.mj_forward(m, d)
+        self.drive.reset(d.qpos[self.sim.arm_qpos].copy(), d.qvel[self.sim.arm_dof].copy())
+        self.z_ref = np.array(CENTRED_PSI[:3], dtype=float)
+        self.t = 0.0
+        self.commands = np.zeros(4)
+        self.failure: str | None = None  # why the run stopped, if it did
+        self._last_psi = np.asarray(self.drive.arm.q_to_psi(d.qpos[self.sim.arm_qpos]))
+
+    # ------------------------------------------------------------------ measurements
+    @property
+    def cart(self) -> np.ndarray:
+        return _planar_pose(self.sim.data, self._cart_body)
+
+    @property
+    def base(self) -> np.ndarray:
+        return _planar_pose(self.sim.data, self._base_body)
+
+    def _psi(self) -> np.ndarray:
+        """Local coordinates from the arm joints; an arm pushed out of its joint limits or
+        its reach stops the run (on the robot: a safe stop), keeping the last good value."""
+        try:
+            self._last_psi = np.asarray(self.drive.arm.q_to_psi(self.sim.data.qpos[self.sim.arm_qpos]))
+        except ValueError as err:  # JointLimitError, UnreachableError
+            self.failure = self.failure or f"arm forced out of its workspace at t = {self.t:.2f} s: {err}"
+        return self._last_psi
+
+    @property
+    def theta1(self) -> float:
+        return float(self._psi()[0])
+
+    @property
+    def theta2(self) -> float:
+        return float(self._psi()[1])
+
+    def model_state(self, model: ReducedModel, rng=None, pose_noise: float = 0.0) -> np.ndarray:
+        psi = self._psi()
+        x = np.concatenate([self.cart, psi[: model.nx - 3]])
+        if rng is not None and pose_noise > 0:
+            x[:2] += rng.normal(0.0, pose_noise, 2)
+            x[2] += rng.normal(0.0, pose_noise / 2)
+        return x
+
+    # ------------------------------------------------------------------ actuation
+    def execute(self, model: ReducedModel, u, duration: float) -> None:
+        """Holds the planner's input u for `duration` seconds of simulated time; stops, with
+        `failure` saying why, if MuJoCo's accelerations blow up (mjWARN_BADQACC) or an arm
+        is forced out of its workspace."""
+        m, d, sim = self.sim.model, self.sim.data, self.sim
+        steps = int(round(duration / self.drive.dt))
+        for k in range(steps if self.failure is None else 0):
+            if k % COMMAND_EVERY == 0:
+                v0, w0, w1, w2 = np.asarray(model.full_inputs(self.model_state(model), u)).ravel()
+                self.commands = np.array([v0, w0, w1, w2])
+                half = 0.5 * WHEEL_SEPARATION * w0
+                d.ctrl[sim.wheel_act] = [(v0 - half) / WHEEL_RADIUS, (v0 + half) / WHEEL_RADIUS]
+            dt = self.drive.dt
+            self.z_ref[0] = np.clip(self.z_ref[0] + self.commands[2] * dt, -THETA1_MAX, THETA1_MAX)
+            self.z_ref[1] = np.clip(self.z_ref[1] + self.commands[3] * dt, -THETA2_MAX, THETA2_MAX)
+            q, dq = d.qpos[sim.arm_qpos], d.qvel[sim.arm_dof]
+            d.ctrl[sim.arm_act] = self.drive.torque(q, dq, self.z_ref, CENTRED_PSI[3])
+            mujoco.mj_step(m, d)
+            self.t += dt
+            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not np.all(np.isfinite(d.qpos)):
+                self.failure = f"simulation diverged at t = {self.t:.3f} s"
+            if self.failure is not None:
+                return
+
+    @property
+    def cart_slip(self) -> float:
+        """Sideways speed of the cart centre (m/s): its fixed wheels skidding."""
+        v = self.sim.data.qvel[self.sim.model.joint("cart_free").dofadr[0] :][:2]
+        th = self.cart[2]
+        return float(abs(-math.sin(th) * v[0] + math.cos(th) * v[1]))
+

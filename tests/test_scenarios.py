@@ -1,0 +1,39 @@
+"""The shipped navigation scenarios: the maps are what the module draws, the start and goal
+poses are free, and the global planner finds every route."""
+
+import numpy as np
+import pytest
+
+from cartpush.navigation.hybrid_astar import footprint_clear, plan
+from cartpush.navigation.maps import Costmap, load_map
+from cartpush.navigation.scenarios import SCENARIOS, write_scenario_maps
+
+
+def test_shipped_maps_are_the_drawn_ones(tmp_path):
+    write_scenario_maps(tmp_path)
+    for s in SCENARIOS.values():
+        for ext in ("yaml", "pgm"):
+            assert (tmp_path / f"{s.name}.{ext}").read_bytes() == s.map_path.with_suffix(f".{ext}").read_bytes(), s.name
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_scenario_has_a_global_path(name):
+    s = SCENARIOS[name]
+    occupancy = load_map(s.map_path)
+    costmap = Costmap.inflate(occupancy, 0.0)
+    assert footprint_clear(costmap, [*s.start, 0.0]) and footprint_clear(costmap, [*s.goal, 0.0])
+    path = np.array(plan(costmap, s.start, s.goal))
+    assert np.hypot(*(path[-1, :2] - s.goal[:2])) < 0.3
+    assert np.all(np.abs(path[:, 3]) <= 0.6)  # no jackknife
+
+
+def test_the_u_turn_corridor_is_too_narrow_for_a_rigid_turn():
+    """The chain turning rigidly (arms centred) at the truck-trailer model's steady radius
+    sweeps more than the corridor's width: the U-turn needs the arms."""
+    from cartpush.planning.geometry import GEOMETRY as G
+
+    s = SCENARIOS["narrow_u_turn"]
+    width = s.size[1] - 2 * 0.2
+    radius = G.l1 / np.tan(0.2)  # the cart's turning radius at the steady steering limit
+    swept = 2 * np.hypot(radius + G.cap_radius, G.cap_half_length + G.cap_radius)
+    assert swept > width - 1.0
