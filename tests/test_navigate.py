@@ -106,12 +106,16 @@ def test_pedestrians_make_way_for_the_robot(tmp_path):
     walkers = Pedestrians(cost, path, 1, seed=0)
     walkers.pos[0], walkers.vel[0] = [2.0, 1.2], [0.0, 0.8]  # walking straight at a robot body
     body = (2.0, 2.8, 0.0)
+    gaps = []
     for t in np.arange(0.1, 6.0, 0.1):
         p = walkers.advance_to(t, robot=[body])
-    gap = capsule_sdf_batch(np.array(body[:2]), body[2], p, G.cap_half_length, G.cap_radius)[0] - RADIUS
-    assert YIELD_M - 0.05 < gap < YIELD_M + 0.05  # it stopped short of the robot and waited
-    walkers.advance_to(9.0)  # the robot gone: it walks on
-    assert walkers.pos[0, 1] > 2.8
+        gaps.append(capsule_sdf_batch(np.array(body[:2]), body[2], p, G.cap_half_length, G.cap_radius)[0] - RADIUS)
+    assert YIELD_M - 0.05 < min(gaps) < YIELD_M + 0.05  # it stopped short of the robot
+    closest = int(np.argmin(gaps))
+    assert gaps[closest + 5] == pytest.approx(gaps[closest], abs=1e-9)  # and waited there
+    assert max(gaps[closest:]) > gaps[closest] + 0.5  # then gave way, walking back
+    rim = walkers.surface_points()  # seen as a LiDAR sees it: its surface
+    np.testing.assert_allclose(np.hypot(*(rim - walkers.pos[0]).T), RADIUS)
 
 
 def test_navigate_with_pedestrians_reports_them(tmp_path):

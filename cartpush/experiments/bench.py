@@ -51,6 +51,9 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
     from cartpush.experiments.control_bench import control_experiments
 
     control = control_experiments(out, progress("control: MuJoCo experiments") if progress else None)
+    from cartpush.experiments.navigation_bench import SEEDS, navigation_experiments
+
+    nav = navigation_experiments(out, progress("navigation: 3 scenarios x 3 frameworks (MuJoCo)") if progress else None)
     lf_rows = [r for r in rows if r["planner"] == "lf-mpc"]
     lf_ok = all(r["ok"] and r["cusps"] == 0 and not r["diverged"] for r in lf_rows)
     columns = ["planner", "reference", "ok", "mean_error", "max_error", "final_error", "cusps", "diverged",
@@ -94,14 +97,28 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "",
         "![impact and regulation](control_impact_regulation.png)",
         "",
+        "## Navigation (MuJoCo): the three scenarios, framework × scenario",
+        "",
+        "Hybrid A* (TT) global path, local planner with CBF from the 5 nearest map/pedestrian points per "
+        "capsule, arm controller at 3 kHz with MIT commands at 120 Hz, on the MuJoCo robot and cart. "
+        f"The crowded hall runs over {len(SEEDS)} pedestrian seeds; `stopped` counts runs ended because an arm "
+        "was forced out of its workspace or the simulation diverged. The proposed framework reaches every "
+        f"goal without collision: **{'yes' if nav['ok'] else 'no'}**.",
+        "",
+        _markdown_table(nav["table"], ["framework", "scenario", "runs", "reached", "collisions", "stopped",
+                                       "min_clearance_m", "time_s_median", "planner_hz_median"]),
+        "",
+        *[f"![{f}]({f})" for f in nav["figures"]],
+        "",
     ]
     (out / "report.md").write_text("\n".join(report))
     metrics = {
-        "ok": lf_ok and control["ok"],
+        "ok": lf_ok and control["ok"] and nav["ok"],
         "solver": solver,
         "tracking": rows,
         "control": {k: v for k, v in control.items() if k != "figures"},
-        "figures": [grid.name] + control["figures"],
+        "navigation": {k: v for k, v in nav.items() if k != "figures"},
+        "figures": [grid.name] + control["figures"] + nav["figures"],
         "report": "report.md",
     }
     write_metrics(out, metrics)

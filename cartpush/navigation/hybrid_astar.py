@@ -108,15 +108,20 @@ def _dijkstra(costmap: Costmap, goal_xy) -> np.ndarray:
     return dist
 
 
+def check_endpoints(costmap: Costmap, start, goal) -> None:
+    """ValueError naming the pose whose footprint (cart or base, hitch straight) is in collision."""
+    if not footprint_clear(costmap, np.array([*start, 0.0], dtype=float)):
+        raise ValueError("start pose is in collision")
+    if not footprint_clear(costmap, np.array([*goal, 0.0], dtype=float)):
+        raise ValueError("goal pose is in collision")
+
+
 def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0.25, 0.25)) -> list[np.ndarray]:
     """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
     at the start. Raises ValueError for a start or goal in collision, NoPathError otherwise."""
+    check_endpoints(costmap, start, goal)
     start = np.array([*start, 0.0], dtype=float)
     goal = np.asarray(goal, dtype=float)
-    if not footprint_clear(costmap, start):
-        raise ValueError("start pose is in collision")
-    if not footprint_clear(costmap, np.array([*goal, 0.0])):
-        raise ValueError("goal pose is in collision")
     h2d = _dijkstra(costmap, goal[:2])
 
     def heuristic(s):

@@ -66,7 +66,7 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
     def moving(t, cart, base):
         p = walkers.advance_to(t, robot=(cart, base))
         log.append(p)
-        return p
+        return walkers.surface_points(p)
 
     plants = []
 

@@ -1,7 +1,8 @@
 """Pedestrians for the crowded scenario: seeded random walkers that cross the global path,
 seen by the planner as obstacle points (as a LiDAR would see them), and treated as discs of
 RADIUS for collisions. Like people, they do not walk into the robot: a walker whose next step
-would come within YIELD_M of the robot's bodies waits; the robot must keep clear of them."""
+would come within YIELD_M of the robot's bodies waits, and after GIVE_WAY_S of waiting turns
+back; the robot must keep clear of them."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ from cartpush.navigation.maps import Costmap
 RADIUS = 0.25  # m, a person's footprint
 SPEED = (0.4, 0.9)  # m/s, walking
 YIELD_M = 0.3  # m, the gap a walker keeps to the robot's bodies
+GIVE_WAY_S = 2.0  # s a walker waits for the robot before it turns back
+SURFACE_POINTS = 12  # per walker: what a LiDAR returns is the body's surface, not its centre
 
 
 class Pedestrians:
@@ -37,6 +40,7 @@ class Pedestrians:
                     break
             self.pos[i] = p
             self.vel[i] = -side * normal * rng.uniform(*SPEED)
+        self.waited = np.zeros(count)
         self.t = 0.0
 
     def advance_to(self, t: float, dt: float = 0.05, robot=()) -> np.ndarray:
@@ -56,5 +60,17 @@ class Pedestrians:
                 now = capsule_sdf_batch(np.asarray(body[:2]), body[2], self.pos, G.cap_half_length, G.cap_radius) - RADIUS
                 move &= ~((gap < YIELD_M) & (gap < now))  # closing in on the robot: wait
             self.pos[move] = nxt[move]
+            waiting = ~move & ~blocked
+            self.waited = np.where(waiting, self.waited + step, 0.0)
+            give_way = self.waited >= GIVE_WAY_S
+            self.vel[give_way] *= -1.0
+            self.waited[give_way] = 0.0
             self.t += step
         return self.pos.copy()
+
+    def surface_points(self, positions: np.ndarray | None = None) -> np.ndarray:
+        """The walkers as a LiDAR sees them: SURFACE_POINTS points on each disc's rim."""
+        pos = self.pos if positions is None else np.asarray(positions, dtype=float)
+        a = np.linspace(0.0, 2 * math.pi, SURFACE_POINTS, endpoint=False)
+        rim = RADIUS * np.column_stack([np.cos(a), np.sin(a)])
+        return (pos[:, None, :] + rim[None, :, :]).reshape(-1, 2)

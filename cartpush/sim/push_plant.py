@@ -38,9 +38,9 @@ def _planar_pose(data, body: int) -> np.ndarray:
 
 class MujocoPushPlant:
     def __init__(self, cart_pose, controller: str = "gob", payload_kg: float = 0.0, can_hz: float = CAN_HZ,
-                 geom: ChainGeometry = GEOMETRY):
+                 geom: ChainGeometry = GEOMETRY, arm_failure: str | None = None):
         self.geom = geom
-        self.drive = ArmDrive(controller, CONTROL_HZ, can_hz)
+        self.drive = ArmDrive(controller, CONTROL_HZ, can_hz, arm_failure)
         self.sim = CartPushSim(Scenario(payload_kg=payload_kg))
         m, d = self.sim.model, self.sim.data
         m.opt.timestep = self.drive.dt
@@ -59,6 +59,7 @@ class MujocoPushPlant:
         self.t = 0.0
         self.commands = np.zeros(4)
         self.failure: str | None = None  # why the run stopped, if it did
+        self.z_log: list[tuple[float, float, float, float, float]] = []  # (t, theta1_ref, theta1, theta2_ref, theta2)
         self._last_psi = np.asarray(self.drive.arm.q_to_psi(d.qpos[self.sim.arm_qpos]))
 
     # ------------------------------------------------------------------ measurements
@@ -104,7 +105,10 @@ class MujocoPushPlant:
         steps = int(round(duration / self.drive.dt))
         for k in range(steps if self.failure is None else 0):
             if k % COMMAND_EVERY == 0:
-                v0, w0, w1, w2 = np.asarray(model.full_inputs(self.model_state(model), u)).ravel()
+                x = self.model_state(model)
+                if model.nx == 5:
+                    self.z_log.append((self.t, self.z_ref[0], x[3], self.z_ref[1], x[4]))
+                v0, w0, w1, w2 = np.asarray(model.full_inputs(x, u)).ravel()
                 self.commands = np.array([v0, w0, w1, w2])
                 half = 0.5 * WHEEL_SEPARATION * w0
                 d.ctrl[sim.wheel_act] = [(v0 - half) / WHEEL_RADIUS, (v0 + half) / WHEEL_RADIUS]

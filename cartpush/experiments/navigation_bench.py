@@ -1,0 +1,79 @@
+"""The paper's navigation experiments, for ``cartpush bench``: the three shipped scenarios,
+each driven by the three frameworks (LF-MPC + GOB, NMPC + PD, WB-MPC + PD) on the MuJoCo
+robot; the crowded hall over SEEDS pedestrian seeds. One global path per scenario (Hybrid A*
+on the TT model), shared by the frameworks as in the paper."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cartpush.navigation.maps import load_map
+from cartpush.navigation.navigate import FRAMEWORKS, global_path, run_navigation
+from cartpush.navigation.scenarios import SCENARIOS
+
+SEEDS = tuple(range(10))
+FRAMEWORK_COLOURS = {"lf-mpc+gob": "tab:cyan", "nmpc+pd": "tab:blue", "wb-mpc+pd": "tab:purple"}
+
+
+def _summary(framework: str, scenario: str, runs: list[dict]) -> dict:
+    return {
+        "framework": framework,
+        "scenario": scenario,
+        "runs": len(runs),
+        "reached": sum(r["reached"] for r in runs),
+        "ok": sum(r["ok"] for r in runs),
+        "collisions": sum(r["collisions"] for r in runs),
+        "min_clearance_m": min(r["min_clearance_m"] for r in runs),
+        "time_s_median": float(np.median([r["duration_s"] for r in runs])),
+        "planner_hz_median": float(np.median([r["planner_hz_median"] for r in runs])),
+        "stopped": sum(r["failure"] is not None for r in runs),
+    }
+
+
+def navigation_experiments(out: Path, progress=None, seeds=SEEDS) -> dict:
+    jobs = sum(len(FRAMEWORKS) * (len(seeds) if s.pedestrians else 1) for s in SCENARIOS.values())
+    done, rows, runs_out, figures = 0, [], [], []
+    for scenario in SCENARIOS.values():
+        occupancy = load_map(scenario.map_path)
+        path = global_path(occupancy, scenario.start, scenario.goal)
+        shown = {}
+        for framework, (planner, controller) in FRAMEWORKS.items():
+            runs = []
+            for seed in seeds if scenario.pedestrians else (0,):
+                m, run, _, peds = run_navigation(occupancy, scenario.start, scenario.goal, planner,
+                                                 scenario.pedestrians, seed, controller=controller, path=path)
+                runs.append({"scenario": scenario.name, "framework": framework, **m})
+                if seed == seeds[0]:
+                    shown[framework] = (run, m, peds)
+                done += 1
+                if progress:
+                    progress(done, jobs)
+            rows.append(_summary(framework, scenario.name, runs))
+            runs_out += runs
+        figures.append(_plot_scenario(out, scenario, occupancy, path, shown))
+    proposed = [r for r in rows if r["framework"] == "lf-mpc+gob"]
+    ok = all(r["ok"] == r["runs"] and r["collisions"] == 0 for r in proposed)
+    return {"ok": ok, "table": rows, "runs": runs_out, "figures": figures}
+
+
+def _plot_scenario(out: Path, scenario, occupancy, path, shown) -> str:
+    from cartpush.navigation.figures import _draw_map
+    from cartpush.report.plots import _save, draw_push_pose, plt
+
+    fig, ax = plt.subplots(figsize=(8, 6))
+    _draw_map(ax, occupancy, path, scenario.goal)
+    for framework, (run, m, peds) in shown.items():
+        colour = FRAMEWORK_COLOURS[framework]
+        verdict = "reached" if m["reached"] else ("stopped" if m["failure"] else "not reached")
+        ax.plot(run.cart[:, 0], run.cart[:, 1], color=colour, lw=1.6,
+                label=f"{framework}: {verdict}, {m['collisions']} collisions")
+        step = max(1, int(round(4.0 / (run.t[1] - run.t[0]))))
+        for k in list(range(0, len(run.t), step)) + [len(run.t) - 1]:
+            draw_push_pose(ax, run.base[k], run.arms[k], colour, alpha=0.5)
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(f"{scenario.name}: {scenario.description} (MuJoCo; push poses every 4 s)", fontsize=9)
+    name = f"navigation_{scenario.name}.png"
+    _save(fig, Path(out) / name, 110)
+    return name
