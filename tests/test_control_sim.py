@@ -42,6 +42,25 @@ def test_adaptive_controller_beats_pd_under_the_heavy_payload():
     assert ours["rmse_rad"] < pd["rmse_rad"] and ours["lag_s"] < pd["lag_s"]
 
 
+def test_adaptive_controller_tracks_the_plan_where_pd_lags_under_the_heavy_payload():
+    """Transport: LF-MPC pushes the cart through 10 waypoints on the MuJoCo robot, 22.2 kg."""
+    from cartpush.sim.transport import run_transport
+
+    ours = run_transport("gob", 22.2).metrics()
+    pd = run_transport("pd", 22.2).metrics()
+    assert ours["ok"] and ours["reached"] and pd["ok"]
+    assert ours["rmse_rad"] < 0.5 * pd["rmse_rad"] and ours["lag_s"] < pd["lag_s"]
+
+
+def test_transport_with_one_arm_switched_off():
+    from cartpush.sim.transport import run_transport
+
+    run = run_transport("gob", 0.0, arm_failure="left")
+    m = run.metrics()
+    assert m["ok"] and m["arm_failure"] == "left"
+    assert run.can_updates > 0 and not run.diverged
+
+
 def test_control_command_writes_metrics_and_refuses_bad_input(tmp_path):
     def run(*args):
         return subprocess.run([sys.executable, "-m", "cartpush", "control", *args], capture_output=True, text=True,
@@ -54,6 +73,15 @@ def test_control_command_writes_metrics_and_refuses_bad_input(tmp_path):
     for key in ("ok", "controller", "payload_kg", "rmse_rad", "max_error_rad", "lag_s"):
         assert key in m
     assert m["controller"] == "leso" and m["payload_kg"] == 5.1 and (out / "theta1.png").exists()
+    assert m["task"] == "transport" and m["reached"]
+    step = tmp_path / "s"
+    res = run("--controller", "gob", "--task", "step", "--impact", "200", "--out", str(step))
+    assert res.returncode == 0, res.stderr
+    assert json.loads((step / "metrics.json").read_text())["task"] == "step"
+    bad = run("--controller", "gob", "--impact", "200", "--out", str(tmp_path / "bad"))
+    assert bad.returncode == 2
+    assert bad.stderr == ("cartpush control: error: --impact applies to --task step (the cart turned in place), "
+                          "not to transport\n")
     bad = run("--controller", "gob", "--payload", "nan", "--out", str(tmp_path / "bad"))
     assert bad.returncode == 2
     assert bad.stderr == "cartpush control: error: --payload must be between 0 and 100 kg, got nan\n"

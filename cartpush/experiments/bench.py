@@ -42,6 +42,16 @@ def _markdown_table(rows: list[dict], columns: list[str]) -> str:
     return head + "".join("| " + " | ".join(fmt(r[c]) for c in columns) + " |\n" for r in rows)
 
 
+def _ratio_sentence(rows: list[dict]) -> str:
+    """Ours (gob) against the best baseline at the heaviest payload."""
+    heavy = max(r["payload_kg"] for r in rows)
+    at = [r for r in rows if r["payload_kg"] == heavy]
+    ours = next(r for r in at if r["controller"] == "gob")
+    base = min((r for r in at if r["controller"] in ("pd", "pd+l", "dpd", "mrac")), key=lambda r: r["rmse_rad"])
+    return (f"At {heavy:g} kg: gob {ours['rmse_rad']:.4f} rad against the best baseline, {base['controller']}, "
+            f"{base['rmse_rad']:.4f} rad: ratio **{ours['rmse_rad'] / base['rmse_rad']:.2f}**.")
+
+
 def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
     out = Path(out)
     t0 = time.time()
@@ -75,18 +85,29 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "",
         f"![tracking]({grid.name})",
         "",
-        "## Adaptive control (MuJoCo): θ1 tracking while the arms turn the cart in place",
+        "## Adaptive control (MuJoCo): controllers × payloads",
         "",
-        "A steep 0.3 rad step of the cart's yaw at 1 s and back at 6 s, base still; controller at 3 kHz, "
-        "MIT impedance commands at 120 Hz with the joint PD executed in the motors.",
+        "Transport (the paper's motion-execution task): LF-MPC pushes the cart through 10 waypoints of a zig-zag "
+        "(turns of about 70°) on the MuJoCo robot; the controller under test tracks the planned local coordinates "
+        "at 3 kHz, its commands reaching the motors as MIT impedance commands at 120 Hz (joint PD in the motors). "
+        "Error: θ1 against the planner's θ1; lag: the delay that best aligns the two. "
+        f"{_ratio_sentence(control['payloads'])}",
         "",
-        _markdown_table(control["payloads"], ["controller", "payload_kg", "ok", "rmse_rad", "max_error_rad", "lag_s"]),
+        _markdown_table(control["payloads"], ["controller", "payload_kg", "ok", "rmse_rad", "max_error_rad", "lag_s",
+                                              "rmse_theta2_rad", "cart_mean_error"]),
         "",
         "![control](control_payloads.png)",
         "",
-        "### One arm switched off (the right arm pushes alone)",
+        "Steering step in place: base still, the arms turn the cart about its axle through a steep 0.3 rad step "
+        "of its yaw at 1 s and back at 6 s; lag is the time to 90 % of the step.",
         "",
-        _markdown_table(control["single_arm"], ["controller", "payload_kg", "arm", "ok", "rmse_rad"]),
+        _markdown_table(control["step"], ["controller", "payload_kg", "ok", "rmse_rad", "max_error_rad", "lag_s"]),
+        "",
+        "![step](control_step.png)",
+        "",
+        "### One arm switched off: transport with the right arm alone",
+        "",
+        _markdown_table(control["single_arm"], ["controller", "payload_kg", "arm", "ok", "rmse_rad", "max_error_rad"]),
         "",
         "### Impact and regulation",
         "",

@@ -1,5 +1,7 @@
 """The paper's adaptive-control and extreme-condition experiments, for ``cartpush bench``:
-controllers x payloads, single-arm transport, the impact test and the regulation task."""
+controllers x payloads on the transport task (LF-MPC pushing the cart through 10 waypoints,
+the controller tracking the planned theta1) and on the in-place steering step, single-arm
+transport, the impact test and the regulation task."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import numpy as np  # noqa: E402
 
 from cartpush import _core  # noqa: E402
 from cartpush.sim.control_experiment import IMPACT_AT_S, run_control, run_regulation  # noqa: E402
+from cartpush.sim.transport import run_transport  # noqa: E402
 
 PAYLOADS = (0.0, 5.1, 22.2)
 IMPACT_N = 200.0
@@ -31,7 +34,7 @@ def _traces(ax, runs, title):
 
 def control_experiments(out: Path, progress=None) -> dict:
     names = list(_core.CONTROLLER_NAMES)
-    jobs = len(names) * (len(PAYLOADS) + 2 + 1) + 3
+    jobs = len(names) * (2 * len(PAYLOADS) + 2 + 1) + 3
     done = 0
 
     def tick():
@@ -40,19 +43,24 @@ def control_experiments(out: Path, progress=None) -> dict:
         if progress:
             progress(done, jobs)
 
-    payload_rows, by_payload = [], {p: [] for p in PAYLOADS}
-    for p in PAYLOADS:
-        for c in names:
-            run = run_control(c, p)
-            by_payload[p].append(run)
-            payload_rows.append(run.metrics())
-            tick()
+    def payload_table(experiment):
+        rows, runs = [], {p: [] for p in PAYLOADS}
+        for p in PAYLOADS:
+            for c in names:
+                run = experiment(c, p)
+                runs[p].append(run)
+                rows.append(run.metrics())
+                tick()
+        return rows, runs
+
+    transport_rows, by_payload = payload_table(run_transport)
+    step_rows, step_runs = payload_table(run_control)
     single_rows = []
     for p in (0.0, 22.2):
         for c in names:
-            m = run_control(c, p, arm_failure="left").metrics()
+            m = run_transport(c, p, arm_failure="left").metrics()
             single_rows.append({"controller": c, "payload_kg": p, "arm": "right only", "rmse_rad": m["rmse_rad"],
-                                "ok": m["ok"]})
+                                "max_error_rad": m["max_error_rad"], "ok": m["ok"]})
             tick()
     impact_rows, impact_runs = [], []
     for c in names:
@@ -74,14 +82,16 @@ def control_experiments(out: Path, progress=None) -> dict:
                                 "ok": m["ok"]})
         tick()
 
-    fig, axes = plt.subplots(len(PAYLOADS), 1, figsize=(9, 2.6 * len(PAYLOADS)), sharex=True)
-    for ax, p in zip(axes, PAYLOADS):
-        _traces(ax, by_payload[p], f"payload {p:g} kg")
-    axes[0].legend(fontsize=7, ncol=4)
-    axes[-1].set_xlabel("t [s]")
-    fig.tight_layout()
-    fig.savefig(out / "control_payloads.png", dpi=110)
-    plt.close(fig)
+    for runs, name, what in ((by_payload, "control_payloads.png", "transport, θ1 against the planner's"),
+                             (step_runs, "control_step.png", "cart turned in place through a step")):
+        fig, axes = plt.subplots(len(PAYLOADS), 1, figsize=(9, 2.6 * len(PAYLOADS)), sharex=True)
+        for ax, p in zip(axes, PAYLOADS):
+            _traces(ax, runs[p], f"{what}: payload {p:g} kg")
+        axes[0].legend(fontsize=7, ncol=4)
+        axes[-1].set_xlabel("t [s]")
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5))
     _traces(a1, impact_runs, f"{IMPACT_N:g} N lateral impact at t = {IMPACT_AT_S:g} s, 22.2 kg")
@@ -96,10 +106,13 @@ def control_experiments(out: Path, progress=None) -> dict:
     plt.close(fig)
 
     return {
-        "payloads": payload_rows,
+        "payloads": transport_rows,
+        "step": step_rows,
         "single_arm": single_rows,
         "impact": impact_rows,
         "regulation": regulation_rows,
-        "figures": ["control_payloads.png", "control_impact_regulation.png"],
-        "ok": all(r["ok"] for r in payload_rows + single_rows + impact_rows + regulation_rows),
+        "figures": ["control_payloads.png", "control_step.png", "control_impact_regulation.png"],
+        # the experiments did what was asked of ours; a baseline failing a task is a result
+        "ok": all(r["ok"] for r in transport_rows + step_rows + single_rows + impact_rows + regulation_rows
+                  if r["controller"] == "gob"),
     }

@@ -149,7 +149,8 @@ def plot_control(run, out_dir: Path) -> list[Path]:
     a1.set_ylabel("θ1 [rad]")
     a1.legend(fontsize=8)
     a1.grid(alpha=0.3)
-    a1.set_title(f"{run.controller}, payload {run.payload_kg:g} kg")
+    what = "θ1 against the planner's θ1 while pushing through 10 waypoints" if run.task == "transport" else "cart turned in place through a step"
+    a1.set_title(f"{run.controller}, payload {run.payload_kg:g} kg: {what}", fontsize=9)
     a2.plot(run.t, run.theta1 - run.theta1_ref, color="tab:red", lw=1.0)
     a2.set_ylabel("θ1 error [rad]")
     a2.set_xlabel("t [s]")

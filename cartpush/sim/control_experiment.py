@@ -61,6 +61,8 @@ class ControlRun:
     tau_ff: np.ndarray | None = None  # (n, 6) feed-forward torque the motors held at each step
     hold_every: int = 1
     wall_s: float = 0.0  # wall-clock time of the run
+    task: str = "step"  # "step" (the cart turned in place) or "transport" (see sim.transport)
+    extra: dict = field(default_factory=dict)  # task-specific metrics
 
     def impact_recovery_s(self, tol: float = 0.02) -> float:
         """Time from the impact until theta1 is back within tol of the reference for good
@@ -74,22 +76,35 @@ class ControlRun:
             return float("inf")
         return float(self.t[window][outside[-1] + 1] - IMPACT_AT_S)
 
+    def lag_s(self) -> float:
+        """Step task: time to 90 % of the step. Transport: the delay that best aligns theta1
+        with its reference (cross-correlation of their changes)."""
+        if self.task == "step":
+            target = z_for_cart_yaw(YAW_STEP)[0]
+            after = (self.t >= STEP_AT_S) & (self.t < STEP_BACK_S)
+            reach = np.flatnonzero(after & (np.abs(self.theta1) >= 0.9 * abs(target)))
+            return float(self.t[reach[0]] - STEP_AT_S) if reach.size else float("inf")
+        dt = float(np.median(np.diff(self.t)))
+        a, b = np.diff(self.theta1_ref), np.diff(self.theta1)
+        shifts = np.arange(0, int(1.0 / dt))  # up to 1 s
+        corr = [np.dot(a[: a.size - k], b[k:]) for k in shifts]
+        return float(shifts[int(np.argmax(corr))] * dt)
+
     def metrics(self) -> dict:
         err = self.theta1 - self.theta1_ref
         finite = bool(np.all(np.isfinite(err)))
-        target = z_for_cart_yaw(YAW_STEP)[0]
-        after = (self.t >= STEP_AT_S) & (self.t < STEP_BACK_S)
-        reach = np.flatnonzero(after & (np.abs(self.theta1) >= 0.9 * abs(target)))
         return {
-            "ok": bool(finite and not self.diverged),
+            "ok": bool(finite and not self.diverged and self.extra.get("reached", True)),
+            "task": self.task,
             "controller": self.controller,
             "payload_kg": self.payload_kg,
             "rmse_rad": float(np.sqrt(np.mean(err**2))) if finite else float("inf"),
             "max_error_rad": float(np.max(np.abs(err))) if finite else float("inf"),
-            "lag_s": float(self.t[reach[0]] - STEP_AT_S) if reach.size else float("inf"),
+            "lag_s": self.lag_s() if finite else float("inf"),
             "diverged": self.diverged,
             "can_updates": self.can_updates,
             "real_time_factor": float(self.t[-1] / self.wall_s) if self.wall_s > 0 else None,
+            **self.extra,
         }
 
 

@@ -1,24 +1,27 @@
 """The paper's motion-execution experiment under payloads, on the whole stack: LF-MPC pushes
-the cart through 10 sparse waypoints of a zig-zag (sharp turns load the cart's steering
+the cart through 10 sparse waypoints of a zig-zag (its sharp turns load the cart's steering
 through the arms) on the MuJoCo robot, and the arm controller under test tracks the planned
-local coordinates. The score is the RMSE of theta1 (and theta2) against the planner's desired
-values, as the paper's single-arm transport experiment measures it; ``arm_failure`` switches
-one arm off."""
+local coordinates, at 3 kHz with MIT commands at the CAN rate. The score is theta1 against
+the planner's desired theta1 (the reference the controller is given), as the paper's
+single-arm transport experiment measures it; ``arm_failure`` switches one arm off."""
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
 from cartpush.planning.mpc import MpcPlanner
 from cartpush.planning.references import Reference, _from_path
 from cartpush.planning.tracking import run_tracking
+from cartpush.sim.control_experiment import ControlRun
 from cartpush.sim.push_plant import MujocoPushPlant
 
 WAYPOINTS = 10
 
 
 def transport_reference() -> Reference:
-    """10 waypoints, 0.5 m apart, zig-zagging +/-0.35 m: turns of about 70 degrees."""
+    """10 waypoints, 0.5 m apart, zig-zagging by 0.35 m: turns of about 70 degrees."""
     x = np.arange(WAYPOINTS) * 0.5
     y = np.where(np.arange(WAYPOINTS) % 2 == 0, 0.0, 0.35)
     ref = _from_path("transport", np.column_stack([x, y]), 0.0, 0, speed=0.25)
@@ -26,29 +29,24 @@ def transport_reference() -> Reference:
 
 
 def run_transport(controller: str, payload_kg: float = 0.0, arm_failure: str | None = None,
-                  planner: MpcPlanner | None = None) -> dict:
+                  can_hz: float | None = None, planner: MpcPlanner | None = None) -> ControlRun:
     plants = []
 
     def make(cart_pose):
-        plants.append(MujocoPushPlant(cart_pose, controller, payload_kg, arm_failure=arm_failure))
+        kw = {} if can_hz is None else {"can_hz": can_hz}
+        plants.append(MujocoPushPlant(cart_pose, controller, payload_kg, arm_failure=arm_failure, **kw))
         return plants[-1]
 
-    planner = planner or MpcPlanner("lf-mpc")
-    run = run_tracking(transport_reference(), planner, settle_s=3.0, plant=make)
+    wall0 = time.perf_counter()
+    run = run_tracking(transport_reference(), planner or MpcPlanner("lf-mpc"), settle_s=3.0, plant=make)
     plant = plants[0]
-    z = np.array(plant.z_log)
-    e1, e2 = z[:, 2] - z[:, 1], z[:, 4] - z[:, 3]
+    z = np.array(plant.z_log)  # (t, theta1_ref, theta1, theta2_ref, theta2)
     m = run.metrics()
-    return {
-        "ok": bool(plant.failure is None and m["ok"] and np.all(np.isfinite(z))),
-        "controller": controller,
-        "payload_kg": payload_kg,
-        "arm_failure": arm_failure,
-        "rmse_rad": float(np.sqrt(np.mean(e1**2))),
-        "max_error_rad": float(np.max(np.abs(e1))),
-        "rmse_theta2_rad": float(np.sqrt(np.mean(e2**2))),
-        "cart_mean_error": m["mean_error"],
-        "cart_final_error": m["final_error"],
-        "failure": plant.failure,
-        "trace": z,
-    }
+    e2 = z[:, 4] - z[:, 3]
+    out = ControlRun(controller, payload_kg, z[:, 0], z[:, 2], z[:, 1], plant.failure is not None,
+                     [plant.failure] if plant.failure else [], plant.drive.can_updates, None, plant.drive.hold_every,
+                     time.perf_counter() - wall0, task="transport")
+    out.extra = {"arm_failure": arm_failure, "rmse_theta2_rad": float(np.sqrt(np.mean(e2**2))),
+                 "cart_mean_error": m["mean_error"], "cart_final_error": m["final_error"],
+                 "reached": bool(m["ok"])}
+    return out
