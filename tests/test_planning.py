@@ -184,3 +184,22 @@ def test_tracking_error_is_the_papers():
     e = tracking_error([1.0, 2.0, 0.5], [0.0, 0.0, 0.0])
     assert e == pytest.approx(2 * 5.0 + 0.5 * 0.25)
     assert tracking_error([0, 0, np.pi - 0.1], [0, 0, -np.pi + 0.1]) == pytest.approx(0.5 * 0.04)
+
+
+def test_buffered_call_gives_the_dict_call_solution_and_checks_sizes():
+    from cartpush.planning.solvers import BufferedSolver
+
+    p = MpcPlanner("lf-mpc", "fatrop", config=SMALL)
+    x = np.array([0.5, 0.3, 0.6, 0.1, -0.1])
+    ref = sharp_sine().window(2.0, SMALL.horizon, SMALL.dt)
+    args = {"x0": p._initial_guess(x), "p": p.ocp.parameters(x, ref, None, None)}
+    args.update(zip(("lbx", "ubx", "lbg", "ubg"), p.ocp.bounds_from(x, 0.05)))
+    buffered = p.cold_solver
+    assert isinstance(buffered, BufferedSolver)
+    w = buffered(**args)["x"]
+    assert buffered.stats()["success"]
+    np.testing.assert_array_equal(w, np.asarray(buffered.fn(**args)["x"]).ravel())
+    with pytest.raises(ValueError):
+        buffered(**dict(args, p=args["p"][:-1]))
+    with pytest.raises(ValueError, match="unknown solver inputs: lbz"):
+        buffered(**dict(args, lbz=0.0))

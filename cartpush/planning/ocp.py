@@ -46,10 +46,6 @@ class Ocp:
     heading_rows: np.ndarray  # row of theta1 + theta2 in g for stages 0..N (empty if none)
     nlp_gn: dict | None = None  # the same NLP, its CBF rows' second derivatives left out of the Hessian
 
-    def state_slice(self, k: int) -> slice:
-        nx, nu = self.model.nx, self.model.nu
-        return slice(k * (nx + nu), k * (nx + nu) + nx)
-
     def bounds_from(self, x0: np.ndarray, recovery: float) -> tuple[np.ndarray, ...]:
         """(lbw, ubw, lbg, ubg) for a solve from x0. An arm state outside its bounds (a
         push, or integration error at the boundary) would make the problem infeasible: the
@@ -57,12 +53,11 @@ class Ocp:
         lbw, ubw, lbg, ubg = self.lbw.copy(), self.ubw.copy(), self.lbg.copy(), self.ubg.copy()
         x_lo, x_hi = self.model.x_bounds()
         ks = np.arange(1, self.config.horizon + 1)
+        stride = self.model.nx + self.model.nu
         for i in range(3, self.model.nx):
-            lo = np.minimum(x_lo[i], x0[i] + recovery * ks)
-            hi = np.maximum(x_hi[i], x0[i] - recovery * ks)
-            for k, a, b in zip(ks, lo, hi):
-                lbw[self.state_slice(k).start + i] = a
-                ubw[self.state_slice(k).start + i] = b
+            rows = ks * stride + i  # state i of stages 1..N
+            lbw[rows] = np.minimum(x_lo[i], x0[i] + recovery * ks)
+            ubw[rows] = np.maximum(x_hi[i], x0[i] - recovery * ks)
         if self.heading_rows.size:
             h0 = x0[3] + x0[4]
             k_all = np.arange(self.config.horizon + 1)

@@ -23,6 +23,7 @@ import tempfile
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from cartpush.planning.ocp import Ocp
 
@@ -75,9 +76,42 @@ def compiled_library(ocp: Ocp, tag: str) -> Path:
     return target
 
 
-def make_solver(ocp: Ocp, name: str = DEFAULT_SOLVER, max_iter: int = 100, warm: bool = False) -> ca.Function:
+class BufferedSolver:
+    """An nlpsol called through CasADi's buffer interface: preallocated numpy arrays in and
+    out, bound once, so a call converts nothing (the dict call's numpy -> DM conversions cost
+    about 0.3 ms per solve for LF-MPC with N = 50). Called like the nlpsol with keywords;
+    returns {"x", "f", "g", "lam_x", "lam_g"} as numpy arrays (copies)."""
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self._buffer, self._evaluate = fn.buffer()
+        self._in = [np.zeros(fn.sparsity_in(i).nnz()) for i in range(fn.n_in())]
+        self._out = [np.zeros(fn.sparsity_out(i).nnz()) for i in range(fn.n_out())]
+        for i, a in enumerate(self._in):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, a in enumerate(self._out):
+            self._buffer.set_res(i, memoryview(a))
+        self._names_in = fn.name_in()
+        self._names_out = fn.name_out()
+
+    def __call__(self, **inputs) -> dict:
+        unknown = set(inputs) - set(self._names_in)
+        if unknown:
+            raise ValueError(f"unknown solver inputs: {', '.join(sorted(unknown))}")
+        for name, a in zip(self._names_in, self._in):
+            np.copyto(a, np.ravel(inputs.get(name, 0.0)))  # ValueError on a wrong size
+        self._evaluate()
+        return {name: a.copy() for name, a in zip(self._names_out, self._out)}
+
+    def stats(self) -> dict:
+        """The last call's statistics (kept by the buffer's own memory)."""
+        return self._buffer.stats()
+
+
+def make_solver(ocp: Ocp, name: str = DEFAULT_SOLVER, max_iter: int = 100, warm: bool = False) -> BufferedSolver:
     """The solver `name` for `ocp`; `warm` gives FATROP's warm-start settings (used when the
-    initial guess is the shifted previous solution; IPOPT, the paper's, is the same either way)."""
+    initial guess is the shifted previous solution; IPOPT, the paper's, is the same either way).
+    Both are called through the same buffer interface, so their times compare like for like."""
     if name == "ipopt":
         opts = {
             "ipopt.print_level": 0,
@@ -86,8 +120,9 @@ def make_solver(ocp: Ocp, name: str = DEFAULT_SOLVER, max_iter: int = 100, warm:
             "print_time": False,
             "error_on_fail": False,
         }
-        return ca.nlpsol("mpc_ipopt", "ipopt", ocp.nlp, opts)
+        return BufferedSolver(ca.nlpsol("mpc_ipopt", "ipopt", ocp.nlp, opts))
     if name == "fatrop":
         tag = f"cartpush_{ocp.model.name}_N{ocp.config.horizon}_obs{ocp.config.n_obs}"
-        return ca.nlpsol("mpc_fatrop", "fatrop", str(compiled_library(ocp, tag)), _fatrop_options(ocp, max_iter, warm))
+        lib = str(compiled_library(ocp, tag))
+        return BufferedSolver(ca.nlpsol("mpc_fatrop", "fatrop", lib, _fatrop_options(ocp, max_iter, warm)))
     raise ValueError(f"unknown solver '{name}' (choose from {', '.join(SOLVER_NAMES)})")
