@@ -203,3 +203,34 @@ def test_buffered_call_gives_the_dict_call_solution_and_checks_sizes():
         buffered(**dict(args, p=args["p"][:-1]))
     with pytest.raises(ValueError, match="unknown solver inputs: lbz"):
         buffered(**dict(args, lbz=0.0))
+
+
+@pytest.mark.parametrize("model_name", list(PLANNERS.values()))
+def test_assembled_stage_derivatives_equal_casadi_ad(model_name):
+    """The fast solver's Jacobian, Lagrangian gradient and Hessian (the CBF rows' curvature
+    left out) are assembled from stage functions; they must equal CasADi's AD of the NLP."""
+    import casadi as ca
+
+    from cartpush.planning.models import make_model
+    from cartpush.planning.ocp import build_ocp
+    from cartpush.planning.solvers import nlp_functions
+
+    ocp = build_ocp(make_model(model_name), SMALL)
+    fs = {f.name(): f for f in nlp_functions(ocp)}
+    w, p, f, g = ocp.nlp["x"], ocp.nlp["p"], ocp.nlp["f"], ocp.nlp["g"]
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
+    curved = ca.DM(ocp.curvature_rows.astype(float))
+    assert not ocp.curvature_rows.all()  # the CBF rows are marked
+    ref = ca.Function("ref", [w, p, lam_f, lam_g], [g, ca.jacobian(g, w), ca.gradient(lam_f * f + ca.dot(lam_g, g), w),
+                                                   ca.hessian(lam_f * f + ca.dot(lam_g * curved, g), w)[0]])
+    rng = np.random.default_rng(1)
+    wv, pv = rng.uniform(-0.5, 0.5, w.shape[0]), rng.uniform(-1.0, 1.0, p.shape[0])
+    lv = rng.normal(size=g.shape[0])
+    g0, j0, gr0, h0 = (np.array(ca.densify(v)) for v in ref(wv, pv, 0.7, lv))
+    g1, j1 = (np.array(ca.densify(v)) for v in fs["nlp_jac_g"](wv, pv))
+    gr1, h1 = (np.array(ca.densify(v)) for v in fs["nlp_hess_l"](wv, pv, 0.7, lv))
+    np.testing.assert_allclose(g1, g0, atol=1e-12)
+    np.testing.assert_allclose(j1, j0, atol=1e-12)
+    np.testing.assert_allclose(gr1, gr0, atol=1e-12)
+    np.testing.assert_allclose(h1, h0, atol=1e-12)
+    assert fs["nlp_hess_l"].sparsity_out(1).is_symmetric()

@@ -44,7 +44,9 @@ class Ocp:
     ubg: np.ndarray
     equality: list[bool]
     heading_rows: np.ndarray  # row of theta1 + theta2 in g for stages 0..N (empty if none)
-    nlp_gn: dict | None = None  # the same NLP, its CBF rows' second derivatives left out of the Hessian
+    curvature_rows: np.ndarray | None = None  # bool per row of g: False for the CBF rows, whose
+    # second derivatives the fast solver leaves out of the Lagrangian Hessian
+    stage_derivatives: dict | None = None  # SX functions of one stage (see stage_jacobian_hessian)
 
     def bounds_from(self, x0: np.ndarray, recovery: float) -> tuple[np.ndarray, ...]:
         """(lbw, ubw, lbg, ubg) for a solve from x0. An arm state outside its bounds (a
@@ -175,14 +177,14 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     xs = [ca.MX.sym(f"x{k}", nx) for k in range(n + 1)]
     us = [ca.MX.sym(f"u{k}", nu) for k in range(n)]
     w, lbw, ubw = [], [], []
-    gs, gs_gn, lbg, ubg, eq = [], [], [], [], []
+    gs, lbg, ubg, eq, curved = [], [], [], [], []
     x_lo, x_hi = model.x_bounds()
 
     heading_rows = []
 
-    def add(expr, lo, hi, expr_gn=None):
+    def add(expr, lo, hi, n_cbf=0):
         gs.append(expr)
-        gs_gn.append(expr if expr_gn is None else expr_gn)
+        curved.extend([True] * (len(lo) - n_cbf) + [False] * n_cbf)
         lbg.extend(lo)
         ubg.extend(hi)
         eq.extend([a == b for a, b in zip(lo, hi)])
@@ -201,9 +203,7 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
             add(xs[0] - x_init, [0.0] * nx, [0.0] * nx)
         if model.arm_inequality.size1_out(0):
             heading_rows.append(len(lbg))  # stage k's path block starts with theta1 + theta2
-        h = cbf(xs[k], us[k], pc_m, pb_m)
-        # the fast variant drops the CBF rows' curvature from the Lagrangian Hessian
-        add(ca.vertcat(P(xs[k], us[k]), h), path_lo, path_hi, ca.vertcat(P(xs[k], us[k]), ca.no_hess(h)))
+        add(ca.vertcat(P(xs[k], us[k]), cbf(xs[k], us[k], pc_m, pb_m)), path_lo, path_hi, 2 * config.n_obs)
     w.append(xs[n])
     lbw += list(x_lo)
     ubw += list(x_hi)
@@ -218,6 +218,71 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
         "f": cost,
         "g": ca.vertcat(*gs),
     }
-    nlp_gn = dict(nlp, g=ca.vertcat(*gs_gn))
+    derivs = _stage_derivatives(x, u, xref, pc, pb, F, L, P, cbf, terminal, arm_ineq,
+                                _cbf_jacobian(model, config, x, u, F, pc, pb))
     return Ocp(model, config, nlp, np.array(lbw), np.array(ubw), np.array(lbg), np.array(ubg), eq,
-               np.array(heading_rows, dtype=int), nlp_gn)
+               np.array(heading_rows, dtype=int), np.array(curved), derivs)
+
+
+def _cbf_jacobian(model: ReducedModel, config: OcpConfig, x, u, F, pc, pb):
+    """d(CBF rows)/d(x, u) by the chain rule through the capsule poses: per obstacle point only
+    the 3 derivatives of h with respect to the capsule's pose are formed, where forward-mode AD
+    would carry all nx + nu directions through every point (2.6k -> ~1k operations a stage)."""
+    g, nx, nu = model.geom, x.shape[0], u.shape[0]
+    xu = ca.vertcat(x, u)
+    xn = F(x, u)
+    s = ca.SX.sym("s", nx)
+    (cc, hc), (cb, hb) = _capsules(model, s)
+    cart, base = ca.vertcat(cc, hc), ca.vertcat(cb, hb)
+    poses = ca.Function("capsule_poses", [s], [cart, base, ca.jacobian(cart, s), ca.jacobian(base, s)])
+    q = ca.SX.sym("q", 3)
+    pt = ca.SX.sym("pt", 2)
+    sdf = capsule_sdf(q[:2], q[2], pt, g.cap_half_length, g.cap_radius, g.d_safe)
+    dh = ca.Function("capsule_sdf_grad", [q, pt], [ca.jacobian(sdf, q)])
+    c0, b0, jc0, jb0 = poses(x)
+    c1, b1, jc1, jb1 = poses(xn)
+    jf = ca.jacobian(xn, xu)
+    pad = ca.SX(3, nu)
+    jc0, jb0 = ca.horzcat(jc0, pad), ca.horzcat(jb0, pad)
+    jc1, jb1 = ca.mtimes(jc1, jf), ca.mtimes(jb1, jf)
+    rows = []
+    for j in range(config.n_obs):  # the order of the cbf rows: per point, cart then base
+        for p0, j0, p1, j1, pts in ((c0, jc0, c1, jc1, pc), (b0, jb0, b1, jb1, pb)):
+            p = pts[j, :].T
+            rows.append(ca.mtimes(dh(p1, p), j1) - (1.0 - config.gamma) * ca.mtimes(dh(p0, p), j0))
+    return ca.vertcat(*rows)
+
+
+def _stage_derivatives(x, u, xref, pc, pb, F, L, P, cbf, terminal, arm_ineq, cbf_jac) -> dict:
+    """First and second derivatives of one stage, as small SX functions: the NLP's Jacobian
+    and Lagrangian Hessian are assembled from N calls of these (block-banded and block-
+    diagonal), which is much cheaper than CasADi's AD through the MX graph of stage calls.
+    The Hessian leaves the CBF rows' curvature out (a Gauss-Newton-like Hessian)."""
+    nx = x.shape[0]
+    xu = ca.vertcat(x, u)
+    path = ca.vertcat(P(x, u), cbf(x, u, pc, pb))
+    n_p = P.size1_out(0)
+    sigma = ca.SX.sym("sigma")
+    lam_gap = ca.SX.sym("lam_gap", nx)
+    lam_path = ca.SX.sym("lam_path", n_p)
+    lagrangian = sigma * L(x, u, xref) - ca.dot(lam_gap, F(x, u)) + ca.dot(lam_path, P(x, u))
+    lam_all = ca.SX.sym("lam_all", path.shape[0])  # every path row, the CBF's included
+    full_lagrangian = sigma * L(x, u, xref) - ca.dot(lam_gap, F(x, u)) + ca.dot(lam_all, path)
+    lam_head = ca.SX.sym("lam_head", arm_ineq.size1_out(0))
+    terminal_lagrangian = sigma * terminal(x, xref) + ca.dot(lam_head, arm_ineq(x))
+    return {
+        # the gradient of the whole stage Lagrangian by reverse mode: cheaper than J^T lambda
+        "grad": ca.Function("stage_grad", [x, u, xref, pc, pb, sigma, lam_gap, lam_all],
+                            [ca.gradient(full_lagrangian, xu)]),
+        "terminal_grad": ca.Function("terminal_grad", [x, xref, sigma, lam_head],
+                                     [ca.gradient(terminal_lagrangian, x)]),
+        # the stage's values with their Jacobians (they share most of the work)
+        "jac": ca.Function("stage_jac", [x, u, pc, pb],
+                           [F(x, u), path, ca.jacobian(F(x, u), xu),
+                            ca.densify(ca.vertcat(ca.jacobian(P(x, u), xu), cbf_jac))]),
+        "hess": ca.Function("stage_hess", [x, u, xref, sigma, lam_gap, lam_path],
+                            [ca.densify(ca.hessian(lagrangian, xu)[0])]),
+        "terminal_jac": ca.Function("terminal_jac", [x], [ca.densify(ca.jacobian(arm_ineq(x), x))]),
+        "terminal_hess": ca.Function("terminal_hess", [x, xref, sigma, lam_head],
+                                     [ca.densify(ca.hessian(terminal_lagrangian, x)[0])]),
+    }
