@@ -82,7 +82,7 @@ def control_experiments(out: Path, progress=None) -> dict:
                                 "ok": m["ok"]})
         tick()
 
-    for runs, name, what in ((by_payload, "control_payloads.png", "transport, θ1 against the planner's"),
+    for runs, name, what in ((by_payload, "control_payloads.png", "transport (dashed: gob's plan; each is scored on its own)"),
                              (step_runs, "control_step.png", "cart turned in place through a step")):
         fig, axes = plt.subplots(len(PAYLOADS), 1, figsize=(9, 2.6 * len(PAYLOADS)), sharex=True)
         for ax, p in zip(axes, PAYLOADS):
