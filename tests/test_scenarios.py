@@ -37,3 +37,15 @@ def test_the_u_turn_corridor_is_too_narrow_for_a_rigid_turn():
     radius = G.l1 / np.tan(0.2)  # the cart's turning radius at the steady steering limit
     swept = 2 * np.hypot(radius + G.cap_radius, G.cap_half_length + G.cap_radius)
     assert swept > width - 1.0
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_the_proposed_stack_runs_each_scenario(name):
+    """Hybrid A* -> LF-MPC with CBF -> GOB on the MuJoCo robot, from the shipped files."""
+    from cartpush.navigation.navigate import run_navigation
+
+    s = SCENARIOS[name]
+    m, run, path, peds = run_navigation(load_map(s.map_path), s.start, s.goal, pedestrians=s.pedestrians, seed=0)
+    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None, m
+    assert m["planner_hz_median"] > 100.0 and m["cart_slip_max_mps"] < 0.05
+    assert peds.shape == (len(run.t), s.pedestrians, 2)

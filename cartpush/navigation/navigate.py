@@ -80,6 +80,8 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
                        plant=make_plant if simulation == "mujoco" else None)
     n = len(run.t)
     clear = np.minimum(capsule_clearance(costmap, run.cart), capsule_clearance(costmap, run.base))
+    while len(log) < n:  # the last logged step has no planning tick after it: walkers as they are
+        log.append(walkers.pos.copy())
     peds = np.array(log[:n]) if pedestrians else np.zeros((n, 0, 2))
     if pedestrians:
         g = GEOMETRY
