@@ -86,3 +86,15 @@ def test_control_command_writes_metrics_and_refuses_bad_input(tmp_path):
     assert bad.returncode == 2
     assert bad.stderr == "cartpush control: error: --payload must be between 0 and 100 kg, got nan\n"
     assert not (tmp_path / "bad").exists()
+
+
+def test_transport_lag_is_the_delay_that_aligns_response_and_reference():
+    from cartpush.sim.control_experiment import ControlRun
+
+    t = np.arange(0.0, 20.0, 1.0 / 300.0)
+    ref = 0.2 * np.sin(2 * np.pi * t / 5.0) + 0.1 * np.sign(np.sin(2 * np.pi * t / 7.0))
+    delay = int(0.25 * 300)
+    response = np.concatenate([np.full(delay, ref[0]), ref[:-delay]])
+    run = ControlRun("gob", 0.0, t, response, ref, False, task="transport")
+    assert abs(run.metrics()["lag_s"] - 0.25) < 2.0 / 300.0
+    assert ControlRun("gob", 0.0, t, ref, ref, False, task="transport").metrics()["lag_s"] == 0.0
