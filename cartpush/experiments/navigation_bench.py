@@ -72,6 +72,11 @@ def _plot_scenario(out: Path, scenario, occupancy, path, shown) -> str:
         step = max(1, int(round(4.0 / (run.t[1] - run.t[0]))))
         for k in list(range(0, len(run.t), step)) + [len(run.t) - 1]:
             draw_push_pose(ax, run.base[k], run.arms[k], colour, alpha=0.5)
+    run, _, peds = shown.get("lf-mpc+gob", (None, None, None))
+    if peds is not None and peds.size:  # the walkers of the proposed framework's run (first seed)
+        for j in range(peds.shape[1]):
+            ax.plot(peds[:, j, 0], peds[:, j, 1], color="tab:green", lw=0.7, alpha=0.7,
+                    label="pedestrians (lf-mpc+gob run)" if j == 0 else None)
     ax.legend(fontsize=7, loc="best")
     ax.set_title(f"{scenario.name}: {scenario.description} (MuJoCo; push poses every 4 s)", fontsize=9)
     name = f"navigation_{scenario.name}.png"
