@@ -69,3 +69,22 @@ def test_no_path_through_a_wall():
     cost = room(wall_col=50)
     with pytest.raises(NoPathError):
         plan(cost, (3.0, 3.0, 0.0), (8.0, 3.0, 0.0), max_expansions=800)
+
+
+def test_tabulated_primitives_equal_integrated_ones():
+    """Closed-form arcs plus the interpolated hitch: the same states as RK4 on the TT model."""
+    from cartpush.navigation.hybrid_astar import ALPHAS, PRIMITIVE, STEP, PrimitiveTable
+
+    motions = [(d, a) for d in (1, -1) for a in ALPHAS]
+    table = PrimitiveTable(motions)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        s0 = np.array([rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-np.pi, np.pi), rng.uniform(-0.55, 0.55)])
+        traj = table.trajectories(s0)
+        for m, (d, a) in enumerate(motions):
+            s = s0.copy()
+            for k in range(int(round(PRIMITIVE / STEP))):
+                s = tt_step(s, d, a, STEP)
+                err = traj[m, k + 1] - s
+                err[2] = wrap(err[2])
+                assert np.max(np.abs(err[:3])) < 1e-8 and abs(err[3]) < 1e-4, (m, k, err)

@@ -45,9 +45,23 @@ def tt_derivative(state, v, alpha, geom: ChainGeometry = GEOMETRY) -> np.ndarray
     state = np.asarray(state, dtype=float)
     thc, th1 = state[..., 2], state[..., 3]
     w_c = v * np.tan(alpha) / geom.l1
-    hitch = geom.l1 + geom.radius
-    w0 = (v * np.sin(th1) - hitch * w_c * np.cos(th1)) / geom.r_f
-    return np.stack([v * np.cos(thc), v * np.sin(thc), w_c, w_c - w0], axis=-1)
+    return np.stack([v * np.cos(thc), v * np.sin(thc), w_c, hitch_rate(th1, v, alpha, geom)], axis=-1)
+
+
+def hitch_rate(th1, v, alpha, geom: ChainGeometry = GEOMETRY):
+    """d theta1 / dt of the TT model: the cart's yaw rate minus the base's (its own alone)."""
+    w_c = v * np.tan(alpha) / geom.l1
+    w0 = (v * np.sin(th1) - (geom.l1 + geom.radius) * w_c * np.cos(th1)) / geom.r_f
+    return w_c - w0
+
+
+def hitch_step(th1, direction, alpha, ds: float, geom: ChainGeometry = GEOMETRY):
+    """RK4 of the hitch angle alone over cart travel ds (the same steps as tt_step)."""
+    k1 = hitch_rate(th1, direction, alpha, geom)
+    k2 = hitch_rate(th1 + ds / 2 * k1, direction, alpha, geom)
+    k3 = hitch_rate(th1 + ds / 2 * k2, direction, alpha, geom)
+    k4 = hitch_rate(th1 + ds * k3, direction, alpha, geom)
+    return th1 + ds / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def tt_step(state, direction, alpha, ds: float, geom: ChainGeometry = GEOMETRY) -> np.ndarray:
@@ -62,6 +76,50 @@ def tt_step(state, direction, alpha, ds: float, geom: ChainGeometry = GEOMETRY) 
     out = s + ds / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     out[..., 2] = wrap(out[..., 2])
     return out
+
+
+HITCH_GRID = np.linspace(-THETA1_MAX - 0.1, THETA1_MAX + 0.1, 14001)  # rad, 1e-4 apart
+
+
+class PrimitiveTable:
+    """The search's primitives, precomputed. In the TT model the cart moves on an exact arc
+    (its yaw rate v tan(alpha) / L1 does not depend on the hitch) and the hitch angle obeys a
+    scalar ODE of itself alone; so each primitive is the arc in closed form plus the hitch's
+    trajectory interpolated from a table over its initial value, integrated once as tt_step
+    does. The grid is fine (1e-4 rad) because backing up the hitch is unstable and magnifies
+    the interpolation error some 50-fold over a primitive (still ~1e-6 rad)."""
+
+    def __init__(self, motions, geom: ChainGeometry = GEOMETRY):
+        self.motions = list(motions)
+        steps = int(round(PRIMITIVE / STEP))
+        self.s = np.arange(steps + 1) * STEP  # cart travel along the primitive
+        self.dirs = np.array([d for d, _ in self.motions], dtype=float)
+        self.kappa = np.tan(np.array([a for _, a in self.motions])) / geom.l1  # yaw per metre
+        grid = HITCH_GRID
+        table = np.empty((len(self.motions), grid.size, steps + 1))
+        for m, (d, a) in enumerate(self.motions):
+            h = grid.copy()
+            table[m, :, 0] = h
+            for k in range(steps):
+                h = hitch_step(h, float(d), a, STEP, geom)
+                table[m, :, k + 1] = h
+        self.table = table
+
+    def trajectories(self, state) -> np.ndarray:
+        """(motions, steps + 1, 4) states of every primitive from `state`."""
+        x, y, th, h = state
+        pos = (np.clip(h, HITCH_GRID[0], HITCH_GRID[-1]) - HITCH_GRID[0]) / (HITCH_GRID[1] - HITCH_GRID[0])
+        i = min(int(pos), HITCH_GRID.size - 2)
+        f = pos - i
+        hitch = (1.0 - f) * self.table[:, i, :] + f * self.table[:, i + 1, :]
+        ds = self.dirs[:, None] * self.s[None, :]  # signed travel
+        k = self.kappa[:, None]
+        yaw = th + k * ds
+        straight = np.abs(k) < 1e-12
+        ks = np.where(straight, 1.0, k)
+        px = np.where(straight, x + ds * np.cos(th), x + (np.sin(yaw) - np.sin(th)) / ks)
+        py = np.where(straight, y + ds * np.sin(th), y - (np.cos(yaw) - np.cos(th)) / ks)
+        return np.stack([px, py, wrap(yaw), hitch], axis=-1)
 
 
 def footprints_clear(costmap: Costmap, states, geom: ChainGeometry = GEOMETRY, margin: float = 0.0) -> bool:
@@ -108,6 +166,15 @@ def _dijkstra(costmap: Costmap, goal_xy) -> np.ndarray:
     return dist
 
 
+_TABLES: dict = {}
+
+
+def _primitive_table(motions: tuple) -> PrimitiveTable:
+    if motions not in _TABLES:
+        _TABLES[motions] = PrimitiveTable(motions)
+    return _TABLES[motions]
+
+
 def check_endpoints(costmap: Costmap, start, goal) -> None:
     """ValueError naming the pose whose footprint (cart or base, hitch straight) is in collision."""
     if not footprint_clear(costmap, np.array([*start, 0.0], dtype=float)):
@@ -138,17 +205,11 @@ def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0
         return math.hypot(s[0] - goal[0], s[1] - goal[1]) < goal_tol[0] and abs(wrap(s[2] - goal[2])) < goal_tol[1]
 
     motions = [(d, a) for d in (1, -1) for a in ALPHAS]
-    dirs = np.array([d for d, _ in motions], dtype=float)
-    alps = np.array([a for _, a in motions])
+    primitives = _primitive_table(tuple(motions))
 
     def expand(s):
         """Every primitive from s at once: (direction, alpha, states) of the admissible ones."""
-        states = np.tile(s, (len(motions), 1))
-        traj = [states]
-        for _ in range(int(round(PRIMITIVE / STEP))):
-            states = tt_step(states, dirs, alps, STEP)
-            traj.append(states)
-        traj = np.stack(traj, axis=1)  # (motions, steps + 1, 4)
+        traj = primitives.trajectories(s)  # (motions, steps + 1, 4)
         out = []
         for m, (d, a) in enumerate(motions):
             seg = traj[m]
