@@ -151,11 +151,9 @@ def cmd_control(args) -> int:
     if not (math.isfinite(args.can_hz) and 1.0 <= args.can_hz <= 3000.0):
         raise InputError(f"--can-hz must be between 1 and 3000, got {args.can_hz}")
     if args.task == "transport":
-        if args.impact:
-            raise InputError("--impact applies to --task step (the cart turned in place), not to transport")
         from cartpush.sim.transport import run_transport
 
-        run = run_transport(args.controller, args.payload, args.arm_failure, can_hz=args.can_hz)
+        run = run_transport(args.controller, args.payload, args.arm_failure, can_hz=args.can_hz, impact_n=args.impact)
     else:
         run = run_control(args.controller, args.payload, args.arm_failure, args.impact, can_hz=args.can_hz)
     m = run.metrics()
@@ -225,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     control.add_argument("--payload", type=float, default=0.0, metavar="KG")
     control.add_argument("--arm-failure", choices=["left", "right"], default=None)
     control.add_argument("--impact", type=float, default=0.0, metavar="N",
-                         help="lateral push on the cart at t = 3 s (--task step)")
+                         help="lateral push on the cart at t = 3 s")
     control.add_argument("--can-hz", type=float, default=120.0, help="motor command rate (default 120, the paper's)")
     control.add_argument("--out", required=True, metavar="DIR")
     control.set_defaults(run=cmd_control)

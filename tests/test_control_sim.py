@@ -78,10 +78,11 @@ def test_control_command_writes_metrics_and_refuses_bad_input(tmp_path):
     res = run("--controller", "gob", "--task", "step", "--impact", "200", "--out", str(step))
     assert res.returncode == 0, res.stderr
     assert json.loads((step / "metrics.json").read_text())["task"] == "step"
-    bad = run("--controller", "gob", "--impact", "200", "--out", str(tmp_path / "bad"))
-    assert bad.returncode == 2
-    assert bad.stderr == ("cartpush control: error: --impact applies to --task step (the cart turned in place), "
-                          "not to transport\n")
+    pushed = tmp_path / "p"
+    res = run("--controller", "gob", "--impact", "200", "--out", str(pushed))
+    assert res.returncode == 0, res.stderr
+    m = json.loads((pushed / "metrics.json").read_text())
+    assert m["task"] == "transport" and m["impact_n"] == 200.0 and m["max_error_after_impact_rad"] > 0.0
     bad = run("--controller", "gob", "--payload", "nan", "--out", str(tmp_path / "bad"))
     assert bad.returncode == 2
     assert bad.stderr == "cartpush control: error: --payload must be between 0 and 100 kg, got nan\n"

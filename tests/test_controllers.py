@@ -33,9 +33,10 @@ def test_every_controller_regulates_the_nominal_plant(arm, name):
 
 
 def test_gob_estimates_a_constant_disturbance(arm):
-    # With matched b, the observer's xi_hat converges to the injected acceleration.
+    # With b matched to the nominal plant (b = 1 / INERTIA), xi_hat converges to the injected
+    # acceleration (the defaults are tuned for the MuJoCo robot, not this plant).
     d = np.array([1.2, -0.8, 0.5])
-    ctrl = cartpush.make_controller("gob", arm)
+    ctrl = cartpush.make_controller("gob", arm, b_theta1=1 / INERTIA[0], b_theta2=1 / INERTIA[1], b_radius=1 / INERTIA[2])
     plant, log = closed_loop(ctrl, arm, [0.0, 0.0, 0.45], [0.0, 0.0, 0.45], 10.0, d)
     np.testing.assert_allclose(ctrl.disturbance_estimate, d, rtol=0.05)
     assert np.abs(log[-3000:] - [0.0, 0.0, 0.45]).max() < 1e-3

@@ -23,7 +23,7 @@ def test_placed_at_the_start_pose_in_the_centred_push_pose():
 @pytest.mark.parametrize("payload", [0.0, 22.2])
 def test_pushes_the_cart_straight_at_the_planned_speed(payload):
     p = MujocoPushPlant([0.0, 0.0, 0.3], payload_kg=payload)
-    for _ in range(5):  # speed up
+    for _ in range(20):  # speed up, and let the heavy cart catch up with the base
         p.execute(LF, [0.3, 0.0], 0.1)
     c0 = p.cart
     for _ in range(10):

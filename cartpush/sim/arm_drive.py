@@ -43,8 +43,10 @@ class ArmDrive:
         self.mit = None
 
     def torque(self, q, dq, z_ref, length: float) -> np.ndarray:
-        """One control tick: the joint torques the motors apply until the next tick."""
-        self.controller.step(q, dq, z_ref, length, self.dt)
+        """One control tick: the joint torques the motors apply until the next tick. The
+        observers are told those torques (the held command at the current state), not the
+        controller's new command, which reaches the motors only at a CAN tick."""
+        self.controller.step(q, dq, z_ref, length, self.dt, observe_command=False)
         if self.ticks % self.hold_every == 0:  # a CAN cycle: the motors get a new command
             imp = self.controller.impedance
             self.mit = (imp["q_d"], imp["dq_d"], imp["kp"], imp["kd"], imp["tau_ff"])
@@ -53,6 +55,7 @@ class ArmDrive:
         q_d, dq_d, kp, kd, tau_ff = self.mit
         tau = np.clip(kp * (q_d - q) + kd * (dq_d - dq) + tau_ff, -self.limits, self.limits)
         tau[self.dead] = 0.0
+        self.controller.observe(tau, self.dt)
         return tau
 
     @property

@@ -17,14 +17,12 @@ import numpy as np
 
 from cartpush.robot import CENTRED_PSI, L1
 from cartpush.sim.arm_drive import CAN_HZ, CONTROL_HZ, ArmDrive
-from cartpush.sim.mujoco_model import CartPushSim, Scenario
+from cartpush.sim.mujoco_model import IMPACT_AT_S, IMPACT_DURATION_S, CartPushSim, Scenario, apply_impact
 
 STEP_AT_S = 1.0
 STEP_BACK_S = 6.0
 DURATION_S = 10.0
 YAW_STEP = 0.3  # rad of cart yaw
-IMPACT_AT_S = 3.0
-IMPACT_DURATION_S = 0.05
 
 
 def z_for_cart_yaw(alpha: float) -> np.ndarray:
@@ -148,7 +146,7 @@ def run_control(
             model.body_mass[payload] = mass
             model.body_inertia[payload] = unit_inertia * mass
         data.ctrl[sim.arm_act] = drive.torque(q, dq, z_ref, CENTRED_PSI[3])
-        data.xfrc_applied[cart, 1] = impact_n if IMPACT_AT_S <= t < IMPACT_AT_S + IMPACT_DURATION_S else 0.0
+        apply_impact(model, data, cart, impact_n if IMPACT_AT_S <= t < IMPACT_AT_S + IMPACT_DURATION_S else 0.0)
         mujoco.mj_step(model, data)
         t_log[k], th[k], th_ref[k] = t, drive.controller.local_state["psi"][0], z_ref[0]
         ff_log[k] = drive.tau_ff

@@ -20,6 +20,22 @@ ARM_BASE_HEIGHT = WHEEL_RADIUS + 0.35 + 0.05  # with the stage at 0
 R_F = 0.1  # base axle -> Joint1 (the URDF's lift joint origin)
 ARM_JOINTS = ("left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist")
 TIMESTEP = 0.0005  # s: 2 kHz physics
+IMPACT_AT_S, IMPACT_DURATION_S = 3.0, 0.05  # the lateral impact on the cart: when, how long
+IMPACT_POINT = (0.35, 0.0, 0.25)  # where it strikes, in the cart frame: the front of the deck
+
+
+def apply_impact(model, data, cart_body: int, force_n: float) -> None:
+    """A force sideways in the cart's frame at IMPACT_POINT (0 clears it). Struck at its front,
+    the cart yaws about its axle, which its wheels allow and the arms must resist; a push
+    through the axle would only meet the wheels' friction."""
+    if force_n == 0.0:
+        data.xfrc_applied[cart_body] = 0.0
+        return
+    rot = data.xmat[cart_body].reshape(3, 3)
+    force = rot @ np.array([0.0, force_n, 0.0])
+    point = data.xpos[cart_body] + rot @ np.asarray(IMPACT_POINT)
+    data.xfrc_applied[cart_body, :3] = force
+    data.xfrc_applied[cart_body, 3:] = np.cross(point - data.xipos[cart_body], force)  # about the CoM
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,14 @@ from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart
 from cartpush.planning.models import THETA1_MAX, THETA2_MAX, ReducedModel
 from cartpush.robot import CENTRED_PSI
 from cartpush.sim.arm_drive import CAN_HZ, CONTROL_HZ, ArmDrive
-from cartpush.sim.mujoco_model import WHEEL_RADIUS, CartPushSim, Scenario
+from cartpush.sim.mujoco_model import (
+    IMPACT_AT_S,
+    IMPACT_DURATION_S,
+    WHEEL_RADIUS,
+    CartPushSim,
+    Scenario,
+    apply_impact,
+)
 
 WHEEL_SEPARATION = 0.46  # m (the URDF's wheels at y = +/-0.23)
 COMMAND_EVERY = 10  # control ticks between re-evaluations of the chain commands (300 Hz)
@@ -38,8 +45,10 @@ def _planar_pose(data, body: int) -> np.ndarray:
 
 class MujocoPushPlant:
     def __init__(self, cart_pose, controller: str = "gob", payload_kg: float = 0.0, can_hz: float = CAN_HZ,
-                 geom: ChainGeometry = GEOMETRY, arm_failure: str | None = None):
+                 geom: ChainGeometry = GEOMETRY, arm_failure: str | None = None, impact_n: float = 0.0):
+        """`impact_n`: a push on the cart's front, sideways, at IMPACT_AT_S for IMPACT_DURATION_S."""
         self.geom = geom
+        self.impact_n = float(impact_n)
         self.drive = ArmDrive(controller, CONTROL_HZ, can_hz, arm_failure)
         self.sim = CartPushSim(Scenario(payload_kg=payload_kg))
         m, d = self.sim.model, self.sim.data
@@ -117,6 +126,9 @@ class MujocoPushPlant:
             self.z_ref[1] = np.clip(self.z_ref[1] + self.commands[3] * dt, -THETA2_MAX, THETA2_MAX)
             q, dq = d.qpos[sim.arm_qpos], d.qvel[sim.arm_dof]
             d.ctrl[sim.arm_act] = self.drive.torque(q, dq, self.z_ref, CENTRED_PSI[3])
+            if self.impact_n:
+                push = IMPACT_AT_S <= self.t < IMPACT_AT_S + IMPACT_DURATION_S
+                apply_impact(m, d, self._cart_body, self.impact_n if push else 0.0)
             mujoco.mj_step(m, d)
             self.t += dt
             if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not np.all(np.isfinite(d.qpos)):

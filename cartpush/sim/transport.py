@@ -15,6 +15,7 @@ from cartpush.planning.mpc import MpcPlanner
 from cartpush.planning.references import Reference, _from_path
 from cartpush.planning.tracking import run_tracking
 from cartpush.sim.control_experiment import ControlRun
+from cartpush.sim.mujoco_model import IMPACT_AT_S
 from cartpush.sim.push_plant import MujocoPushPlant
 
 WAYPOINTS = 10
@@ -29,12 +30,15 @@ def transport_reference() -> Reference:
 
 
 def run_transport(controller: str, payload_kg: float = 0.0, arm_failure: str | None = None,
-                  can_hz: float | None = None, planner: MpcPlanner | None = None) -> ControlRun:
+                  can_hz: float | None = None, planner: MpcPlanner | None = None, impact_n: float = 0.0) -> ControlRun:
+    """One transport run; `impact_n` pushes the cart sideways at IMPACT_AT_S (the largest
+    theta1 error in the second after it is reported)."""
     plants = []
 
     def make(cart_pose):
         kw = {} if can_hz is None else {"can_hz": can_hz}
-        plants.append(MujocoPushPlant(cart_pose, controller, payload_kg, arm_failure=arm_failure, **kw))
+        plants.append(MujocoPushPlant(cart_pose, controller, payload_kg, arm_failure=arm_failure, impact_n=impact_n,
+                                      **kw))
         return plants[-1]
 
     wall0 = time.perf_counter()
@@ -48,5 +52,8 @@ def run_transport(controller: str, payload_kg: float = 0.0, arm_failure: str | N
                      time.perf_counter() - wall0, task="transport")
     out.extra = {"arm_failure": arm_failure, "rmse_theta2_rad": float(np.sqrt(np.mean(e2**2))),
                  "cart_mean_error": m["mean_error"], "cart_final_error": m["final_error"],
-                 "reached": bool(m["ok"])}
+                 "reached": bool(m["ok"]), "impact_n": impact_n}
+    if impact_n:
+        after = (z[:, 0] >= IMPACT_AT_S) & (z[:, 0] < IMPACT_AT_S + 1.0)
+        out.extra["max_error_after_impact_rad"] = float(np.max(np.abs(z[after, 2] - z[after, 1])))
     return out

@@ -65,7 +65,7 @@ void bind_controllers(py::module_& m) {
       .def(
           "step",
           [](ControllerHandle& h, const py::handle& q, const py::handle& dq, const py::handle& z_ref,
-             double grasp_width, double dt) {
+             double grasp_width, double dt, bool observe_command) {
             const Measurement meas = measurement_arg(q, dq);
             Reference ref;
             ref.z = vector_arg<3>(z_ref, "z_ref");
@@ -73,11 +73,24 @@ void bind_controllers(py::module_& m) {
             check_finite_scalar(dt, "dt");
             if (!(dt > 0.0)) throw py::value_error("dt must be positive");
             ref.grasp_width = grasp_width;
-            return to_numpy(h.c->step(meas, ref, dt));
+            return to_numpy(h.c->step(meas, ref, dt, observe_command));
           },
           py::arg("q"), py::arg("dq"), py::arg("z_ref"), py::arg("grasp_width"), py::arg("dt"),
+          py::arg("observe_command") = true,
           "One control period: joint angles q (6,), rates dq (6,), reference z_ref = (theta1, theta2, R),\n"
-          "grasp width L, period dt -> joint torques (6,), saturated to the motor limits.")
+          "grasp width L, period dt -> joint torques (6,), saturated to the motor limits. With\n"
+          "observe_command=False the observers wait for observe(applied_torque, dt).")
+      .def(
+          "observe",
+          [](ControllerHandle& h, const py::handle& applied_torque, double dt) {
+            check_finite_scalar(dt, "dt");
+            if (!(dt > 0.0)) throw py::value_error("dt must be positive");
+            h.c->observe(vector_arg<6>(applied_torque, "applied_torque"), dt);
+          },
+          py::arg("applied_torque"), py::arg("dt"),
+          "Tells the observers the joint torque (6,) the motors applied over the period just stepped\n"
+          "(with step(..., observe_command=False)): between CAN ticks, the held impedance command\n"
+          "evaluated at the current state.")
       .def(
           "reset", [](ControllerHandle& h, const py::handle& q, const py::handle& dq) { h.c->reset(measurement_arg(q, dq)); },
           py::arg("q"), py::arg("dq"), "Clears the state and aligns it with the measurement (q, dq).")

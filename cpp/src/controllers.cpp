@@ -60,7 +60,7 @@ ParameterList Controller::parameters() const {
   return out;
 }
 
-const Vector6d& Controller::step(const Measurement& m, const Reference& ref, double dt) {
+const Vector6d& Controller::step(const Measurement& m, const Reference& ref, double dt, bool observe_command) {
   if (!all_finite(m.q) || !all_finite(m.dq) || !all_finite(ref.z) || !std::isfinite(ref.grasp_width) ||
       !std::isfinite(dt) || !(dt > 0.0)) {
     ++nonfinite_;
@@ -81,8 +81,16 @@ const Vector6d& Controller::step(const Measurement& m, const Reference& ref, dou
     command_ = tau.cwiseMax(-model_.effort_limit()).cwiseMin(model_.effort_limit());
     impedance_.tau_ff = tau - pd_torque_;  // the motor adds its PD back, then saturates
   }
-  applied(command_, dt);
+  if (observe_command) applied(command_, dt);
   return command_;
+}
+
+void Controller::observe(const Vector6d& applied_torque, double dt) {
+  if (!all_finite(applied_torque) || !std::isfinite(dt) || !(dt > 0.0) || !local_.valid) {
+    ++nonfinite_;
+    return;
+  }
+  applied(applied_torque, dt);
 }
 
 void Controller::reset(const Measurement& m) {
@@ -240,14 +248,16 @@ class DisturbanceRejection final : public Controller {
   }
 
   bool geometric_;
-  // Paper values (Sec. "Adaptive Control Experiments") for the observer; the rest nominal.
-  double td_r_theta_ = 20.0, td_r_radius_ = 5.0;
+  // Paper values (Sec. "Adaptive Control Experiments") for the observer. TD speed, b and the
+  // feedback gains are ours: chosen on the MuJoCo robot with the 120 Hz CAN hold (b_theta2 =
+  // 0.2 let the wrists chatter at the hold's Nyquist rate), then fixed for every payload.
+  double td_r_theta_ = 40.0, td_r_radius_ = 5.0;
   double l1_ = 12.0, l2_ = 48.0, l3_ = 60.0;
   double sigma1_ = 0.2, delta1_ = 0.5, sigma2_ = 0.2, delta2_ = 0.5, sigma3_ = 0.5, delta3_ = 0.7;
   double xi_min_ = -3.0, xi_max_ = 3.0;
   double leso_bw_radius_ = 20.0;
-  Eigen::Vector3d b_ = Eigen::Vector3d(0.1, 0.2, 0.05);
-  double beta1_theta_ = 4.0, beta2_theta_ = 4.0, beta1_radius_ = 4.0, beta2_radius_ = 4.0;
+  Eigen::Vector3d b_ = Eigen::Vector3d(0.1, 0.3, 0.05);
+  double beta1_theta_ = 8.0, beta2_theta_ = 4.0, beta1_radius_ = 4.0, beta2_radius_ = 4.0;
   double fb_sigma1_ = 0.5, fb_delta1_ = 0.1, fb_sigma2_ = 0.8, fb_delta2_ = 0.1;
   double kp_joint_ = 2.0, kd_joint_ = 0.3;
 

@@ -57,8 +57,14 @@ class Controller {
   Controller(const Controller&) = delete;
   Controller& operator=(const Controller&) = delete;
 
-  // One control period: returns the saturated joint torque command (6).
-  const Vector6d& step(const Measurement& m, const Reference& ref, double dt);
+  // One control period: returns the saturated joint torque command (6). With
+  // observe_command = false the observers wait for observe(), which tells them the torque the
+  // motors actually apply over the period: between CAN ticks that is the held impedance
+  // command evaluated at the current state, not this new command.
+  const Vector6d& step(const Measurement& m, const Reference& ref, double dt, bool observe_command = true);
+  // The torque applied over the period just stepped (after step(..., false)); non-finite
+  // input is counted and ignored.
+  void observe(const Vector6d& applied_torque, double dt);
   // Clears the internal state and aligns it with measurement m; the command becomes zero.
   void reset(const Measurement& m);
 
