@@ -120,3 +120,51 @@ def test_q_outside_limits_holds_the_last_command(arm):
     outside[0] = 3.0
     np.testing.assert_array_equal(ctrl.step(outside, np.zeros(6), [0.0, 0.0, 0.45], 0.4, DT), tau)
     assert ctrl.invalid_state_count == 1
+
+
+def _held_loop(arm, observe_held, seconds=6.0, hold=25, d=(0.0, -0.8, 0.0)):
+    """GOB on the nominal plant with its commands held for `hold` periods (a CAN bus slower
+    than the controller), told either the held torque or its own new command."""
+    ctrl = cartpush.make_controller("gob", arm, b_theta1=1 / INERTIA[0], b_theta2=1 / INERTIA[1],
+                                    b_radius=1 / INERTIA[2])
+    plant = cartpush.LocalPlant(arm, INERTIA, DAMPING, 0.4)
+    plant.reset([0.0, 0.0, 0.45])
+    ctrl.reset(plant.q, plant.dq)
+    sent = np.zeros(6)
+    z_ref = lambda k: [0.0, 0.15 * math.sin(2 * math.pi * k * DT), 0.45]  # noqa: E731
+    err = []
+    for k in range(int(seconds / DT)):
+        tau = ctrl.step(plant.q, plant.dq, z_ref(k), 0.4, DT, observe_command=not observe_held)
+        if k % hold == 0:
+            sent = tau.copy()
+        if observe_held:
+            ctrl.observe(sent, DT)
+        assert plant.step(sent, d, DT)
+        err.append(plant.z[1] - z_ref(k + 1)[1])
+    return ctrl, np.array(err)
+
+
+def test_observer_told_the_held_torque_estimates_the_disturbance(arm):
+    held, e_held = _held_loop(arm, True)
+    own, e_own = _held_loop(arm, False)
+    assert abs(held.disturbance_estimate[1] - (-0.8)) < 0.1
+    assert held.nonfinite_count == 0 and own.nonfinite_count == 0
+    rms = lambda e: float(np.sqrt(np.mean(e[len(e) // 2 :] ** 2)))  # noqa: E731
+    assert rms(e_held) <= rms(e_own) * 1.05  # no worse for knowing what was applied
+
+
+def test_observe_checks_its_input(arm):
+    ctrl = cartpush.make_controller("gob", arm)
+    plant = cartpush.LocalPlant(arm, INERTIA, DAMPING, 0.4)
+    plant.reset([0.0, 0.0, 0.45])
+    ctrl.reset(plant.q, plant.dq)
+    ctrl.step(plant.q, plant.dq, [0.0, 0.0, 0.45], 0.4, DT, observe_command=False)
+    with pytest.raises(ValueError) as bad_size:
+        ctrl.observe(np.zeros(5), DT)
+    assert str(bad_size.value) == "applied_torque must have shape (6,), got (5,)"
+    with pytest.raises(ValueError) as bad_value:
+        ctrl.observe(np.full(6, np.nan), DT)
+    assert str(bad_value.value) == "applied_torque must be finite, got nan at index 0"
+    with pytest.raises(ValueError, match="^dt must be positive$"):
+        ctrl.observe(np.zeros(6), 0.0)
+    assert np.all(np.isfinite(ctrl.disturbance_estimate))

@@ -117,12 +117,16 @@ void Runtime::control_loop(double until_s) {
     held = stale;
     ref.z = held ? hold_z : plan.z;
     ref.grasp_width = plan.grasp_width;
-    const Vector6d tau = controller_->step(m, ref, dt);
+    // The observers see what the motors apply until the next bus cycle: the torque last sent.
+    const Vector6d tau = controller_->step(m, ref, dt, false);
+    Vector6d applied;
     {
       std::lock_guard<std::mutex> lock(io_mutex_);
       tau_ = tau;
       held_ = held;
+      applied = sent_tau_;
     }
+    controller_->observe(applied, dt);
     double late;
     const bool missed = clock::now() > next;
     late = sleep_until(next);
@@ -151,6 +155,10 @@ void Runtime::can_loop(double until_s) {
     }
     for (int i = 0; i < 6; ++i) commands[i] = {q[i], 0.0, 0.0, 0.0, tau[i]};  // torque mode
     group_.set_commands(commands, t);
+    {
+      std::lock_guard<std::mutex> lock(io_mutex_);
+      sent_tau_ = tau;
+    }
     const can::CycleReport r = group_.cycle(t);
     {
       std::lock_guard<std::mutex> lock(io_mutex_);

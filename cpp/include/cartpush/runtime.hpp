@@ -93,6 +93,7 @@ class Runtime {
   mutable std::mutex plan_mutex_, stats_mutex_, io_mutex_;
   Plan plan_;
   Vector6d q_ = Vector6d::Zero(), dq_ = Vector6d::Zero(), tau_ = Vector6d::Zero();  // io buffers
+  Vector6d sent_tau_ = Vector6d::Zero();  // the torque the motors hold: the last one sent
   bool held_ = false;
   RuntimeStats stats_;
   std::atomic<bool> running_{false};
