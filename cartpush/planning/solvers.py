@@ -6,7 +6,8 @@
   (Riccati-based linear algebra, the same filter interior-point method), on the NLP's
   functions generated as C and compiled once. The compiled library is cached under
   ``$CARTPUSH_CACHE`` (default ``~/.cache/cartpush``) by a hash of its source and the
-  compiler flags (``$CARTPUSH_CFLAGS``, default ``-O2``), so a second run does not recompile.
+  compiler flags (``$CARTPUSH_CFLAGS``, default ``-O3 -march=native``) and of this machine's
+  CPU (the code is built for it), so a second run does not recompile.
   Warm solves (from the shifted previous solution) start the barrier low and keep the iterate
   where it is; cold solves use FATROP's defaults. Its Lagrangian Hessian leaves out the CBF
   rows' curvature (a Gauss-Newton-like Hessian: the solution is the same KKT point). The
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -30,6 +32,20 @@ from cartpush.planning.ocp import Ocp
 SOLVER_NAMES = ("fatrop", "ipopt")
 DEFAULT_SOLVER = "fatrop"
 PAPER_SOLVER = "ipopt"
+
+
+DEFAULT_CFLAGS = "-O3 -march=native"  # the library is built where it runs (cached per CPU)
+
+
+def _cpu_signature() -> str:
+    """What -march=native compiles for: the CPU's model and feature flags (a cache shared by
+    machines with other CPUs must not hand them code they cannot run)."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return platform.machine() + platform.processor()
+    keep = [ln for ln in lines if ln.startswith(("model name", "flags"))][:2]
+    return platform.machine() + "\n".join(keep)
 
 
 def cache_dir() -> Path:
@@ -129,8 +145,9 @@ def compiled_library(ocp: Ocp, tag: str) -> Path:
         for fn in nlp_functions(ocp):
             gen.add(fn)
         gen.generate(tmp + os.sep)
-        flags = os.environ.get("CARTPUSH_CFLAGS", "-O2").split()
-        digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()[:16]
+        flags = os.environ.get("CARTPUSH_CFLAGS", DEFAULT_CFLAGS).split()
+        key = source.read_bytes() + " ".join(flags).encode() + _cpu_signature().encode()
+        digest = hashlib.sha256(key).hexdigest()[:16]
         target = cache_dir() / f"{tag}_{digest}.so"
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
