@@ -45,6 +45,11 @@ def _progress(label: str):
     return update
 
 
+def _tty_status(label: str):
+    """A status line on a terminal only: in a log, an error must stay the only line."""
+    return lambda text: sys.stderr.write(f"{label}: {text}\n") if sys.stderr.isatty() else None
+
+
 def _finish(out: Path, metrics: dict, write_figures, summary: str) -> int:
     """The common end of a command: figures, then metrics.json (last, atomically), one line
     of summary; exit status 0 when the run did what was asked."""
@@ -86,8 +91,8 @@ def cmd_demo(args) -> int:
     from cartpush.experiments.demo import run_demo
 
     out = _out_dir(args.out)
-    sys.stderr.write("demo: narrow-space U-turn: global path (Hybrid A* on the truck-trailer model) ...\n")
-    m = run_demo(out, progress=_progress("demo: narrow-space U-turn: LF-MPC + GOB on the MuJoCo robot"))
+    m = run_demo(out, progress=_progress("demo: narrow-space U-turn: LF-MPC + GOB on the MuJoCo robot"),
+                 status=lambda text: sys.stderr.write(f"demo: narrow-space U-turn: {text}\n"))
     print(
         f"demo: {'reached the goal' if m['reached'] else 'did NOT reach the goal'}, {m['collisions']} collisions, "
         f"min clearance {m['min_clearance_m']:.3f} m, {m['duration_s']:.1f} s, planner {m['planner_hz_median']:.0f} Hz "
@@ -108,8 +113,8 @@ def _pose(text: str, what: str) -> tuple[float, float, float]:
 
 
 def cmd_navigate(args) -> int:
-    from cartpush.navigation.hybrid_astar import NoPathError, check_endpoints
-    from cartpush.navigation.maps import Costmap, load_map
+    from cartpush.navigation.hybrid_astar import NoPathError
+    from cartpush.navigation.maps import load_map
     from cartpush.navigation.figures import navigation_figures
     from cartpush.navigation.navigate import run_navigation
 
@@ -121,12 +126,10 @@ def cmd_navigate(args) -> int:
         raise InputError(f"--payload must be between 0 and 100 kg, got {args.payload}")
     try:
         occupancy = load_map(args.map)
-        check_endpoints(Costmap.inflate(occupancy, 0.0), start, goal)
-        if sys.stderr.isatty():  # in a log, an error must stay the only line
-            sys.stderr.write("navigate: global path (Hybrid A* on the truck-trailer model) ...\n")
         metrics, run, path, peds = run_navigation(
             occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
-            controller=args.controller, simulation=args.simulation, payload_kg=args.payload)
+            controller=args.controller, simulation=args.simulation, payload_kg=args.payload,
+            status=_tty_status("navigate"))
     except ValueError as err:  # a bad map (MapError), or the start or goal in collision
         raise InputError(str(err)) from None
     except NoPathError as err:

@@ -18,13 +18,14 @@ from cartpush.navigation.scenarios import SCENARIOS
 SCENARIO = "narrow_u_turn"
 
 
-def run_demo(out: Path, progress=None) -> dict:
+def run_demo(out: Path, progress=None, status=None) -> dict:
     from cartpush.navigation.figures import navigation_figures
     from cartpush.report.files import write_metrics
 
     scenario = SCENARIOS[SCENARIO]
     occupancy = load_map(scenario.map_path)
-    metrics, run, path, peds = run_navigation(occupancy, scenario.start, scenario.goal, progress=progress)
+    metrics, run, path, peds = run_navigation(occupancy, scenario.start, scenario.goal, progress=progress,
+                                               status=status)
     metrics = {"scenario": SCENARIO, **metrics}
     out.mkdir(parents=True, exist_ok=True)
     metrics["figures"] = [p.name for p in navigation_figures(occupancy, run, path, out, metrics, scenario.goal, peds)]

@@ -14,6 +14,7 @@ limit ends the search with NoPathError("no path ...").
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 
@@ -166,13 +167,9 @@ def _dijkstra(costmap: Costmap, goal_xy) -> np.ndarray:
     return dist
 
 
-_TABLES: dict = {}
-
-
+@functools.lru_cache(maxsize=None)
 def _primitive_table(motions: tuple) -> PrimitiveTable:
-    if motions not in _TABLES:
-        _TABLES[motions] = PrimitiveTable(motions)
-    return _TABLES[motions]
+    return PrimitiveTable(motions)
 
 
 def check_endpoints(costmap: Costmap, start, goal) -> None:

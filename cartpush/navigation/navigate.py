@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cartpush.navigation.hybrid_astar import plan, to_reference
+from cartpush.navigation.hybrid_astar import check_endpoints, plan, to_reference
 from cartpush.navigation.maps import Costmap, OccupancyMap
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
 from cartpush.navigation.pedestrians import Pedestrians
@@ -49,14 +49,18 @@ def global_path(occupancy: OccupancyMap, start, goal) -> np.ndarray:
 
 def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
                    seed: int = 0, progress=None, controller: str = "gob", simulation: str = "mujoco",
-                   path: np.ndarray | None = None, payload_kg: float = 0.0):
-    """One navigation run; `path` reuses a global path already planned for start and goal.
+                   path: np.ndarray | None = None, payload_kg: float = 0.0, status=None):
+    """One navigation run; `path` reuses a global path already planned for start and goal;
+    `status(text)` hears when the (slow) global search starts, once the poses are accepted.
     Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
     if simulation not in SIMULATIONS:
         raise ValueError(f"unknown simulation '{simulation}' (choose from {', '.join(SIMULATIONS)})")
     costmap = Costmap.inflate(occupancy, 0.0)
     if path is None:
-        path = global_path(occupancy, start, goal)
+        check_endpoints(costmap, start, goal)  # ValueError before anything is said
+        if status is not None:
+            status("global path (Hybrid A* on the truck-trailer model) ...")
+        path = np.array(plan(costmap, start, goal))
     reference = to_reference(list(path))
     obstacles = ObstacleSet(points=occupancy.occupied_points())
     mpc = MpcPlanner(planner)
@@ -68,16 +72,12 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         log.append(p)
         return walkers.surface_points(p)
 
-    plants = []
+    plant = None
+    if simulation == "mujoco":
+        from cartpush.sim.push_plant import PlantFactory
 
-    def make_plant(cart_pose):
-        from cartpush.sim.push_plant import MujocoPushPlant
-
-        plants.append(MujocoPushPlant(cart_pose, controller, payload_kg))
-        return plants[-1]
-
-    run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving,
-                       plant=make_plant if simulation == "mujoco" else None)
+        plant = PlantFactory(controller=controller, payload_kg=payload_kg)
+    run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving, plant=plant)
     n = len(run.t)
     clear = np.minimum(capsule_clearance(costmap, run.cart), capsule_clearance(costmap, run.base))
     while len(log) < n:  # the last logged step has no planning tick after it: walkers as they are
@@ -94,7 +94,7 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
                    and abs(math.remainder(end[2] - goal[2], 2 * math.pi)) < GOAL_TOLERANCE_RAD)
     collisions = int((clear[0] < 0) + np.sum((clear[1:] < 0) & (clear[:-1] >= 0)))
     m = run.metrics()
-    failure = plants[0].failure if plants else None
+    failure = plant.plant.failure if plant is not None else None
     at_goal = _arrival_time(run, goal)
     metrics = {
         "ok": bool(reached and collisions == 0 and not failure),

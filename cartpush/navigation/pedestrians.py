@@ -11,6 +11,8 @@ import math
 import numpy as np
 
 from cartpush.navigation.maps import Costmap
+from cartpush.planning.cbf import capsule_sdf_batch
+from cartpush.planning.geometry import GEOMETRY as G
 
 RADIUS = 0.25  # m, a person's footprint
 SPEED = (0.4, 0.9)  # m/s, walking
@@ -46,9 +48,6 @@ class Pedestrians:
     def advance_to(self, t: float, dt: float = 0.05, robot=()) -> np.ndarray:
         """Moves the walkers to time t (they turn back at obstacles and the map's edge, and
         wait while the robot is in their way). `robot`: its capsules as (x, y, heading)."""
-        from cartpush.planning.cbf import capsule_sdf_batch
-        from cartpush.planning.geometry import GEOMETRY as G
-
         while self.t < t - 1e-9:
             step = min(dt, t - self.t)
             nxt = self.pos + step * self.vel

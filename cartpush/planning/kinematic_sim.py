@@ -18,6 +18,7 @@ class KinematicSimulator:
         self.theta1 = float(theta1)
         self.theta2 = float(theta2)
         self.commands = np.zeros(4)  # last (v0, w0, theta1', theta2')
+        self.failure: str | None = None  # it cannot fail; the dynamic plant's interface has it
 
     @classmethod
     def from_cart_pose(cls, cart_pose, theta1=0.0, theta2=0.0, geom: ChainGeometry = GEOMETRY):

@@ -175,9 +175,10 @@ class BufferedSolver:
             self._buffer.set_res(i, memoryview(a))
         self._names_in = fn.name_in()
         self._names_out = fn.name_out()
+        self._known = frozenset(self._names_in)
 
     def __call__(self, **inputs) -> dict:
-        unknown = set(inputs) - set(self._names_in)
+        unknown = inputs.keys() - self._known
         if unknown:
             raise ValueError(f"unknown solver inputs: {', '.join(sorted(unknown))}")
         for name, a in zip(self._names_in, self._in):

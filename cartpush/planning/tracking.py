@@ -140,7 +140,7 @@ def run_tracking(
         sim.execute(model, result.u, dt)
         if progress is not None:
             progress(k + 1, steps)
-        if getattr(sim, "failure", None) or not np.all(np.isfinite(sim.base)):
+        if sim.failure or not np.all(np.isfinite(sim.base)):
             break
     cart, refs = np.array(cart), np.array(refs)
     return TrackingRun(

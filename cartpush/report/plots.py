@@ -116,31 +116,6 @@ def plot_tracking_grid(runs_by_ref: dict, out_path: Path) -> Path:
     return _save(fig, out_path, 110)
 
 
-def plot_demo(run, wall_points, clearance, out_dir: Path) -> list[Path]:
-    """demo.png: the corridor, the cart and base paths, push poses; clearance over time."""
-    out_dir = Path(out_dir)
-    fig, (ax, ac) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [1.4, 1]})
-    ax.plot(wall_points[:, 0], wall_points[:, 1], "s", color="0.2", ms=1.5)
-    draw_run(ax, run, PLANNER_COLOURS["lf-mpc"], poses_every_s=2.0, label="lf-mpc cart")
-    goal = run.reference.poses[-1]
-    ax.annotate("", xy=goal[:2] + 0.4 * np.array([np.cos(goal[2]), np.sin(goal[2])]), xytext=goal[:2],
-                arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 2})
-    ax.plot(*goal[:2], "o", color="tab:red", label="goal")
-    ax.set_aspect("equal")
-    ax.set_xlim(-2.0, 3.6)
-    ax.set_ylim(-1.3, 2.5)
-    ax.set_title("narrow-space U-turn: cart (solid), base (dotted), push poses every 2 s")
-    ax.legend(loc="lower left", fontsize=8)
-    ac.plot(run.t, clearance, color="tab:green")
-    ac.axhline(GEOMETRY.d_safe, color="tab:red", ls="--", lw=0.8, label="d_safe")
-    ac.axhline(0.0, color="k", lw=0.8)
-    ac.set_xlabel("t [s]")
-    ac.set_ylabel("min clearance of cart and base capsules [m]")
-    ac.legend(fontsize=8)
-    ac.grid(alpha=0.3)
-    return [_save(fig, out_dir / "demo.png", 120)]
-
-
 def plot_control(run, out_dir: Path) -> list[Path]:
     """theta1.png: theta1 and its reference, and the error, over time."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)

@@ -150,10 +150,9 @@ def run_control(
         mujoco.mj_step(model, data)
         t_log[k], th[k], th_ref[k] = t, drive.controller.local_state["psi"][0], z_ref[0]
         ff_log[k] = drive.tau_ff
-        bad = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
-        if bad or not np.all(np.isfinite(data.qpos)):
+        if sim.diverged():
             diverged = True
-            warnings.append(f"simulation diverged at t = {t:.3f} s (mjWARN_BADQACC {bad})")
+            warnings.append(f"simulation diverged at t = {t:.3f} s (mjWARN_BADQACC)")
             t_log, th, th_ref, ff_log = t_log[: k + 1], th[: k + 1], th_ref[: k + 1], ff_log[: k + 1]
             break
     return ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, drive.can_updates, ff_log, drive.hold_every,

@@ -135,6 +135,11 @@ class CartPushSim:
         self.data.ctrl[self.lift_act] = lift_for_handle()
         mujoco.mj_forward(self.model, self.data)
 
+    def diverged(self) -> bool:
+        """MuJoCo's accelerations blew up (mjWARN_BADQACC) or the state is not finite."""
+        d = self.data
+        return bool(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) or not np.all(np.isfinite(d.qpos))
+
     def gripper_poses_in_arm_base(self) -> tuple[np.ndarray, np.ndarray]:
         """(x, y, yaw) of both gripper frames in the arm_base frame (compare with Pinocchio)."""
         d = self.data

@@ -70,6 +70,7 @@ class MujocoPushPlant:
         self.failure: str | None = None  # why the run stopped, if it did
         self.z_log: list[tuple[float, float, float, float, float]] = []  # (t, theta1_ref, theta1, theta2_ref, theta2)
         self._last_psi = np.asarray(self.drive.arm.q_to_psi(d.qpos[self.sim.arm_qpos]))
+        self._psi_t = self.t  # the simulated time _last_psi was measured at
 
     # ------------------------------------------------------------------ measurements
     @property
@@ -82,9 +83,13 @@ class MujocoPushPlant:
 
     def _psi(self) -> np.ndarray:
         """Local coordinates from the arm joints; an arm pushed out of its joint limits or
-        its reach stops the run (on the robot: a safe stop), keeping the last good value."""
+        its reach stops the run (on the robot: a safe stop), keeping the last good value.
+        Measured once per simulated instant (the loop asks for theta1, theta2 and the state)."""
+        if self._psi_t == self.t:
+            return self._last_psi
         try:
             self._last_psi = np.asarray(self.drive.arm.q_to_psi(self.sim.data.qpos[self.sim.arm_qpos]))
+            self._psi_t = self.t
         except ValueError as err:  # JointLimitError, UnreachableError
             self.failure = self.failure or f"arm forced out of its workspace at t = {self.t:.2f} s: {err}"
         return self._last_psi
@@ -131,7 +136,7 @@ class MujocoPushPlant:
                 apply_impact(m, d, self._cart_body, self.impact_n if push else 0.0)
             mujoco.mj_step(m, d)
             self.t += dt
-            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not np.all(np.isfinite(d.qpos)):
+            if sim.diverged():
                 self.failure = f"simulation diverged at t = {self.t:.3f} s"
             if self.failure is not None:
                 return
@@ -143,3 +148,15 @@ class MujocoPushPlant:
         th = self.cart[2]
         return float(abs(-math.sin(th) * v[0] + math.cos(th) * v[1]))
 
+
+class PlantFactory:
+    """`run_tracking`'s `plant` argument for this plant: makes it at the reference's start pose
+    with `settings` (MujocoPushPlant's keywords) and keeps it, as `plant`, for the metrics."""
+
+    def __init__(self, **settings):
+        self.settings = settings
+        self.plant: MujocoPushPlant | None = None
+
+    def __call__(self, cart_pose) -> MujocoPushPlant:
+        self.plant = MujocoPushPlant(cart_pose, **self.settings)
+        return self.plant

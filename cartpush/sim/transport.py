@@ -16,7 +16,7 @@ from cartpush.planning.references import Reference, _from_path
 from cartpush.planning.tracking import run_tracking
 from cartpush.sim.control_experiment import ControlRun
 from cartpush.sim.mujoco_model import IMPACT_AT_S
-from cartpush.sim.push_plant import MujocoPushPlant
+from cartpush.sim.push_plant import PlantFactory
 
 WAYPOINTS = 10
 
@@ -33,17 +33,11 @@ def run_transport(controller: str, payload_kg: float = 0.0, arm_failure: str | N
                   can_hz: float | None = None, planner: MpcPlanner | None = None, impact_n: float = 0.0) -> ControlRun:
     """One transport run; `impact_n` pushes the cart sideways at IMPACT_AT_S (the largest
     theta1 error in the second after it is reported)."""
-    plants = []
-
-    def make(cart_pose):
-        kw = {} if can_hz is None else {"can_hz": can_hz}
-        plants.append(MujocoPushPlant(cart_pose, controller, payload_kg, arm_failure=arm_failure, impact_n=impact_n,
-                                      **kw))
-        return plants[-1]
-
+    make = PlantFactory(controller=controller, payload_kg=payload_kg, arm_failure=arm_failure, impact_n=impact_n,
+                        **({} if can_hz is None else {"can_hz": can_hz}))
     wall0 = time.perf_counter()
     run = run_tracking(transport_reference(), planner or MpcPlanner("lf-mpc"), settle_s=3.0, plant=make)
-    plant = plants[0]
+    plant = make.plant
     z = np.array(plant.z_log)  # (t, theta1_ref, theta1, theta2_ref, theta2)
     m = run.metrics()
     e2 = z[:, 4] - z[:, 3]

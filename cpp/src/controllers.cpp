@@ -86,7 +86,8 @@ const Vector6d& Controller::step(const Measurement& m, const Reference& ref, dou
 }
 
 void Controller::observe(const Vector6d& applied_torque, double dt) {
-  if (!all_finite(applied_torque) || !std::isfinite(dt) || !(dt > 0.0) || !local_.valid) {
+  if (!local_.valid) return;  // step() found q out of its limits and counted it already
+  if (!all_finite(applied_torque) || !std::isfinite(dt) || !(dt > 0.0)) {
     ++nonfinite_;
     return;
   }

@@ -63,7 +63,7 @@ class Controller {
   // command evaluated at the current state, not this new command.
   const Vector6d& step(const Measurement& m, const Reference& ref, double dt, bool observe_command = true);
   // The torque applied over the period just stepped (after step(..., false)); non-finite
-  // input is counted and ignored.
+  // input is counted and ignored, as is a call after a step that found an invalid state.
   void observe(const Vector6d& applied_torque, double dt);
   // Clears the internal state and aligns it with measurement m; the command becomes zero.
   void reset(const Measurement& m);
