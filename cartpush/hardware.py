@@ -17,14 +17,20 @@ from cartpush.robot import load_robot
 
 #: The arm joints in motor order (the order of q).
 JOINTS = ("left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist")
-#: MIT-protocol value ranges of the motor models the robot uses (firmware defaults).
-MOTOR_MODELS = {
-    "AK80-9": {"p_min": -12.5, "p_max": 12.5, "v_min": -50.0, "v_max": 50.0, "kp_min": 0.0, "kp_max": 500.0,
-               "kd_min": 0.0, "kd_max": 5.0, "t_min": -18.0, "t_max": 18.0},
-    "AK60-6": {"p_min": -12.5, "p_max": 12.5, "v_min": -45.0, "v_max": 45.0, "kp_min": 0.0, "kp_max": 500.0,
-               "kd_min": 0.0, "kd_max": 5.0, "t_min": -9.0, "t_max": 9.0},
-}
+#: The MIT-protocol values a motor model's table must give (its firmware's ranges).
+RANGE_KEYS = ("p_min", "p_max", "v_min", "v_max", "kp_min", "kp_max", "kd_min", "kd_max", "t_min", "t_max")
 BITRATES = (125_000, 250_000, 500_000, 1_000_000)
+
+# Every table and key a robot configuration may hold: anything else is a typo, refused.
+_TABLES = {
+    "can": {"interface", "bitrate", "master_id"},
+    "rates": {"control_hz", "can_hz", "plan_timeout_s"},
+    "safety": {"watchdog_timeout_s", "damping_kd", "damping_duration_s", "reply_timeout_us", "max_missed_replies",
+               "activation_attempts"},
+    "controller": {"name"},
+}
+_MOTOR_KEYS = {"name", "id", "model", "torque_limit", "velocity_limit"}
+_INTEGER_KEYS = {"reply_timeout_us", "max_missed_replies", "activation_attempts"}
 
 
 class ConfigError(ValueError):
@@ -49,44 +55,105 @@ class RobotConfig:
     group: dict = field(default_factory=dict)
     runtime: dict = field(default_factory=dict)
     controller: str = "gob"
+    models: dict = field(default_factory=dict)  # model name -> {"firmware": ..., ranges}
 
     def group_config(self) -> dict:
         return {"motors": self.motors, **self.group}
 
 
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def _number(table: dict, key: str, where: str, positive: bool = True) -> float:
     v = table.get(key)
-    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or (positive and v <= 0):
+    if not _is_number(v) or not math.isfinite(v) or (positive and v <= 0):
         raise ConfigError(f"{where}: {key} must be a {'positive ' if positive else ''}number, got {v!r}")
     return float(v)
 
 
+def _integer(table: dict, key: str, where: str) -> int:
+    v = table.get(key)
+    if not isinstance(v, int) or isinstance(v, bool):
+        raise ConfigError(f"{where}: {key} must be an integer, got {v!r}")
+    return v
+
+
+def _table(data: dict, key: str, where: str) -> dict:
+    v = data.get(key, {})
+    if not isinstance(v, dict):
+        raise ConfigError(f"{where}: [{key}] must be a table")
+    return v
+
+
+def _known(table: dict, known, where: str) -> None:
+    for key in table:
+        if key not in known:
+            raise ConfigError(f"{where}: unknown key '{key}'")
+
+
+def _models(data: dict, path: Path) -> dict:
+    models = _table(data, "models", str(path))
+    if not models:
+        raise ConfigError(f"{path}: [models.NAME] tables with each motor model's firmware ranges are missing")
+    out = {}
+    for name, table in models.items():
+        where = f"{path}: [models.{name}]"
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where} must be a table")
+        _known(table, {"firmware", *RANGE_KEYS}, where)
+        firmware = table.get("firmware")
+        if not isinstance(firmware, str) or not firmware.strip():
+            raise ConfigError(f"{where}: firmware must name the firmware the ranges come from")
+        for key in RANGE_KEYS:
+            if key not in table:
+                raise ConfigError(f"{where}: {key} is missing (the firmware's value ranges are required)")
+        ranges = {key: _number(table, key, where, positive=False) for key in RANGE_KEYS}
+        for lo, hi in zip(RANGE_KEYS[::2], RANGE_KEYS[1::2]):
+            if not ranges[lo] < ranges[hi]:
+                raise ConfigError(f"{where}: {lo} must be below {hi}, got {ranges[lo]} and {ranges[hi]}")
+        out[name] = {"firmware": firmware, **ranges}
+    return out
+
+
 def load_config(path: str | Path) -> RobotConfig:
-    """Reads and validates a robot configuration (see examples/robot.toml)."""
+    """Reads and validates a robot configuration (see examples/robot.toml). Every problem is
+    a ConfigError with one line naming the file, the table and the key."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"robot configuration not found: {path}")
     try:
         data = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from None
-    can = data.get("can", {})
+        raise ConfigError(f"{path}: not valid TOML: {str(err).splitlines()[0]}") from None
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read the robot configuration: {err.strerror}") from None
+    _known(data, {*_TABLES, "models", "motors"}, str(path))
+    tables = {}
+    for name, known in _TABLES.items():
+        tables[name] = _table(data, name, str(path))
+        _known(tables[name], known, f"{path}: [{name}]")
+    can = tables["can"]
     interface = can.get("interface")
     if not isinstance(interface, str) or not interface or len(interface) > 15:
         raise ConfigError(f"{path}: [can] interface must be a network interface name such as 'can0'")
     bitrate = can.get("bitrate")
-    if bitrate not in BITRATES:
+    if not isinstance(bitrate, int) or isinstance(bitrate, bool) or bitrate not in BITRATES:
         raise ConfigError(f"{path}: [can] bitrate must be one of {', '.join(map(str, BITRATES))}, got {bitrate!r}")
-    rates = data.get("rates", {})
-    runtime = {k: _number(rates, k, f"{path}: [rates]") for k in ("control_hz", "can_hz", "plan_timeout_s") if k in rates}
-    safety = data.get("safety", {})
     group = {}
-    for k in ("watchdog_timeout_s", "damping_duration_s", "damping_kd"):
+    if "master_id" in can:
+        group["master_id"] = _integer(can, "master_id", f"{path}: [can]")
+    rates = tables["rates"]
+    runtime = {k: _number(rates, k, f"{path}: [rates]") for k in _TABLES["rates"] if k in rates}
+    safety = tables["safety"]
+    for k in sorted(_TABLES["safety"]):
         if k in safety:
-            group[k] = _number(safety, k, f"{path}: [safety]", positive=k != "damping_kd")
-    if "reply_timeout_us" in safety:
-        group["reply_timeout_us"] = int(_number(safety, "reply_timeout_us", f"{path}: [safety]"))
+            where = f"{path}: [safety]"
+            group[k] = _integer(safety, k, where) if k in _INTEGER_KEYS else _number(safety, k, where, positive=k != "damping_kd")
+    models = _models(data, path)
     motors_in = data.get("motors", [])
+    if not isinstance(motors_in, list) or not all(isinstance(m, dict) for m in motors_in):
+        raise ConfigError(f"{path}: [[motors]] must be an array of tables")
     names = [m.get("name") for m in motors_in]
     if sorted(map(str, names)) != sorted(JOINTS) or len(names) != 6:
         raise ConfigError(f"{path}: [[motors]] must name each arm joint once: {', '.join(JOINTS)}")
@@ -94,27 +161,28 @@ def load_config(path: str | Path) -> RobotConfig:
     for joint in JOINTS:  # motor order = joint order of q
         m = motors_in[names.index(joint)]
         where = f"{path}: motor '{joint}'"
+        _known(m, _MOTOR_KEYS, where)
         model = m.get("model")
-        if model not in MOTOR_MODELS:
-            raise ConfigError(f"{where}: model must be one of {', '.join(MOTOR_MODELS)}, got {model!r}")
+        if model not in models:
+            raise ConfigError(f"{where}: model must be one of the [models] tables ({', '.join(models)}), got {model!r}")
         mid = m.get("id")
-        if not isinstance(mid, int) or not 1 <= mid <= 127:
+        if not isinstance(mid, int) or isinstance(mid, bool) or not 1 <= mid <= 127:
             raise ConfigError(f"{where}: id must be an integer in 1..127, got {mid!r}")
         motors.append(
             {
                 "name": joint,
                 "id": mid,
-                "range": MOTOR_MODELS[model],
+                "range": {k: models[model][k] for k in RANGE_KEYS},
                 "torque_limit": _number(m, "torque_limit", where),
                 "velocity_limit": _number(m, "velocity_limit", where),
             }
         )
-    controller = data.get("controller", {}).get("name", "gob")
+    controller = tables["controller"].get("name", "gob")
     if controller not in _core.CONTROLLER_NAMES:
         raise ConfigError(f"{path}: [controller] name must be one of {', '.join(_core.CONTROLLER_NAMES)}")
-    config = RobotConfig(interface, bitrate, motors, group, runtime, controller)
-    try:  # the C++ checks too: limits against the motor ranges, ids unique, ...
-        _core.MotorGroup(_core.SimulatedMotors([1]).bus, config.group_config())
+    config = RobotConfig(interface, bitrate, motors, group, runtime, controller, models)
+    try:  # what the C++ core checks as well: limits within the ranges, ids, the rate relation, ...
+        _core.validate_robot_config(config.group_config(), config.runtime)
     except ValueError as err:
         raise ConfigError(f"{path}: {err}") from None
     return config
@@ -150,8 +218,8 @@ class ArmMotors:
 def open_bus(config: RobotConfig, simulate: bool = False):
     """(bus, simulated motors or None). The real interface must be up at the configured
     bitrate (``ip link set can0 up type can bitrate 1000000``)."""
-    if simulate:
-        sim = _core.SimulatedMotors([m["id"] for m in config.motors])
+    if simulate:  # the same ids, ranges, limits and master id as the real motors
+        sim = _core.SimulatedMotors(config.group_config())
         return sim.bus, sim
     return _core.CanBus.open(config.interface), None
 
@@ -166,7 +234,7 @@ __all__ = [
     "ArmMotors",
     "ConfigError",
     "JOINTS",
-    "MOTOR_MODELS",
+    "RANGE_KEYS",
     "MotorFaultError",
     "RobotConfig",
     "load_config",

@@ -168,3 +168,38 @@ def test_observe_checks_its_input(arm):
     with pytest.raises(ValueError, match="^dt must be positive$"):
         ctrl.observe(np.zeros(6), 0.0)
     assert np.all(np.isfinite(ctrl.disturbance_estimate))
+
+
+@pytest.mark.parametrize(
+    ("name", "param", "message"),
+    [
+        ("gob", "kd_joint", "gob parameter kd_joint must not be negative"),
+        ("pd", "kd", "pd parameter kd must not be negative"),
+        ("mrac", "gamma_z", "mrac parameter gamma_z must not be negative"),
+        ("mrac", "leakage", "mrac parameter leakage must not be negative"),
+        ("pd+l", "kd_local", "pd+l parameter kd_local must not be negative"),
+        ("dpd", "ki_local", "dpd parameter ki_local must be positive"),
+    ],
+)
+def test_negative_gains_are_refused(arm, name, param, message):
+    with pytest.raises(ValueError) as err:
+        cartpush.make_controller(name, arm, **{param: -0.1})
+    assert str(err.value) == message
+    cartpush.make_controller("gob", arm, xi_min=-5.0)  # a bound may be negative
+
+
+def test_dpd_rate_target_stops_with_the_saturated_offset(arm):
+    # The arms held still 0.5 rad off the reference: the outer loop's offset winds up to
+    # max_offset (0.3 rad at ki 1/s after 0.3 s) and stops there, and so must its rate
+    # (k_i err sent as the joints' rate target would be a steady D-term torque).
+    ctrl = cartpush.make_controller("dpd", arm)
+    plant = cartpush.LocalPlant(arm, INERTIA, DAMPING, 0.4)
+    plant.reset([0.0, 0.0, 0.45])
+    ctrl.reset(plant.q, plant.dq)
+    rates = []
+    for _ in range(int(1.0 / DT)):
+        ctrl.step(plant.q, plant.dq, [0.5, 0.0, 0.45], 0.4, DT)
+        rates.append(np.abs(ctrl.impedance["dq_d"]).max())
+    assert rates[10] > 0.1  # winding up: the rate target moves the joints
+    assert ctrl.shaped_reference[0] == pytest.approx(0.8)  # z_d + max_offset
+    assert rates[-1] < 1e-9

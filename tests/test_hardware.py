@@ -7,21 +7,23 @@ import pytest
 
 from cartpush import _core
 from cartpush.hardware import ArmMotors, ConfigError, MotorFaultError, load_config, make_runtime, open_bus
+from cartpush.robot import load_robot
 from pathlib import Path
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
 
 
 def test_codec_from_python():
-    data, saturated = _core.encode_command(1, 0.0, 0.0, 0.0, 0.0, 0.0)
+    r = load_config(EXAMPLE).motors[0]["range"]
+    data, saturated = _core.encode_command(1, 0.0, 0.0, 0.0, 0.0, 0.0, r)
     assert data == bytes([0x80, 0x00, 0x80, 0x00, 0x00, 0x00, 0x08, 0x00]) and saturated == 0
-    data, saturated = _core.encode_command(1, 20.0, 0.0, 0.0, 0.0, 30.0)
+    data, saturated = _core.encode_command(1, 20.0, 0.0, 0.0, 0.0, 30.0, r)
     assert saturated == 1 | 16  # p and tau saturated, reported
     with pytest.raises(ValueError, match="^MIT command values must be finite$"):
-        _core.encode_command(1, float("nan"), 0.0, 0.0, 0.0, 0.0)
+        _core.encode_command(1, float("nan"), 0.0, 0.0, 0.0, 0.0, r)
     assert _core.encode_special(2, "enter") == b"\xff" * 7 + b"\xfc"
-    reply = _core.decode_reply(bytes([3, 0x80, 0x00, 0x80, 0x08, 0x00, 40, 0]))
-    assert reply["id"] == 3 and reply["extended"] and reply["temperature_c"] == 40
+    reply = _core.decode_reply(bytes([3, 0x80, 0x00, 0x80, 0x08, 0x00, 40, 0]), r)
+    assert reply["id"] == 3 and reply["length"] == 8 and reply["temperature_c"] == 40
     assert abs(reply["p"]) < 1e-3 and abs(reply["tau"]) < 0.01
 
 
@@ -38,10 +40,24 @@ def test_example_configuration_loads():
         (('bitrate = 1000000', 'bitrate = 999'), "[can] bitrate must be one of 125000, 250000, 500000, 1000000, got 999"),
         (('name = "left_wrist"', 'name = "left_hand"'), "[[motors]] must name each arm joint once: left_shoulder, left_elbow, left_wrist, right_shoulder, right_elbow, right_wrist"),
         (('id = 6', 'id = 5'), "motor 'right_wrist': id 5 is used twice"),
-        (('torque_limit = 9.0\nvelocity_limit = 8.0\n\n[[motors]]\nname = "right_shoulder"', 'torque_limit = 12.0\nvelocity_limit = 8.0\n\n[[motors]]\nname = "right_shoulder"'), "motor 'left_wrist': torque_limit must be positive and within the motor's torque range"),
-        (('model = "AK60-6"', 'model = "AK10"'), "motor 'left_wrist': model must be one of AK80-9, AK60-6, got 'AK10'"),
+        (('torque_limit = 9.0\nvelocity_limit = 8.0\n\n[[motors]]\nname = "right_shoulder"', 'torque_limit = 16.0\nvelocity_limit = 8.0\n\n[[motors]]\nname = "right_shoulder"'), "motor 'left_wrist': torque_limit must be positive and within the motor's torque range"),
+        (('model = "AK60-6"', 'model = "AK10"'), "motor 'left_wrist': model must be one of the [models] tables (AK80-9, AK60-6), got 'AK10'"),
         (('watchdog_timeout_s = 0.05', 'watchdog_timeout_s = -1'), "[safety]: watchdog_timeout_s must be a positive number, got -1"),
+        (('watchdog_timeout_s = 0.05', 'watchdog_timout_s = 0.05'), "[safety]: unknown key 'watchdog_timout_s'"),
         (('can_hz = 500.0', 'can_hz = 700.0'), "control_hz must be a whole multiple of can_hz"),
+        (('bitrate = 1000000', 'bitrate = 1000000.0'), "[can] bitrate must be one of 125000, 250000, 500000, 1000000, got 1000000.0"),
+        (('bitrate = 1000000', 'bitrate = true'), "[can] bitrate must be one of 125000, 250000, 500000, 1000000, got True"),
+        (('id = 6', 'id = true'), "motor 'right_wrist': id must be an integer in 1..127, got True"),
+        (('id = 6', 'id = 6.0'), "motor 'right_wrist': id must be an integer in 1..127, got 6.0"),
+        (('reply_timeout_us = 1500', 'reply_timeout_us = 1500.0'), "[safety]: reply_timeout_us must be an integer, got 1500.0"),
+        (('reply_timeout_us = 1500', 'reply_timeout_us = 100000000000000000000'), "motor group: reply_timeout_us must be in 1..1000000, got 100000000000000000000"),
+        (('activation_attempts = 3', 'activation_attempts = 0'), "motor group: activation_attempts must be in 1..100, got 0"),
+        (('master_id = 0', 'master_id = 4'), "master_id 4 is also a motor's id"),
+        (('t_min = -15.0', 't_min = 15.0'), "[models.AK60-6]: t_min must be below t_max, got 15.0 and 15.0"),
+        (('t_min = -15.0\n', ''), "[models.AK60-6]: t_min is missing (the firmware's value ranges are required)"),
+        (('firmware = "CubeMars AK60-6', 'firmwar = "CubeMars AK60-6'), "[models.AK60-6]: unknown key 'firmwar'"),
+        (('torque_limit = 9.0\nvelocity_limit = 8.0\n\n[[motors]]\nname = "right_shoulder"', 'torque_limit = 9.0\nvelocity_limit = 8.0\nkp = 3\n\n[[motors]]\nname = "right_shoulder"'), "motor 'left_wrist': unknown key 'kp'"),
+        (('[controller]', '[controler]'), "unknown key 'controler'"),
     ],
 )
 def test_bad_configuration_is_refused_with_one_line(tmp_path, edit, message):
@@ -49,18 +65,19 @@ def test_bad_configuration_is_refused_with_one_line(tmp_path, edit, message):
     assert edit[0] in text
     bad = tmp_path / "robot.toml"
     bad.write_text(text.replace(edit[0], edit[1], 1))
-    if "whole multiple" in message:  # rates are checked when the runtime is made
-        config = load_config(bad)
-        bus, sim = open_bus(config, simulate=True)
-        motors = ArmMotors(bus, config)
-        with pytest.raises(ValueError) as err:
-            make_runtime(config, motors)
-        assert str(err.value) == message
-        return
     with pytest.raises(ConfigError) as err:
         load_config(bad)
     assert str(err.value) in (f"{bad}: {message}", f"{bad}: motor {message.split('motor ', 1)[-1]}")
     assert "\n" not in str(err.value)
+
+
+def test_a_configuration_without_the_firmware_ranges_is_refused(tmp_path):
+    text = EXAMPLE.read_text()
+    bad = tmp_path / "robot.toml"
+    bad.write_text(text[: text.index("[models.AK80-9]")] + text[text.index("[[motors]]"):])
+    with pytest.raises(ConfigError) as err:
+        load_config(bad)
+    assert str(err.value) == f"{bad}: [models.NAME] tables with each motor model's firmware ranges are missing"
 
 
 def test_missing_configuration(tmp_path):
@@ -137,3 +154,87 @@ def test_runtime_closed_loop_and_stale_plan_stop(rig):
     assert stats["control_ticks"] / stats["can_cycles"] == pytest.approx(6.0, rel=0.2)
     for key in ("control_misses", "can_misses", "max_lateness_us", "missed_replies"):
         assert key in stats
+
+
+EXIT = b"\xff" * 7 + b"\xfd"
+
+
+def _rig(reply_timeout_us=20_000, **group):
+    config = load_config(EXAMPLE)
+    config.group.update(reply_timeout_us=reply_timeout_us, **group)
+    bus, sim = open_bus(config, simulate=True)
+    motors = ArmMotors(bus, config)
+    motors.configure()
+    return config, motors, sim
+
+
+def test_late_replies_latch_and_the_motors_are_sent_out_of_motor_mode():
+    # A reply at 1.5x the timeout, every cycle: a missed reply each time, never a stale state.
+    _, motors, sim = _rig()
+    motors.activate(0.0)
+    sim.inject(2, "late_reply", late_us=30_000)
+    with pytest.raises(MotorFaultError) as err:
+        for k in range(10):
+            motors.set_commands(np.zeros((6, 5)), 0.002 * k)
+            report = motors.cycle(0.002 * k)
+            assert report["missed"] == 1 and report["received"] == 5
+    assert (err.value.motor, err.value.code) == ("left_wrist", 0x81)
+    assert k == 2  # the third consecutive miss (max_missed_replies = 3)
+    assert motors.states[2]["late"] >= 1
+    time.sleep(0.05)
+    assert [frame for _, frame in sim.last_frames()] == [EXIT] * 6
+    assert sim.enabled() == [False] * 6
+
+
+def test_activation_retries_the_mode_change():
+    _, motors, sim = _rig(activation_attempts=3)
+    sim.drop_replies(2)
+    motors.activate(0.0)  # answered at the third attempt
+    assert motors.lifecycle == "active" and sim.enabled() == [True] * 6
+    _, motors, sim = _rig(activation_attempts=2)
+    sim.drop_replies(2)
+    with pytest.raises(MotorFaultError) as err:
+        motors.activate(0.0)
+    assert str(err.value) == ("not every motor answered enter-motor-mode in 2 attempts: 'left_shoulder', "
+                              "'left_elbow', 'left_wrist', 'right_shoulder', 'right_elbow', 'right_wrist'")
+
+
+def test_commands_at_the_range_tops_keep_the_motors_in_motor_mode():
+    config = load_config(EXAMPLE)
+    for m in config.motors:  # the limits raised to the firmware ranges
+        r = m["range"]
+        m.update(torque_limit=r["t_max"], velocity_limit=r["v_max"], p_min=r["p_min"], p_max=r["p_max"])
+    config.group["reply_timeout_us"] = 200_000
+    bus, sim = open_bus(config, simulate=True)
+    motors = ArmMotors(bus, config)
+    motors.configure()
+    motors.activate(0.0)
+    tops = [[m["range"][k] for k in ("p_max", "v_max", "kp_max", "kd_max", "t_max")] for m in config.motors]
+    motors.set_commands(np.array(tops), 0.0)
+    motors.cycle(0.0)
+    assert motors.lifecycle == "active" and sim.enabled() == [True] * 6
+    assert all(frame[:7] != b"\xff" * 7 for _, frame in sim.last_frames())
+
+
+def test_group_configuration_types_are_checked_at_the_boundary():
+    config = load_config(EXAMPLE)
+    bus, _ = open_bus(config, simulate=True)
+    cases = [
+        ({"reply_timeout_us": 1.5}, "motor group: reply_timeout_us must be an integer, got 1.5"),
+        ({"max_missed_replies": True}, "motor group: max_missed_replies must be an integer, got True"),
+        ({"watchdog_timeout_s": "0.05"}, "motor group: watchdog_timeout_s must be a number, got '0.05'"),
+        ({"watchdog_timeout_s": 1e300}, "watchdog_timeout_s must be in (0, 10] s"),
+        ({"motors": "six"}, "motor group: 'motors' must be a list"),
+    ]
+    for edit, message in cases:
+        with pytest.raises(ValueError) as err:
+            _core.MotorGroup(bus, {**config.group_config(), **edit})
+        assert str(err.value) == message
+    no_range = [dict(m) for m in config.motors]
+    del no_range[0]["range"]
+    with pytest.raises(ValueError) as err:
+        _core.MotorGroup(bus, {"motors": no_range})
+    assert str(err.value) == "motor 'left_shoulder': 'range' is missing (the firmware's value ranges)"
+    with pytest.raises(ValueError) as err:
+        _core.Runtime(load_robot(), ArmMotors(bus, config).group, _core.SimulatedBase(), "gob", {"can_hz": [500]})
+    assert str(err.value) == "runtime: can_hz must be a number, got [500]"

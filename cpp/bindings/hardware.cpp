@@ -1,6 +1,8 @@
 // Bindings of the motor driver and the on-robot runtime.
 #include <sys/socket.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <memory>
 #include <string>
@@ -22,9 +24,49 @@ namespace {
 
 using namespace cartpush::can;
 
-template <class T>
-T take(const py::dict& d, const char* key, T fallback) {
-  return d.contains(key) ? d[key].cast<T>() : fallback;
+// Values from Python config dicts, strictly typed: a bool is not a number, a float is not an
+// integer, and every failure is a ValueError naming the key (never a pybind cast error).
+std::string shown(const py::handle& v) { return py::repr(v).cast<std::string>(); }
+
+bool is_bool(const py::handle& v) { return PyBool_Check(v.ptr()); }
+
+double real(const py::handle& v, const std::string& what) {
+  if (is_bool(v) || !(PyFloat_Check(v.ptr()) || PyIndex_Check(v.ptr()))) {
+    throw py::value_error(what + " must be a number, got " + shown(v));
+  }
+  const double x = PyFloat_AsDouble(v.ptr());
+  if (PyErr_Occurred()) {
+    PyErr_Clear();
+    throw py::value_error(what + " is out of range, got " + shown(v));
+  }
+  if (!std::isfinite(x)) throw py::value_error(what + " must be finite, got " + shown(v));
+  return x;
+}
+
+int64_t integer(const py::handle& v, const std::string& what, int64_t lo, int64_t hi) {
+  if (is_bool(v) || !PyIndex_Check(v.ptr())) throw py::value_error(what + " must be an integer, got " + shown(v));
+  int overflow = 0;
+  const long long x = PyLong_AsLongLongAndOverflow(py::reinterpret_steal<py::object>(PyNumber_Index(v.ptr())).ptr(),
+                                                   &overflow);
+  if (PyErr_Occurred()) PyErr_Clear(), overflow = 1;
+  if (overflow || x < lo || x > hi) {
+    throw py::value_error(what + " must be in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got " + shown(v));
+  }
+  return x;
+}
+
+py::dict dict_arg(const py::handle& v, const std::string& what) {
+  if (!py::isinstance<py::dict>(v)) throw py::value_error(what + " must be a table (dict), got " + shown(v));
+  return py::reinterpret_borrow<py::dict>(v);
+}
+
+double real_or(const py::dict& d, const char* key, double fallback, const std::string& where) {
+  return d.contains(key) ? real(d[key], where + ": " + key) : fallback;
+}
+
+int64_t integer_or(const py::dict& d, const char* key, int64_t fallback, int64_t lo, int64_t hi,
+                   const std::string& where) {
+  return d.contains(key) ? integer(d[key], where + ": " + key, lo, hi) : fallback;
 }
 
 void reject_unknown(const py::dict& d, std::initializer_list<const char*> known, const std::string& where) {
@@ -36,46 +78,73 @@ void reject_unknown(const py::dict& d, std::initializer_list<const char*> known,
   }
 }
 
-MotorRange range_from(const py::dict& d, const std::string& where) {
+// All ten values are required: a motor's ranges are its firmware's, never a default.
+MotorRange range_from(const py::handle& obj, const std::string& where) {
+  const py::dict d = dict_arg(obj, where);
+  static const char* keys[] = {"p_min", "p_max", "v_min", "v_max", "kp_min", "kp_max", "kd_min", "kd_max", "t_min", "t_max"};
   reject_unknown(d, {"p_min", "p_max", "v_min", "v_max", "kp_min", "kp_max", "kd_min", "kd_max", "t_min", "t_max"},
                  where);
-  MotorRange r;
-  r.p_min = take(d, "p_min", r.p_min), r.p_max = take(d, "p_max", r.p_max);
-  r.v_min = take(d, "v_min", r.v_min), r.v_max = take(d, "v_max", r.v_max);
-  r.kp_min = take(d, "kp_min", r.kp_min), r.kp_max = take(d, "kp_max", r.kp_max);
-  r.kd_min = take(d, "kd_min", r.kd_min), r.kd_max = take(d, "kd_max", r.kd_max);
-  r.t_min = take(d, "t_min", r.t_min), r.t_max = take(d, "t_max", r.t_max);
+  double v[10];
+  for (int k = 0; k < 10; ++k) {
+    if (!d.contains(keys[k])) throw py::value_error(where + ": '" + keys[k] + "' is missing");
+    v[k] = real(d[keys[k]], where + ": " + keys[k]);
+  }
+  MotorRange r{v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9]};
+  const std::string problem = r.invalid();
+  if (!problem.empty()) throw py::value_error(where + ": " + problem);
   return r;
 }
 
-GroupConfig group_config_from(const py::dict& d) {
-  reject_unknown(d, {"motors", "reply_timeout_us", "max_missed_replies", "watchdog_timeout_s", "damping_kd",
-                     "damping_duration_s"},
+GroupConfig group_config_from(const py::handle& obj) {
+  const py::dict d = dict_arg(obj, "motor group");
+  reject_unknown(d, {"motors", "master_id", "reply_timeout_us", "max_missed_replies", "activation_attempts",
+                     "watchdog_timeout_s", "damping_kd", "damping_duration_s"},
                  "motor group");
   GroupConfig c;
   if (!d.contains("motors")) throw py::value_error("motor group: 'motors' is missing");
+  if (!py::isinstance<py::list>(d["motors"])) throw py::value_error("motor group: 'motors' must be a list");
   for (const auto& item : d["motors"].cast<py::list>()) {
-    const py::dict m = item.cast<py::dict>();
-    reject_unknown(m, {"name", "id", "range", "torque_limit", "velocity_limit", "p_min", "p_max"}, "motor");
+    const py::dict m = dict_arg(item, "motor " + std::to_string(c.motors.size() + 1));
     MotorConfig mc;
-    mc.name = take<std::string>(m, "name", "motor" + std::to_string(c.motors.size() + 1));
-    const int id = take<int>(m, "id", -1);
-    if (id < 1 || id > 127) throw py::value_error("motor '" + mc.name + "': id must be in 1..127");
-    mc.id = static_cast<uint8_t>(id);
-    if (m.contains("range")) mc.range = range_from(m["range"].cast<py::dict>(), "motor '" + mc.name + "' range");
-    mc.torque_limit = take(m, "torque_limit", mc.torque_limit);
-    mc.velocity_limit = take(m, "velocity_limit", mc.velocity_limit);
-    mc.p_min = take(m, "p_min", mc.p_min), mc.p_max = take(m, "p_max", mc.p_max);
+    mc.name = "motor" + std::to_string(c.motors.size() + 1);
+    if (m.contains("name")) {
+      if (!py::isinstance<py::str>(m["name"])) throw py::value_error(mc.name + ": name must be a string");
+      mc.name = m["name"].cast<std::string>();
+    }
+    const std::string who = "motor '" + mc.name + "'";
+    reject_unknown(m, {"name", "id", "range", "torque_limit", "velocity_limit", "p_min", "p_max"}, who);
+    if (!m.contains("id")) throw py::value_error(who + ": 'id' is missing");
+    mc.id = static_cast<uint8_t>(integer(m["id"], who + ": id", 1, 127));
+    if (!m.contains("range")) throw py::value_error(who + ": 'range' is missing (the firmware's value ranges)");
+    mc.range = range_from(m["range"], who + " range");
+    mc.torque_limit = real_or(m, "torque_limit", mc.torque_limit, who);
+    mc.velocity_limit = real_or(m, "velocity_limit", mc.velocity_limit, who);
+    mc.p_min = real_or(m, "p_min", mc.p_min, who), mc.p_max = real_or(m, "p_max", mc.p_max, who);
     c.motors.push_back(mc);
   }
-  c.reply_timeout_us = take<int64_t>(d, "reply_timeout_us", c.reply_timeout_us);
-  c.max_missed_replies = take(d, "max_missed_replies", c.max_missed_replies);
-  c.watchdog_timeout_s = take(d, "watchdog_timeout_s", c.watchdog_timeout_s);
-  c.damping_kd = take(d, "damping_kd", c.damping_kd);
-  c.damping_duration_s = take(d, "damping_duration_s", c.damping_duration_s);
+  const std::string g = "motor group";
+  c.master_id = static_cast<uint32_t>(integer_or(d, "master_id", c.master_id, 0, CAN_SFF_MASK, g));
+  c.reply_timeout_us = integer_or(d, "reply_timeout_us", c.reply_timeout_us, 1, 1000000, g);
+  c.max_missed_replies = static_cast<int>(integer_or(d, "max_missed_replies", c.max_missed_replies, 1, 1000, g));
+  c.activation_attempts = static_cast<int>(integer_or(d, "activation_attempts", c.activation_attempts, 1, 100, g));
+  c.watchdog_timeout_s = real_or(d, "watchdog_timeout_s", c.watchdog_timeout_s, g);
+  c.damping_kd = real_or(d, "damping_kd", c.damping_kd, g);
+  c.damping_duration_s = real_or(d, "damping_duration_s", c.damping_duration_s, g);
   const std::string problem = c.validate();
   if (!problem.empty()) throw py::value_error(problem);
   return c;
+}
+
+RuntimeConfig runtime_config_from(const py::handle& obj) {
+  const py::dict config = dict_arg(obj, "runtime");
+  reject_unknown(config, {"control_hz", "can_hz", "plan_timeout_s"}, "runtime");
+  RuntimeConfig rc;
+  rc.control_hz = real_or(config, "control_hz", rc.control_hz, "runtime");
+  rc.can_hz = real_or(config, "can_hz", rc.can_hz, "runtime");
+  rc.plan_timeout_s = real_or(config, "plan_timeout_s", rc.plan_timeout_s, "runtime");
+  const std::string problem = rc.validate();
+  if (!problem.empty()) throw py::value_error(problem);
+  return rc;
 }
 
 const char* lifecycle_name(Lifecycle l) {
@@ -136,41 +205,69 @@ void bind_hardware(py::module_& m) {
 
   m.def(
       "encode_command",
-      [](uint32_t can_id, double p, double v, double kp, double kd, double tau, const py::dict& range) {
+      [](const py::handle& can_id, const py::handle& p, const py::handle& v, const py::handle& kp,
+         const py::handle& kd, const py::handle& tau, const py::handle& range) {
+        const MotorRange r = range_from(range, "range");
+        const uint32_t id = static_cast<uint32_t>(integer(can_id, "can_id", 0, CAN_SFF_MASK));
+        double x[5];
+        const py::handle args[5] = {p, v, kp, kd, tau};
+        const char* names[5] = {"p", "v", "kp", "kd", "tau"};
+        for (int k = 0; k < 5; ++k) {
+          if (is_bool(args[k]) || !(PyFloat_Check(args[k].ptr()) || PyIndex_Check(args[k].ptr()))) {
+            throw py::value_error(std::string(names[k]) + " must be a number, got " + shown(args[k]));
+          }
+          x[k] = PyFloat_AsDouble(args[k].ptr());
+          if (PyErr_Occurred()) PyErr_Clear(), x[k] = NAN;
+        }
         can_frame f;
-        const EncodeResult r = encode_command(can_id, MitCommand{p, v, kp, kd, tau}, range_from(range, "range"), f);
-        if (!r.ok) throw py::value_error("MIT command values must be finite");
-        return py::make_tuple(frame_bytes(f), r.saturated);
+        const EncodeResult e = encode_command(id, MitCommand{x[0], x[1], x[2], x[3], x[4]}, r, f);
+        if (!e.ok) throw py::value_error("MIT command values must be finite");
+        return py::make_tuple(frame_bytes(f), e.saturated);
       },
-      py::arg("can_id"), py::arg("p"), py::arg("v"), py::arg("kp"), py::arg("kd"), py::arg("tau"),
-      py::arg("range") = py::dict(),
-      "MIT command frame payload (8 bytes) and the bit mask of saturated fields (p 1, v 2, kp 4, kd 8, tau 16).");
+      py::arg("can_id"), py::arg("p"), py::arg("v"), py::arg("kp"), py::arg("kd"), py::arg("tau"), py::arg("range"),
+      "MIT command frame payload (8 bytes) and the bit mask of saturated fields (p 1, v 2, kp 4, kd 8, tau 16).\n"
+      "range: the motor's ten firmware values (p_min ... t_max). Codes are the nearest, capped at 2^n - 2\n"
+      "so that no command is a special frame.");
   m.def(
       "encode_special",
-      [](uint32_t can_id, const std::string& which) {
+      [](const py::handle& can_id, const std::string& which) {
         Special s;
         if (which == "enter") s = Special::kEnterMotorMode;
         else if (which == "exit") s = Special::kExitMotorMode;
         else if (which == "zero") s = Special::kSetZero;
         else throw py::value_error("special frame must be 'enter', 'exit' or 'zero'");
         can_frame f;
-        encode_special(can_id, s, f);
+        encode_special(static_cast<uint32_t>(integer(can_id, "can_id", 0, CAN_SFF_MASK)), s, f);
         return frame_bytes(f);
       },
       py::arg("can_id"), py::arg("which"), "Payload of the enter / exit motor mode or set-zero frame.");
   m.def(
       "decode_reply",
-      [](const py::bytes& data, const py::dict& range) {
-        MitReply r;
-        if (decode_reply(frame_from(0, data), range_from(range, "range"), r) != DecodeStatus::kOk) {
-          throw py::value_error("a reply frame has 6 or 8 bytes");
+      [](const py::handle& data, const py::handle& range) {
+        const MotorRange rg = range_from(range, "range");
+        if (!py::isinstance<py::bytes>(data)) throw py::value_error("data must be bytes, got " + shown(data));
+        const std::string raw = data.cast<std::string>();
+        if (raw.size() < 6 || raw.size() > 8) {
+          throw py::value_error("a reply frame has 6, 7 or 8 bytes, got " + std::to_string(raw.size()));
         }
+        MitReply r;
+        decode_reply(frame_from(0, py::bytes(raw)), rg, r);
         py::dict d;
-        d["id"] = r.id, d["p"] = r.p, d["v"] = r.v, d["tau"] = r.tau, d["extended"] = r.extended;
-        d["temperature_c"] = r.temperature_c, d["error"] = r.error;
+        d["id"] = r.id, d["p"] = r.p, d["v"] = r.v, d["tau"] = r.tau, d["length"] = r.length;
+        d["voltage_code"] = r.voltage_code, d["temperature_c"] = r.temperature_c, d["error"] = r.error;
         return d;
       },
-      py::arg("data"), py::arg("range") = py::dict(), "Parses a 6- or 8-byte MIT reply.");
+      py::arg("data"), py::arg("range"),
+      "Parses an MIT reply in any of its three layouts: 6 bytes (id, p, v, tau), 7 (+ supply voltage\n"
+      "code), 8 (+ temperature, error code).");
+  m.def(
+      "validate_robot_config",
+      [](const py::handle& group, const py::handle& runtime) {
+        group_config_from(group);
+        runtime_config_from(runtime);
+      },
+      py::arg("group"), py::arg("runtime"),
+      "Checks a motor group and a runtime configuration as the C++ core will; ValueError naming the problem.");
 
   py::class_<CanBus, std::shared_ptr<CanBus>>(m, "CanBus", "A CAN bus over a file descriptor of struct can_frame.")
       .def_static(
@@ -187,19 +284,30 @@ void bind_hardware(py::module_& m) {
         py::dict d;
         d["tx_frames"] = b.counters().tx_frames, d["rx_frames"] = b.counters().rx_frames;
         d["tx_errors"] = b.counters().tx_errors, d["rx_errors"] = b.counters().rx_errors;
+        d["rx_filtered"] = b.counters().rx_filtered;
         return d;
       });
 
   py::class_<SimulatedMotors>(m, "SimulatedMotors",
                               "Simulated MIT motors (impedance law on an inertia, own limits) on a socketpair,\n"
-                              "served on their own thread; .bus is the host's end.")
-      .def(py::init([](const py::list& ids, double step_s, double inertia) {
+                              "served on their own thread; .bus is the host's end. Built from a motor group\n"
+                              "configuration: the same ids, ranges, joint limits and master id.")
+      .def(py::init([](const py::handle& config, double step_s, double inertia, int reply_length) {
+             const GroupConfig gc = group_config_from(config);
+             if (!(step_s > 0.0 && std::isfinite(step_s))) throw py::value_error("step_s must be positive");
+             if (!(inertia > 0.0 && std::isfinite(inertia))) throw py::value_error("inertia must be positive");
+             if (reply_length < 6 || reply_length > 8) throw py::value_error("reply_length must be 6, 7 or 8");
              int fds[2];
              if (socketpair(AF_UNIX, SOCK_SEQPACKET, 0, fds) != 0) throw py::value_error("socketpair failed");
              std::vector<SimulatedMotor> motors;
-             for (const auto& id : ids) {
+             for (const MotorConfig& mc : gc.motors) {
                SimulatedMotor sm;
-               sm.id = id.cast<uint8_t>();
+               sm.id = mc.id;
+               sm.range = mc.range;
+               sm.torque_limit = std::min(-mc.range.t_min, mc.range.t_max);
+               sm.p_min = mc.p_min, sm.p_max = mc.p_max;
+               sm.master_id = gc.master_id;
+               sm.reply_length = reply_length;
                sm.step_s = step_s;
                sm.inertia = inertia;
                motors.push_back(sm);
@@ -209,30 +317,58 @@ void bind_hardware(py::module_& m) {
              h->sim->start();
              return h;
            }),
-           py::arg("ids"), py::arg("step_s") = 1.0 / 500.0, py::arg("inertia") = 0.02)
+           py::arg("config"), py::arg("step_s") = 1.0 / 500.0, py::arg("inertia") = 0.02, py::arg("reply_length") = 8)
       .def_property_readonly("bus", [](SimulatedMotors& s) { return s.bus; })
       .def(
           "inject",
           [](SimulatedMotors& s, int index, const std::string& fault, int64_t late_us, int error_code) {
+            const Fault f = fault_from(fault);
+            if (error_code < 0 || error_code > 255) throw py::value_error("error_code must be in 0..255");
             s.sim->stop();
-            auto& mo = s.sim->motors().at(index);
-            mo.fault = fault_from(fault);
+            if (index < 0 || index >= static_cast<int>(s.sim->motors().size())) {
+              s.sim->start();
+              throw py::value_error("index must be in 0.." + std::to_string(s.sim->motors().size() - 1));
+            }
+            auto& mo = s.sim->motors()[index];
+            mo.fault = f;
             mo.late_us = late_us;
             mo.error_code = static_cast<uint8_t>(error_code);
             s.sim->start();
           },
           py::arg("index"), py::arg("fault"), py::arg("late_us") = 0, py::arg("error_code") = 1,
           "Injects a fault into motor `index`: none, no_reply, late_reply, corrupt_frame, wrong_id, error_code.")
+      .def(
+          "drop_replies",
+          [](SimulatedMotors& s, int n) {
+            s.sim->stop();
+            for (auto& mo : s.sim->motors()) mo.drop_next = n;
+            s.sim->start();
+          },
+          py::arg("n"), "Every motor leaves its next n frames unanswered (a transient loss), then answers again.")
       .def("positions", [](SimulatedMotors& s) {
         std::vector<double> p;
         for (const auto& mo : s.sim->motors()) p.push_back(mo.p);
         return p;
-      });
+      })
+      .def("enabled", [](SimulatedMotors& s) {
+        s.sim->stop();
+        std::vector<bool> e;
+        for (const auto& mo : s.sim->motors()) e.push_back(mo.enabled);
+        s.sim->start();
+        return e;
+      }, "Whether each motor is in motor mode.")
+      .def("last_frames", [](SimulatedMotors& s) {
+        s.sim->stop();
+        py::list out;
+        for (const auto& mo : s.sim->motors()) out.append(py::make_tuple(mo.last_frame.can_id, frame_bytes(mo.last_frame)));
+        s.sim->start();
+        return out;
+      }, "(can_id, payload) of the last frame each motor received.");
 
   py::class_<GroupHandle>(m, "MotorGroup",
                           "The arm motors on one bus with the lifecycle, watchdog, e-stop, limits and latched\n"
                           "faults (see cpp/include/cartpush/can/motor_group.hpp).")
-      .def(py::init([](std::shared_ptr<CanBus> bus, const py::dict& config) {
+      .def(py::init([](std::shared_ptr<CanBus> bus, const py::handle& config) {
              auto h = new GroupHandle{bus, nullptr};
              h->group = std::make_unique<MotorGroup>(*bus, group_config_from(config));
              return h;
@@ -269,7 +405,7 @@ void bind_hardware(py::module_& m) {
               r = h.group->cycle(now);
             }
             py::dict d;
-            d["sent"] = r.sent, d["received"] = r.received, d["missed"] = r.missed;
+            d["sent"] = r.sent, d["received"] = r.received, d["missed"] = r.missed, d["late"] = r.late;
             d["unexpected"] = r.unexpected, d["corrupt"] = r.corrupt, d["saturated"] = r.saturated;
             d["stop"] = stop_name(r.stop), d["watchdog"] = r.watchdog, d["estop"] = r.estop;
             return d;
@@ -291,7 +427,7 @@ void bind_hardware(py::module_& m) {
               py::dict d;
               d["name"] = h.group->config().motors[i].name, d["p"] = s.p, d["v"] = s.v, d["tau"] = s.tau;
               d["temperature_c"] = s.temperature_c, d["fault"] = s.fault, d["replies"] = s.replies;
-              d["missed"] = s.missed;
+              d["missed"] = s.missed, d["late"] = s.late;
               out.append(d);
             }
             return out;
@@ -339,12 +475,8 @@ void bind_hardware(py::module_& m) {
   py::class_<Runtime>(m, "Runtime",
                       "The on-robot loops: controller at control_hz, motor bus at can_hz, plans from Python.")
       .def(py::init([](DualArm& arm, GroupHandle& group, std::shared_ptr<SimulatedBase> base,
-                       const std::string& controller, const py::dict& config) {
-             reject_unknown(config, {"control_hz", "can_hz", "plan_timeout_s"}, "runtime");
-             RuntimeConfig rc;
-             rc.control_hz = take(config, "control_hz", rc.control_hz);
-             rc.can_hz = take(config, "can_hz", rc.can_hz);
-             rc.plan_timeout_s = take(config, "plan_timeout_s", rc.plan_timeout_s);
+                       const std::string& controller, const py::handle& config) {
+             const RuntimeConfig rc = runtime_config_from(config);
              try {
                return new Runtime(arm.model, *group.group, *base, make_controller(controller, arm.model), rc);
              } catch (const std::invalid_argument& e) {

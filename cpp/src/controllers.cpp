@@ -23,18 +23,21 @@ double near_angle(double target, double from) { return from + wrap_angle(target 
 
 Controller::Controller(const DualArmModel& model, std::string name)
     : model_(model), data_(model), name_(std::move(name)) {
-  expose("eta", &eta_, false);
+  expose("eta", &eta_, Sign::kNonNegative);
 }
 
-void Controller::expose(const char* name, double* field, bool positive) {
-  table_.push_back({name, field, positive});
+void Controller::expose(const char* name, double* field, Sign sign) {
+  table_.push_back({name, field, sign});
 }
 
 void Controller::validate() const {
   for (const Entry& e : table_) {
     if (!std::isfinite(*e.field)) throw std::invalid_argument(name_ + " parameter " + e.name + " must be finite");
-    if (e.positive && !(*e.field > 0.0)) {
+    if (e.sign == Sign::kPositive && !(*e.field > 0.0)) {
       throw std::invalid_argument(name_ + " parameter " + e.name + " must be positive");
+    }
+    if (e.sign == Sign::kNonNegative && !(*e.field >= 0.0)) {
+      throw std::invalid_argument(name_ + " parameter " + e.name + " must not be negative");
     }
   }
   if (!(eta_ >= 0.0 && eta_ <= 1.0)) throw std::invalid_argument(name_ + " parameter eta must be in [0, 1]");
@@ -146,33 +149,33 @@ class DisturbanceRejection final : public Controller {
  public:
   DisturbanceRejection(const DualArmModel& model, bool geometric, const ParameterList& overrides)
       : Controller(model, geometric ? "gob" : "leso"), geometric_(geometric) {
-    expose("td_r_theta", &td_r_theta_, true);
-    expose("td_r_radius", &td_r_radius_, true);
-    expose("l1", &l1_, true);
-    expose("l2", &l2_, true);
-    expose("l3", &l3_, true);
-    expose("sigma1", &sigma1_, true);
-    expose("delta1", &delta1_, true);
-    expose("sigma2", &sigma2_, true);
-    expose("delta2", &delta2_, true);
-    expose("sigma3", &sigma3_, true);
-    expose("delta3", &delta3_, true);
-    expose("xi_min", &xi_min_, false);
-    expose("xi_max", &xi_max_, false);
-    expose("leso_bandwidth_radius", &leso_bw_radius_, true);
-    expose("b_theta1", &b_[0], true);
-    expose("b_theta2", &b_[1], true);
-    expose("b_radius", &b_[2], true);
-    expose("beta1_theta", &beta1_theta_, true);
-    expose("beta2_theta", &beta2_theta_, true);
-    expose("beta1_radius", &beta1_radius_, true);
-    expose("beta2_radius", &beta2_radius_, true);
-    expose("fb_sigma1", &fb_sigma1_, true);
-    expose("fb_delta1", &fb_delta1_, true);
-    expose("fb_sigma2", &fb_sigma2_, true);
-    expose("fb_delta2", &fb_delta2_, true);
-    expose("kp_joint", &kp_joint_, false);
-    expose("kd_joint", &kd_joint_, false);
+    expose("td_r_theta", &td_r_theta_, Sign::kPositive);
+    expose("td_r_radius", &td_r_radius_, Sign::kPositive);
+    expose("l1", &l1_, Sign::kPositive);
+    expose("l2", &l2_, Sign::kPositive);
+    expose("l3", &l3_, Sign::kPositive);
+    expose("sigma1", &sigma1_, Sign::kPositive);
+    expose("delta1", &delta1_, Sign::kPositive);
+    expose("sigma2", &sigma2_, Sign::kPositive);
+    expose("delta2", &delta2_, Sign::kPositive);
+    expose("sigma3", &sigma3_, Sign::kPositive);
+    expose("delta3", &delta3_, Sign::kPositive);
+    expose("xi_min", &xi_min_, Sign::kAny);
+    expose("xi_max", &xi_max_, Sign::kAny);
+    expose("leso_bandwidth_radius", &leso_bw_radius_, Sign::kPositive);
+    expose("b_theta1", &b_[0], Sign::kPositive);
+    expose("b_theta2", &b_[1], Sign::kPositive);
+    expose("b_radius", &b_[2], Sign::kPositive);
+    expose("beta1_theta", &beta1_theta_, Sign::kPositive);
+    expose("beta2_theta", &beta2_theta_, Sign::kPositive);
+    expose("beta1_radius", &beta1_radius_, Sign::kPositive);
+    expose("beta2_radius", &beta2_radius_, Sign::kPositive);
+    expose("fb_sigma1", &fb_sigma1_, Sign::kPositive);
+    expose("fb_delta1", &fb_delta1_, Sign::kPositive);
+    expose("fb_sigma2", &fb_sigma2_, Sign::kPositive);
+    expose("fb_delta2", &fb_delta2_, Sign::kPositive);
+    expose("kp_joint", &kp_joint_, Sign::kNonNegative);
+    expose("kd_joint", &kd_joint_, Sign::kNonNegative);
     set_parameters(overrides);
     if (!(xi_min_ < xi_max_)) throw std::invalid_argument(name() + " parameter xi_min must be below xi_max");
     configure();
@@ -272,8 +275,8 @@ class DisturbanceRejection final : public Controller {
 class JointPD final : public Controller {
  public:
   JointPD(const DualArmModel& model, const ParameterList& overrides) : Controller(model, "pd") {
-    expose("kp", &kp_, true);
-    expose("kd", &kd_, false);
+    expose("kp", &kp_, Sign::kPositive);
+    expose("kd", &kd_, Sign::kNonNegative);
     set_parameters(overrides);
   }
 
@@ -315,12 +318,12 @@ struct VelocityFilter {
 class JointPDLocal final : public Controller {
  public:
   JointPDLocal(const DualArmModel& model, const ParameterList& overrides) : Controller(model, "pd+l") {
-    expose("kp_joint", &kp_joint_, true);
-    expose("kd_joint", &kd_joint_, false);
-    expose("kp_local", &kp_local_, true);
-    expose("kd_local", &kd_local_, false);
-    expose("filter_q", &filter_q_, true);
-    expose("filter_r", &filter_r_, true);
+    expose("kp_joint", &kp_joint_, Sign::kPositive);
+    expose("kd_joint", &kd_joint_, Sign::kNonNegative);
+    expose("kp_local", &kp_local_, Sign::kPositive);
+    expose("kd_local", &kd_local_, Sign::kNonNegative);
+    expose("filter_q", &filter_q_, Sign::kPositive);
+    expose("filter_r", &filter_r_, Sign::kPositive);
     set_parameters(overrides);
     for (int i = 0; i < 3; ++i) filter_[i].q = filter_q_, filter_[i].r = filter_r_, filter_[i].angle = i < 2;
   }
@@ -349,10 +352,10 @@ class JointPDLocal final : public Controller {
 class DualLoopPD final : public Controller {
  public:
   DualLoopPD(const DualArmModel& model, const ParameterList& overrides) : Controller(model, "dpd") {
-    expose("ki_local", &ki_, true);
-    expose("max_offset", &max_offset_, true);
-    expose("kp_joint", &kp_joint_, true);
-    expose("kd_joint", &kd_joint_, false);
+    expose("ki_local", &ki_, Sign::kPositive);
+    expose("max_offset", &max_offset_, Sign::kPositive);
+    expose("kp_joint", &kp_joint_, Sign::kPositive);
+    expose("kd_joint", &kd_joint_, Sign::kNonNegative);
     set_parameters(overrides);
   }
   Eigen::Vector3d shaped_reference() const override { return z_c_; }
@@ -361,6 +364,7 @@ class DualLoopPD final : public Controller {
   void reset_state(const Measurement&) override {
     z_c_ = local_.psi.head<3>();
     offset_.setZero();
+
   }
   void compute(const Measurement& m, const Reference& ref, double dt, Vector6d& tau) override {
     // Outer loop: the local-coordinate error moves the commanded local position
@@ -368,8 +372,13 @@ class DualLoopPD final : public Controller {
     // q_d = Psi_s^-1(z_c). The outer loop removes steady offsets, at the cost of lag.
     Eigen::Vector3d err;
     for (int i = 0; i < 3; ++i) err[i] = i < 2 ? wrap_angle(ref.z[i] - local_.psi[i]) : ref.z[i] - local_.psi[i];
-    offset_ = (offset_ + dt * ki_ * err).cwiseMax(-max_offset_).cwiseMin(max_offset_);
-    const Eigen::Vector3d dz_c = ki_ * err;
+    const Eigen::Vector3d unbounded = offset_ + dt * ki_ * err;
+    offset_ = unbounded.cwiseMax(-max_offset_).cwiseMin(max_offset_);
+    // The rate target is the offset's own rate: zero on an axis where the bound holds the
+    // offset (sending k_i err there would be a steady D-term torque bias).
+    Eigen::Vector3d dz_c = ki_ * err;
+    for (int i = 0; i < 3; ++i)
+      if (offset_[i] != unbounded[i]) dz_c[i] = 0.0;
     z_c_ = ref.z + offset_;
     tau = joint_pd(m, z_c_, dz_c, ref.grasp_width, kp_joint_, kd_joint_);
   }
@@ -383,17 +392,17 @@ class DualLoopPD final : public Controller {
 class ModelReferenceAdaptive final : public Controller {
  public:
   ModelReferenceAdaptive(const DualArmModel& model, const ParameterList& overrides) : Controller(model, "mrac") {
-    expose("a_m", &a_m_, true);
-    expose("b_m", &b_m_, true);
-    expose("gamma_z", &gamma_z_, false);
-    expose("gamma_r", &gamma_r_, false);
-    expose("gamma_bias", &gamma_bias_, false);
-    expose("leakage", &leakage_, false);
-    expose("lowpass_tau", &lowpass_tau_, true);
-    expose("b_nominal_theta", &b_nominal_[0], true);
-    expose("b_nominal_radius", &b_nominal_[1], true);
-    expose("kp_joint", &kp_joint_, false);
-    expose("kd_joint", &kd_joint_, false);
+    expose("a_m", &a_m_, Sign::kPositive);
+    expose("b_m", &b_m_, Sign::kPositive);
+    expose("gamma_z", &gamma_z_, Sign::kNonNegative);
+    expose("gamma_r", &gamma_r_, Sign::kNonNegative);
+    expose("gamma_bias", &gamma_bias_, Sign::kNonNegative);
+    expose("leakage", &leakage_, Sign::kNonNegative);
+    expose("lowpass_tau", &lowpass_tau_, Sign::kPositive);
+    expose("b_nominal_theta", &b_nominal_[0], Sign::kPositive);
+    expose("b_nominal_radius", &b_nominal_[1], Sign::kPositive);
+    expose("kp_joint", &kp_joint_, Sign::kNonNegative);
+    expose("kd_joint", &kd_joint_, Sign::kNonNegative);
     set_parameters(overrides);
     // P solves A_m^T P + P A_m = -I for A_m = [0 1; -a^2 -2a]; only its second column is used.
     const double k = a_m_ * a_m_, c = 2.0 * a_m_;

@@ -30,12 +30,12 @@ Eigen::Vector2d SimulatedBase::last_command() const {
 }
 
 std::string RuntimeConfig::validate() const {
-  if (!(control_hz > 0.0) || !std::isfinite(control_hz)) return "control_hz must be positive";
-  if (!(can_hz > 0.0) || !std::isfinite(can_hz)) return "can_hz must be positive";
+  if (!(control_hz > 0.0 && control_hz <= 20000.0)) return "control_hz must be in (0, 20000]";
+  if (!(can_hz > 0.0 && can_hz <= 10000.0)) return "can_hz must be in (0, 10000]";
   if (can_hz > control_hz) return "can_hz must not exceed control_hz";
   const double ratio = control_hz / can_hz;
   if (std::abs(ratio - std::round(ratio)) > 1e-9) return "control_hz must be a whole multiple of can_hz";
-  if (!(plan_timeout_s > 0.0) || !std::isfinite(plan_timeout_s)) return "plan_timeout_s must be positive";
+  if (!(plan_timeout_s > 0.0 && plan_timeout_s <= 10.0)) return "plan_timeout_s must be in (0, 10] s";
   return "";
 }
 

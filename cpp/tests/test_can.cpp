@@ -59,23 +59,57 @@ void test_codec_saturates_and_refuses() {
   CHECK(e.ok && e.saturated == (kSatP | kSatKp | kSatTau));
   MitCommand d;
   decode_command(f, MotorRange{}, d);
-  CHECK_NEAR(d.p, 12.5, 1e-12);
+  CHECK_NEAR(d.p, 12.5 - 25.0 / 65535, 1e-12);  // the top code is 0xFFFE: never a special frame
   CHECK_NEAR(d.tau, -18.0, 1e-12);
 }
 
-void test_reply_forms() {
+void test_no_command_is_a_special_frame() {
+  // Every field at (or beyond) the top of its range, tau over its top codes: the frame must
+  // never read as enter / exit motor mode or set zero.
   const MotorRange r;
-  MitReply m;
-  m.id = 5, m.p = -0.5, m.v = 2.0, m.tau = 3.0, m.temperature_c = 41, m.error = 9;
   can_frame f;
-  encode_reply(m, r, false, f);
+  Special s;
+  for (int k = 0; k <= 40; ++k) {
+    const double tau = r.t_max - k * (r.t_max - r.t_min) / 4095.0 / 2.0 + 1.0;  // from beyond the top down
+    CHECK(encode_command(1, MitCommand{r.p_max, r.v_max, r.kp_max, r.kd_max, tau}, r, f).ok);
+    CHECK(!is_special(f, s));
+  }
+  encode_command(1, MitCommand{1e9, 1e9, 1e9, 1e9, 1e9}, r, f);
+  const uint8_t top[8] = {0xFF, 0xFE, 0xFF, 0xEF, 0xFE, 0xFF, 0xEF, 0xFE};  // every field at 2^n - 2
+  CHECK(std::memcmp(f.data, top, 8) == 0);
+}
+
+// Reply bytes written out by hand from the layouts (an encoder independent of ours):
+// p = 0 -> 0x8000, v = 0 -> 0x800, tau = 0 -> 0x800 in the symmetric default ranges.
+void test_reply_layouts() {
+  const MotorRange r;
   MitReply d;
-  CHECK(decode_reply(f, r, d) == DecodeStatus::kOk && f.len == 6 && !d.extended && d.id == 5);
-  CHECK_NEAR(d.p, -0.5, 4e-4);
-  encode_reply(m, r, true, f);
-  CHECK(decode_reply(f, r, d) == DecodeStatus::kOk && d.extended && d.temperature_c == 41 && d.error == 9);
-  f.len = 3;
-  CHECK(decode_reply(f, r, d) == DecodeStatus::kBadLength);
+  can_frame f{};
+  f.can_id = 0;
+  const uint8_t six[8] = {5, 0x80, 0x00, 0x80, 0x08, 0x00};
+  std::memcpy(f.data, six, 8);
+  f.len = 6;
+  CHECK(decode_reply(f, r, d) == DecodeStatus::kOk && d.length == 6 && d.id == 5 && d.error == 0);
+  CHECK_NEAR(d.p, 0.0, 25.0 / 65535);
+  CHECK_NEAR(d.v, 0.0, 100.0 / 4095);
+  CHECK_NEAR(d.tau, 0.0, 36.0 / 4095);
+  f.len = 7, f.data[6] = 0xC8;  // + supply voltage code
+  CHECK(decode_reply(f, r, d) == DecodeStatus::kOk && d.length == 7 && d.voltage_code == 0xC8 && d.error == 0);
+  f.len = 8, f.data[6] = 41, f.data[7] = 9;  // + temperature, error code
+  CHECK(decode_reply(f, r, d) == DecodeStatus::kOk && d.length == 8 && d.temperature_c == 41 && d.error == 9);
+  for (int len : {0, 3, 5}) {
+    f.len = static_cast<uint8_t>(len);
+    CHECK(decode_reply(f, r, d) == DecodeStatus::kBadLength);
+  }
+  // our encoder writes the same layouts, to the master id
+  MitReply m;
+  m.id = 5, m.p = -0.5, m.v = 2.0, m.tau = 3.0, m.temperature_c = 41, m.error = 9, m.voltage_code = 0xC8;
+  for (int len : {6, 7, 8}) {
+    encode_reply(m, r, len, 0x10, f);
+    CHECK(f.len == len && f.can_id == 0x10 && decode_reply(f, r, d) == DecodeStatus::kOk && d.id == 5);
+    CHECK_NEAR(d.p, -0.5, 25.0 / 65535 / 2 + 1e-12);
+    CHECK_NEAR(d.tau, 3.0, 36.0 / 4095 / 2 + 1e-12);
+  }
 }
 
 struct Rig {
@@ -83,7 +117,7 @@ struct Rig {
   CanBus* host;
   SimulatedMotorBus* sim;
   MotorGroup* group;
-  explicit Rig(bool threaded = true) {
+  explicit Rig(bool threaded = true, void (*edit)(GroupConfig&, std::vector<SimulatedMotor>&) = nullptr) {
     CHECK(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, fds) == 0);
     host = new CanBus(fds[0], true);
     std::vector<SimulatedMotor> motors(6);
@@ -97,6 +131,7 @@ struct Rig {
       cfg.motors.push_back(mc);
     }
     cfg.reply_timeout_us = 200000;  // generous: these tests are about logic, not timing (a loaded CI box stalls)
+    if (edit) edit(cfg, motors);
     sim = new SimulatedMotorBus(fds[1], motors);
     if (threaded) sim->start();
     group = new MotorGroup(*host, cfg);
@@ -277,7 +312,10 @@ void test_config_validated() {
   CHECK(problem([](GroupConfig& c) { c.motors[0].torque_limit = 25.0; }) ==
         "motor 'm1': torque_limit must be positive and within the motor's torque range");
   CHECK(problem([](GroupConfig& c) { c.motors[5].range.kd_max = -1.0; }) == "motor 'm6': motor ranges need min < max");
-  CHECK(problem([](GroupConfig& c) { c.watchdog_timeout_s = 0.0; }) == "watchdog_timeout_s must be positive");
+  CHECK(problem([](GroupConfig& c) { c.watchdog_timeout_s = 0.0; }) == "watchdog_timeout_s must be in (0, 10] s");
+  CHECK(problem([](GroupConfig& c) { c.master_id = 3; }) == "master_id 3 is also a motor's id");
+  CHECK(problem([](GroupConfig& c) { c.activation_attempts = 0; }) == "activation_attempts must be in 1..100");
+  CHECK(problem([](GroupConfig& c) { c.reply_timeout_us = 5000000; }) == "reply_timeout_us must be in 1..1000000");
   int fds[2];
   socketpair(AF_UNIX, SOCK_SEQPACKET, 0, fds);
   CanBus bus(fds[0], true);
@@ -291,13 +329,124 @@ void test_config_validated() {
   ::close(fds[1]);
 }
 
+// Limits raised to the ranges' tops: the motors must stay in motor mode (the top codes once
+// made the exit-motor-mode frame).
+void test_group_at_the_range_tops_keeps_motor_mode() {
+  Rig rig(true, [](GroupConfig& c, std::vector<SimulatedMotor>&) {
+    for (MotorConfig& m : c.motors) {
+      m.torque_limit = m.range.t_max, m.velocity_limit = m.range.v_max;
+      m.p_min = m.range.p_min, m.p_max = m.range.p_max;
+    }
+  });
+  CHECK(rig.up());
+  const MotorRange r;
+  rig.group->set_commands(std::vector<MitCommand>(6, MitCommand{r.p_max, r.v_max, r.kp_max, r.kd_max, r.t_max}), 0.0);
+  rig.group->cycle(0.0);
+  rig.sim->stop();
+  rig.sim->serve_pending();
+  Special s;
+  for (const SimulatedMotor& m : rig.sim->motors()) CHECK(m.enabled && !is_special(m.last_frame, s));
+}
+
+// A reply after the timeout is a missed reply, however regularly it comes: the group
+// latches the reply-timeout fault after max_missed_replies cycles and the motors' last
+// frame is exit-motor-mode.
+void test_late_replies_latch() {
+  Rig rig(false, [](GroupConfig& c, std::vector<SimulatedMotor>&) { c.reply_timeout_us = 20000; });
+  rig.sim->start();
+  CHECK(rig.up());
+  rig.sim->stop();
+  rig.sim->motors()[2].fault = Fault::kLateReply;
+  rig.sim->motors()[2].late_us = 30000;  // 1.5x the timeout
+  rig.sim->start();
+  double t = 0.0;
+  int cycles = 0, late = 0;
+  while (rig.group->lifecycle() == Lifecycle::kActive && cycles < 10) {
+    rig.group->set_commands(hold(1.0), t);
+    const CycleReport r = rig.group->cycle(t);
+    late += r.late;
+    if (rig.group->lifecycle() == Lifecycle::kActive) CHECK(r.missed == 1 && r.received == 5);
+    ++cycles, t += 0.002;
+  }
+  CHECK(cycles == rig.group->config().max_missed_replies);
+  CHECK(late >= 1);
+  CHECK(rig.group->lifecycle() == Lifecycle::kError && rig.group->states()[2].fault == kFaultReplyTimeout);
+  CHECK(rig.group->last_error() == "motor 'm3' fault code 129");
+  rig.sim->stop();
+  rig.sim->serve_pending();  // frames still queued to the motors
+  Special s;
+  for (const SimulatedMotor& m : rig.sim->motors()) CHECK(is_special(m.last_frame, s) && s == Special::kExitMotorMode);
+}
+
+// A loaded host that misses enter-motor-mode replies: retried up to activation_attempts.
+void test_activation_retries() {
+  for (int dropped : {2, 3}) {
+    Rig rig(false, [](GroupConfig& c, std::vector<SimulatedMotor>&) {
+      c.reply_timeout_us = 20000;
+      c.activation_attempts = 3;
+    });
+    for (SimulatedMotor& sm : rig.sim->motors()) sm.drop_next = dropped;
+    rig.sim->motors()[0].drop_next = 0;  // one motor answers at once
+    rig.sim->start();
+    CHECK(rig.group->configure());
+    const bool up = rig.group->activate(0.0);
+    if (dropped == 2) {
+      CHECK(up && rig.group->lifecycle() == Lifecycle::kActive);
+    } else {
+      CHECK(!up && rig.group->lifecycle() == Lifecycle::kError);
+      CHECK(rig.group->last_error() ==
+            "not every motor answered enter-motor-mode in 3 attempts: 'm2', 'm3', 'm4', 'm5', 'm6'");
+    }
+  }
+}
+
+// Replies count only from the master id; the bus filters everything else out.
+void test_replies_only_from_the_master_id() {
+  {
+    Rig rig(true, [](GroupConfig& c, std::vector<SimulatedMotor>& m) {
+      c.reply_timeout_us = 20000;
+      for (SimulatedMotor& sm : m) sm.master_id = 0x10;  // the motors answer elsewhere
+    });
+    CHECK(rig.group->configure());
+    CHECK(!rig.group->activate(0.0));
+    CHECK(rig.host->counters().rx_filtered >= 6 && rig.host->counters().rx_frames == 0);
+  }
+  Rig rig(true, [](GroupConfig& c, std::vector<SimulatedMotor>& m) {
+    c.master_id = 0x10;
+    for (SimulatedMotor& sm : m) sm.master_id = 0x10;
+  });
+  CHECK(rig.up());
+  rig.group->set_commands(hold(1.0), 0.0);
+  CHECK(rig.group->cycle(0.0).received == 6);
+}
+
+// The three reply layouts through the whole group.
+void test_group_with_each_reply_layout() {
+  for (int len : {6, 7, 8}) {
+    static int length;
+    length = len;
+    Rig rig(true, [](GroupConfig&, std::vector<SimulatedMotor>& m) {
+      for (SimulatedMotor& sm : m) sm.reply_length = length;
+    });
+    CHECK(rig.up());
+    double t = 0.0;
+    for (int k = 0; k < 300; ++k, t += 0.002) {
+      rig.group->set_commands(hold(20.0, 0.3), t);
+      CHECK(rig.group->cycle(t).received == 6);
+    }
+    for (const MotorState& s : rig.group->states()) CHECK_NEAR(s.p, 0.3, 5e-3);
+    CHECK(rig.group->states()[0].temperature_c == (len == 8 ? 35 : 0));
+  }
+}
+
 }  // namespace
 
 int main() {
   test_codec_round_trip();
   test_codec_known_frame();
   test_codec_saturates_and_refuses();
-  test_reply_forms();
+  test_reply_layouts();
+  test_no_command_is_a_special_frame();
   test_closed_loop_reaches_a_position();
   test_commands_refused_unless_active();
   test_limits_are_applied_last();
@@ -307,5 +456,10 @@ int main() {
   test_lost_replies_become_a_timeout_fault();
   test_wrong_id_corrupt_and_late_replies_are_not_taken();
   test_config_validated();
+  test_group_at_the_range_tops_keeps_motor_mode();
+  test_late_replies_latch();
+  test_activation_retries();
+  test_replies_only_from_the_master_id();
+  test_group_with_each_reply_layout();
   return cartpush::test::finish("test_can");
 }

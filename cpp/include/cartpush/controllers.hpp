@@ -85,7 +85,10 @@ class Controller {
   Controller(const DualArmModel& model, std::string name);
   // Adds name -> field to the parameter table (called by each constructor); values are
   // validated once, at the end of construction, with validate().
-  void expose(const char* name, double* field, bool positive);
+  // What a parameter's value may be: gains and time constants are positive, rates and
+  // damping non-negative; only bounds such as xi_min may take any sign.
+  enum class Sign { kPositive, kNonNegative, kAny };
+  void expose(const char* name, double* field, Sign sign);
   void validate() const;
   void set_parameters(const ParameterList& overrides);
 
@@ -115,7 +118,7 @@ class Controller {
   struct Entry {
     std::string name;
     double* field;
-    bool positive;
+    Sign sign;
   };
   std::string name_;
   std::vector<Entry> table_;

@@ -1,5 +1,6 @@
 #include "cartpush/can/mit_protocol.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -30,6 +31,10 @@ double uint_to_float(uint32_t x, double lo, double hi, int bits) {
 
 namespace {
 uint8_t saturates(double x, double lo, double hi, uint8_t bit) { return (x < lo || x > hi) ? bit : 0; }
+// A command field's code, capped at 2^bits - 2 so that no command is a special frame.
+uint32_t command_code(double x, double lo, double hi, int bits) {
+  return std::min(float_to_uint(x, lo, hi, bits), (1u << bits) - 2u);
+}
 }  // namespace
 
 EncodeResult encode_command(uint32_t can_id, const MitCommand& c, const MotorRange& r, can_frame& out) {
@@ -41,11 +46,11 @@ EncodeResult encode_command(uint32_t can_id, const MitCommand& c, const MotorRan
   res.saturated = saturates(c.p, r.p_min, r.p_max, kSatP) | saturates(c.v, r.v_min, r.v_max, kSatV) |
                   saturates(c.kp, r.kp_min, r.kp_max, kSatKp) | saturates(c.kd, r.kd_min, r.kd_max, kSatKd) |
                   saturates(c.tau, r.t_min, r.t_max, kSatTau);
-  const uint32_t p = float_to_uint(c.p, r.p_min, r.p_max, 16);
-  const uint32_t v = float_to_uint(c.v, r.v_min, r.v_max, 12);
-  const uint32_t kp = float_to_uint(c.kp, r.kp_min, r.kp_max, 12);
-  const uint32_t kd = float_to_uint(c.kd, r.kd_min, r.kd_max, 12);
-  const uint32_t t = float_to_uint(c.tau, r.t_min, r.t_max, 12);
+  const uint32_t p = command_code(c.p, r.p_min, r.p_max, 16);
+  const uint32_t v = command_code(c.v, r.v_min, r.v_max, 12);
+  const uint32_t kp = command_code(c.kp, r.kp_min, r.kp_max, 12);
+  const uint32_t kd = command_code(c.kd, r.kd_min, r.kd_max, 12);
+  const uint32_t t = command_code(c.tau, r.t_min, r.t_max, 12);
   std::memset(&out, 0, sizeof out);
   out.can_id = can_id;
   out.len = 8;
@@ -91,37 +96,39 @@ DecodeStatus decode_command(const can_frame& f, const MotorRange& r, MitCommand&
   return DecodeStatus::kOk;
 }
 
-void encode_reply(const MitReply& m, const MotorRange& r, bool extended, can_frame& out) {
+void encode_reply(const MitReply& m, const MotorRange& r, int length, uint32_t master_id, can_frame& out) {
   const uint32_t p = float_to_uint(m.p, r.p_min, r.p_max, 16);
   const uint32_t v = float_to_uint(m.v, r.v_min, r.v_max, 12);
   const uint32_t t = float_to_uint(m.tau, r.t_min, r.t_max, 12);
   std::memset(&out, 0, sizeof out);
-  out.can_id = 0;  // replies go to the host's id 0
-  out.len = extended ? 8 : 6;
+  out.can_id = master_id;
+  out.len = static_cast<uint8_t>(length == 7 || length == 8 ? length : 6);
   out.data[0] = m.id;
   out.data[1] = p >> 8;
   out.data[2] = p & 0xFF;
   out.data[3] = v >> 4;
   out.data[4] = ((v & 0xF) << 4) | (t >> 8);
   out.data[5] = t & 0xFF;
-  if (extended) {
+  if (out.len == 7) out.data[6] = m.voltage_code;
+  if (out.len == 8) {
     out.data[6] = static_cast<uint8_t>(std::fmin(255.0, std::fmax(0.0, m.temperature_c)));
     out.data[7] = m.error;
   }
 }
 
 DecodeStatus decode_reply(const can_frame& f, const MotorRange& r, MitReply& out) {
-  if (f.len != 6 && f.len != 8) return DecodeStatus::kBadLength;
+  if (f.len < 6 || f.len > 8) return DecodeStatus::kBadLength;
   const uint32_t p = (f.data[1] << 8) | f.data[2];
   const uint32_t v = (f.data[3] << 4) | (f.data[4] >> 4);
   const uint32_t t = ((f.data[4] & 0xF) << 8) | f.data[5];
+  out = MitReply{};
   out.id = f.data[0];
   out.p = uint_to_float(p, r.p_min, r.p_max, 16);
   out.v = uint_to_float(v, r.v_min, r.v_max, 12);
   out.tau = uint_to_float(t, r.t_min, r.t_max, 12);
-  out.extended = f.len == 8;
-  out.temperature_c = out.extended ? f.data[6] : 0;
-  out.error = out.extended ? f.data[7] : 0;
+  out.length = f.len;
+  if (f.len == 7) out.voltage_code = f.data[6];
+  if (f.len == 8) out.temperature_c = f.data[6], out.error = f.data[7];
   return DecodeStatus::kOk;
 }
 

@@ -27,11 +27,15 @@ std::string GroupConfig::validate() const {
       return who + ": position limits need p_min < p_max within the motor's position range";
     }
   }
-  if (!(reply_timeout_us > 0)) return "reply_timeout_us must be positive";
-  if (!(max_missed_replies >= 1)) return "max_missed_replies must be at least 1";
-  if (!(watchdog_timeout_s > 0.0) || !std::isfinite(watchdog_timeout_s)) return "watchdog_timeout_s must be positive";
+  if (master_id > CAN_SFF_MASK) return "master_id must be a standard CAN id (0..2047)";
+  if (ids.count(static_cast<int>(master_id))) return "master_id " + std::to_string(master_id) + " is also a motor's id";
+  // Bounds a robot can live with: a cycle's wait, a stop, a start-up all stay short.
+  if (!(reply_timeout_us > 0 && reply_timeout_us <= 1000000)) return "reply_timeout_us must be in 1..1000000";
+  if (!(max_missed_replies >= 1 && max_missed_replies <= 1000)) return "max_missed_replies must be in 1..1000";
+  if (!(activation_attempts >= 1 && activation_attempts <= 100)) return "activation_attempts must be in 1..100";
+  if (!(watchdog_timeout_s > 0.0 && watchdog_timeout_s <= 10.0)) return "watchdog_timeout_s must be in (0, 10] s";
   if (!(damping_kd >= 0.0) || !std::isfinite(damping_kd)) return "damping_kd must not be negative";
-  if (!(damping_duration_s >= 0.0) || !std::isfinite(damping_duration_s)) return "damping_duration_s must not be negative";
+  if (!(damping_duration_s >= 0.0 && damping_duration_s <= 60.0)) return "damping_duration_s must be in [0, 60] s";
   return "";
 }
 
@@ -42,6 +46,7 @@ MotorGroup::MotorGroup(CanBus& bus, GroupConfig config) : bus_(bus), config_(std
   commands_.resize(config_.motors.size());
   frames_.resize(config_.motors.size());
   got_.resize(config_.motors.size());
+  bus_.set_receive_filter(config_.master_id, CAN_SFF_MASK);
 }
 
 bool MotorGroup::configure() {
@@ -63,50 +68,93 @@ void MotorGroup::fail(const std::string& why) {
   lifecycle_ = errors_ >= 2 ? Lifecycle::kFinalized : Lifecycle::kError;
 }
 
-bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleReport& report) {
-  bus_.drain();  // late replies of an earlier cycle must not be taken for this one's
+int MotorGroup::reply_of(const can_frame& f) const {
+  if ((f.can_id & CAN_SFF_MASK) != config_.master_id || (f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
+    return -1;
+  }
+  if (f.len < 1) return -1;
+  for (size_t i = 0; i < config_.motors.size(); ++i)
+    if (f.data[0] == config_.motors[i].id) return static_cast<int>(i);
+  return -1;
+}
+
+void MotorGroup::drop_late_replies(CycleReport& report) {
+  // Whatever is queued before this cycle's frames go out answered an earlier cycle.
+  can_frame f;
+  while (bus_.receive(f, 0) == 1) {
+    const int i = reply_of(f);
+    if (i < 0) continue;
+    ++report.late;
+    ++states_[i].late;
+  }
+}
+
+bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleReport& report, bool count_misses) {
+  drop_late_replies(report);
   std::fill(got_.begin(), got_.end(), 0);
-  auto& got = got_;
   for (const can_frame& f : frames) report.sent += bus_.send(f) ? 1 : 0;
   if (after_send_) after_send_();
-  const auto t_end = std::chrono::steady_clock::now() + std::chrono::microseconds(config_.reply_timeout_us);
-  while (report.received < static_cast<int>(frames.size())) {
-    const auto left = std::chrono::duration_cast<std::chrono::microseconds>(t_end - std::chrono::steady_clock::now());
+  using clock = std::chrono::steady_clock;
+  const auto timeout = std::chrono::microseconds(config_.reply_timeout_us);
+  const auto t_end = clock::now() + timeout;
+  const int n = static_cast<int>(frames.size());
+  while (report.received < n) {
+    const auto left = std::chrono::duration_cast<std::chrono::microseconds>(t_end - clock::now());
     if (left.count() <= 0) break;
     can_frame f;
     const int r = bus_.receive(f, left.count());
     if (r == 0) break;
     if (r < 0) continue;
-    MitReply reply;
-    size_t i = 0;
-    while (i < config_.motors.size() && (f.len < 1 || f.data[0] != config_.motors[i].id)) ++i;
-    if (i == config_.motors.size()) {
-      ++report.unexpected;  // wrong id: not one of ours
+    const int i = reply_of(f);
+    if (i < 0) {
+      ++report.unexpected;  // not a reply of one of our motors
       continue;
     }
+    MitReply reply;
     if (decode_reply(f, config_.motors[i].range, reply) != DecodeStatus::kOk) {
       ++report.corrupt;
       continue;
     }
-    if (got[i]) continue;
-    got[i] = true;
+    if (got_[i]) continue;
+    got_[i] = true;
     ++report.received;
     MotorState& s = states_[i];
     s.p = reply.p, s.v = reply.v, s.tau = reply.tau;
-    if (reply.extended) s.temperature_c = reply.temperature_c;
+    if (reply.length == 8) s.temperature_c = reply.temperature_c;
     s.consecutive_missed = 0;
     ++s.replies;
     s.last_reply_s = now_s;
     if (reply.error && !s.fault) s.fault = reply.error;
     if (std::abs(reply.v) > 1.5 * config_.motors[i].velocity_limit && !s.fault) s.fault = kFaultOverspeed;
   }
+  if (report.received < n) {
+    // A missed reply may still be on its way: listen one more timeout and drop it, so that
+    // it is not read as the next cycle's state.
+    int pending = n - report.received;
+    const auto late_end = clock::now() + timeout;
+    while (pending > 0) {
+      const auto left = std::chrono::duration_cast<std::chrono::microseconds>(late_end - clock::now());
+      if (left.count() <= 0) break;
+      can_frame f;
+      const int r = bus_.receive(f, left.count());
+      if (r == 0) break;
+      const int i = r > 0 ? reply_of(f) : -1;
+      if (i < 0 || got_[i] == 1) continue;
+      if (got_[i] == 0) {
+        got_[i] = 2;  // seen late: still a missed reply
+        --pending;
+        ++report.late;
+        ++states_[i].late;
+      }
+    }
+  }
   std::string fault;
   for (size_t i = 0; i < frames.size(); ++i) {
     MotorState& s = states_[i];
-    if (!got[i]) {
+    if (got_[i] != 1) {
       ++report.missed;
       ++s.missed;
-      if (++s.consecutive_missed >= config_.max_missed_replies && !s.fault) s.fault = kFaultReplyTimeout;
+      if (count_misses && ++s.consecutive_missed >= config_.max_missed_replies && !s.fault) s.fault = kFaultReplyTimeout;
     }
     if (s.fault && fault.empty()) {
       fault = "motor '" + config_.motors[i].name + "' fault code " + std::to_string(s.fault);
@@ -122,11 +170,24 @@ bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleRep
 bool MotorGroup::activate(double now_s) {
   if (lifecycle_ != Lifecycle::kInactive) return false;
   for (size_t i = 0; i < config_.motors.size(); ++i) encode_special(config_.motors[i].id, Special::kEnterMotorMode, frames_[i]);
-  CycleReport report;
   lifecycle_ = Lifecycle::kActive;  // exchange() may move it to error
-  if (!exchange(frames_, now_s, report)) return false;
-  if (report.received != static_cast<int>(config_.motors.size())) {
-    fail("not every motor answered enter-motor-mode");
+  // A loaded host can miss a reply: the mode change is repeated (it is idempotent) until
+  // every motor has answered once, a bounded number of times.
+  std::vector<char> answered(config_.motors.size(), 0);
+  size_t n_answered = 0;
+  for (int attempt = 0; attempt < config_.activation_attempts && n_answered < answered.size(); ++attempt) {
+    CycleReport report;
+    if (!exchange(frames_, now_s, report, false)) return false;
+    for (size_t i = 0; i < answered.size(); ++i) {
+      if (got_[i] == 1 && !answered[i]) answered[i] = 1, ++n_answered;
+    }
+  }
+  if (n_answered < answered.size()) {
+    std::string silent;
+    for (size_t i = 0; i < answered.size(); ++i)
+      if (!answered[i]) silent += (silent.empty() ? "'" : ", '") + config_.motors[i].name + "'";
+    fail("not every motor answered enter-motor-mode in " + std::to_string(config_.activation_attempts) +
+         " attempts: " + silent);
     return false;
   }
   for (size_t i = 0; i < commands_.size(); ++i) commands_[i] = stop_command(i, StopMode::kDamping);

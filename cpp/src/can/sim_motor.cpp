@@ -7,6 +7,7 @@ namespace cartpush::can {
 
 bool SimulatedMotor::handle(const can_frame& f, can_frame& reply, int64_t& delay_us) {
   ++frames_seen;
+  last_frame = f;
   delay_us = 0;
   Special which;
   if (is_special(f, which)) {
@@ -27,12 +28,17 @@ bool SimulatedMotor::handle(const can_frame& f, can_frame& reply, int64_t& delay
     }
   }
   if (fault == Fault::kNoReply) return false;
+  if (drop_next > 0) {
+    --drop_next;
+    return false;
+  }
   MitReply r;
   r.id = fault == Fault::kWrongId ? static_cast<uint8_t>(id + 100) : id;
   r.p = p, r.v = v, r.tau = tau;
   r.temperature_c = 35;
+  r.voltage_code = 200;
   r.error = fault == Fault::kErrorCode ? error_code : 0;
-  encode_reply(r, range, extended_reply, reply);
+  encode_reply(r, range, reply_length, master_id, reply);
   if (fault == Fault::kCorruptFrame) reply.len = 3;
   if (fault == Fault::kLateReply) delay_us = late_us;
   return true;

@@ -14,6 +14,7 @@ struct BusCounters {
   uint64_t tx_frames = 0, rx_frames = 0;
   uint64_t tx_errors = 0;  // write failed or short
   uint64_t rx_errors = 0;  // read failed or a frame of the wrong size
+  uint64_t rx_filtered = 0;  // frames that did not pass the receive filter, dropped
 };
 
 class CanBus {
@@ -25,8 +26,13 @@ class CanBus {
   CanBus& operator=(const CanBus&) = delete;
 
   bool send(const can_frame& f);
-  // Waits up to timeout_us for one frame: 1 received, 0 timed out, -1 error (counted).
+  // Waits up to timeout_us for one frame that passes the receive filter: 1 received,
+  // 0 timed out, -1 error (counted).
   int receive(can_frame& f, int64_t timeout_us);
+  // Receive only standard data frames with (id & mask) == (can_id & mask); everything else
+  // (other ids, extended, remote and error frames) is dropped and counted. On a SocketCAN
+  // socket the kernel filters as well (CAN_RAW_FILTER), so other traffic never wakes us.
+  void set_receive_filter(uint32_t can_id, uint32_t mask);
   // Reads and drops whatever is queued (stale replies from a timed-out cycle).
   int drain();
 
@@ -34,8 +40,11 @@ class CanBus {
   int fd() const { return fd_; }
 
  private:
+  bool passes(const can_frame& f) const;
   int fd_;
   bool owns_;
+  bool filtered_ = false;
+  uint32_t filter_id_ = 0, filter_mask_ = 0;
   BusCounters counters_;
 };
 

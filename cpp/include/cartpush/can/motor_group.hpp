@@ -10,6 +10,13 @@
 //   - e-stop: the same stop sequence, latched until reset_estop().
 //   - limits applied last, after the finiteness check: torque, velocity, position, gains.
 //   - faults latched per motor with a code (the motor's own, or the host's: timeout, overspeed).
+//   - replies accepted only from the master id (a receive filter on the bus) with the motor's
+//     id in byte 0, within the cycle's reply timeout. A reply after the timeout is a missed
+//     reply: after a miss the group listens one more timeout for the late frame and drops it
+//     (and drops late frames found queued at the next cycle's start), so a motor that is
+//     always late latches after max_missed_replies cycles instead of being read one cycle
+//     stale. (The protocol has no sequence numbers: a reply later than two timeouts cannot
+//     be told from the next cycle's.)
 #pragma once
 
 #include <cstdint>
@@ -37,7 +44,9 @@ struct MotorConfig {
 
 struct GroupConfig {
   std::vector<MotorConfig> motors;
+  uint32_t master_id = 0;            // the host's id: where the motors send their replies
   int64_t reply_timeout_us = 1500;   // per cycle, for all replies
+  int activation_attempts = 3;       // enter-motor-mode sent up to this often before giving up
   int max_missed_replies = 3;        // consecutive, per motor, before it is a fault
   double watchdog_timeout_s = 0.05;  // a command older than this trips the watchdog
   double damping_kd = 0.8;           // N m s / rad during the stop
@@ -54,12 +63,12 @@ struct MotorState {
   int temperature_c = 0;
   uint8_t fault = 0;  // latched, 0 = none
   int consecutive_missed = 0;
-  uint64_t replies = 0, missed = 0;
+  uint64_t replies = 0, missed = 0, late = 0;
   double last_reply_s = -1.0;
 };
 
 struct CycleReport {
-  int sent = 0, received = 0, missed = 0, unexpected = 0, corrupt = 0;
+  int sent = 0, received = 0, missed = 0, late = 0, unexpected = 0, corrupt = 0;
   uint8_t saturated = 0;  // OR of the SaturatedField bits of this cycle's commands
   StopMode stop = StopMode::kNone;
   bool watchdog = false, estop = false;
@@ -98,7 +107,12 @@ class MotorGroup {
 
  private:
   void fail(const std::string& why);
-  bool exchange(std::vector<can_frame>& frames, double now_s, CycleReport& report);
+  // Sends `frames` (one per motor, in motor order) and collects the replies. With
+  // `count_misses`, missed replies count towards the reply-timeout fault.
+  bool exchange(std::vector<can_frame>& frames, double now_s, CycleReport& report, bool count_misses = true);
+  // The motor whose reply `f` is (index), or -1.
+  int reply_of(const can_frame& f) const;
+  void drop_late_replies(CycleReport& report);
   MitCommand limited(size_t i, const MitCommand& c, uint8_t& saturated) const;
   MitCommand stop_command(size_t i, StopMode mode) const;
 

@@ -25,7 +25,8 @@ struct SimulatedMotor {
   double torque_limit = 18.0;
   double p_min = -2.6, p_max = 2.6;  // the joint's hard stops
   double step_s = 1.0 / 500.0;       // physics advanced per command frame
-  bool extended_reply = true;
+  int reply_length = 8;   // 6, 7 or 8: the reply layouts of mit_protocol.hpp
+  uint32_t master_id = 0;  // where replies go
   // state
   double p = 0.0, v = 0.0, tau = 0.0;
   bool enabled = false;
@@ -33,7 +34,9 @@ struct SimulatedMotor {
   Fault fault = Fault::kNone;
   int64_t late_us = 0;      // for kLateReply
   uint8_t error_code = 0;   // for kErrorCode
+  int drop_next = 0;        // transient: the next n frames get no reply (then normal again)
   uint64_t frames_seen = 0;
+  can_frame last_frame{};   // the last frame this motor received
 
   // Handles one frame addressed to this motor; fills `reply` and returns whether to send it
   // (after `delay_us`, for a late reply; the other motors are not held up meanwhile).
