@@ -1,29 +1,54 @@
 """The ``cartpush`` command line (also ``python -m cartpush``).
 
 Every subcommand writes ``DIR/metrics.json`` (last, atomically); bad input exits with
-status 2 and one line naming the problem, and writes nothing.
+status 2 and one line naming the problem, and writes nothing; Ctrl-C exits with 130 and one
+line, leaving ``DIR`` as it was. A run's files replace the earlier run's all at once (see
+``cartpush.report.staging``).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from cartpush import __version__
+from cartpush.report.staging import check_writable, staged
 
 
 class InputError(Exception):
     """Bad input from the command line: reported as one line, exit status 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors in one line (no usage dump), exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def _out_dir(path: str) -> Path:
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a directory")
-    return out
+    if not path.strip():  # Path("") would be the current directory
+        raise InputError("--out must name a directory, got an empty path")
+    try:
+        check_writable(Path(path))
+    except ValueError as err:
+        raise InputError(str(err)) from None
+    return Path(path)
+
+
+def _bounded(option: str, value: float, lo: float, hi: float, unit: str = "") -> float:
+    """A finite number within the physical bounds of an option, or an InputError."""
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise InputError(f"{option} must be between {lo} and {hi}{unit}, got {value}")
+    return value
+
+
+MAX_SEED = 2**63 - 1
+MAX_PEDESTRIANS = 50
 
 
 def _progress(label: str):
@@ -50,14 +75,13 @@ def _tty_status(label: str):
     return lambda text: sys.stderr.write(f"{label}: {text}\n") if sys.stderr.isatty() else None
 
 
-def _finish(out: Path, metrics: dict, write_figures, summary: str) -> int:
-    """The common end of a command: figures, then metrics.json (last, atomically), one line
-    of summary; exit status 0 when the run did what was asked."""
+def _finish(out: Path, stage: Path, metrics: dict, write_figures, summary: str) -> int:
+    """The common end of a command: figures, then metrics.json (last, atomically), into the
+    staging directory, one line of summary; exit status 0 when the run did what was asked."""
     from cartpush.report.files import write_metrics
 
-    out.mkdir(parents=True, exist_ok=True)
-    metrics["figures"] = [p.name for p in write_figures(out)]
-    write_metrics(out, metrics)
+    metrics["figures"] = [p.name for p in write_figures(stage)]
+    write_metrics(stage, metrics)
     print(f"{summary} -> {out / 'metrics.json'}")
     return 0 if metrics["ok"] else 1
 
@@ -70,20 +94,22 @@ def cmd_track(args) -> int:
     from cartpush.report.plots import plot_tracking
 
     out = _out_dir(args.out)
+    _bounded("--noise", args.noise, 0, 1, " m")
+    _bounded("--seed", args.seed, 0, MAX_SEED)
     try:
         reference = read_csv(args.reference)
     except ReferenceError as err:
         raise InputError(str(err)) from None
-    if not (args.noise >= 0.0):
-        raise InputError(f"--noise must be a non-negative number, got {args.noise}")
-    planner = MpcPlanner(args.planner, args.solver)
-    run = run_tracking(reference, planner, pose_noise=args.noise, seed=args.seed, progress=_progress(f"track {args.planner}"))
-    m = run.metrics()
-    return _finish(
-        out, m, lambda d: plot_tracking(run, d),
-        f"{args.planner} ({args.solver}) on {reference.name}: mean e {m['mean_error']:.4f}, "
-        f"final e {m['final_error']:.4f}, cusps {m['cusps']}, solve {m['solve_ms_median']:.1f} ms median",
-    )
+    with staged(out) as stage:
+        planner = MpcPlanner(args.planner, args.solver)
+        run = run_tracking(reference, planner, pose_noise=args.noise, seed=args.seed,
+                           progress=_progress(f"track {args.planner}"))
+        m = run.metrics()
+        return _finish(
+            out, stage, m, lambda d: plot_tracking(run, d),
+            f"{args.planner} ({args.solver}) on {reference.name}: mean e {m['mean_error']:.4f}, "
+            f"final e {m['final_error']:.4f}, cusps {m['cusps']}, solve {m['solve_ms_median']:.1f} ms median",
+        )
 
 
 # ---------------------------------------------------------------------- demo
@@ -91,8 +117,9 @@ def cmd_demo(args) -> int:
     from cartpush.experiments.demo import run_demo
 
     out = _out_dir(args.out)
-    m = run_demo(out, progress=_progress("demo: narrow-space U-turn: LF-MPC + GOB on the MuJoCo robot"),
-                 status=lambda text: sys.stderr.write(f"demo: narrow-space U-turn: {text}\n"))
+    with staged(out) as stage:
+        m = run_demo(stage, progress=_progress("demo: narrow-space U-turn: LF-MPC + GOB on the MuJoCo robot"),
+                     status=lambda text: sys.stderr.write(f"demo: narrow-space U-turn: {text}\n"))
     print(
         f"demo: {'reached the goal' if m['reached'] else 'did NOT reach the goal'}, {m['collisions']} collisions, "
         f"min clearance {m['min_clearance_m']:.3f} m, {m['duration_s']:.1f} s, planner {m['planner_hz_median']:.0f} Hz "
@@ -120,25 +147,28 @@ def cmd_navigate(args) -> int:
 
     out = _out_dir(args.out)
     start, goal = _pose(args.start, "--start"), _pose(args.goal, "--goal")
-    if args.pedestrians < 0:
-        raise InputError(f"--pedestrians must not be negative, got {args.pedestrians}")
-    if not (math.isfinite(args.payload) and 0.0 <= args.payload <= 100.0):
-        raise InputError(f"--payload must be between 0 and 100 kg, got {args.payload}")
+    _bounded("--pedestrians", args.pedestrians, 0, MAX_PEDESTRIANS)
+    _bounded("--seed", args.seed, 0, MAX_SEED)
+    _bounded("--payload", args.payload, 0, 100, " kg")
     try:
         occupancy = load_map(args.map)
-        metrics, run, path, peds = run_navigation(
-            occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
-            controller=args.controller, simulation=args.simulation, payload_kg=args.payload,
-            status=_tty_status("navigate"))
-    except ValueError as err:  # a bad map (MapError), or the start or goal in collision
+    except ValueError as err:  # MapError
         raise InputError(str(err)) from None
-    except NoPathError as err:
-        raise InputError(f"goal unreachable: {err}") from None
-    return _finish(
-        out, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, peds),
-        f"navigate: {'reached' if metrics['reached'] else 'did NOT reach'} the goal, {metrics['collisions']} collisions, "
-        f"min clearance {metrics['min_clearance_m']:.3f} m",
-    )
+    with staged(out) as stage:
+        try:
+            metrics, run, path, peds = run_navigation(
+                occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
+                controller=args.controller, simulation=args.simulation, payload_kg=args.payload,
+                status=_tty_status("navigate"))
+        except ValueError as err:  # the start or goal in collision, outside the map
+            raise InputError(str(err)) from None
+        except NoPathError as err:
+            raise InputError(f"goal unreachable: {err}") from None
+        return _finish(
+            out, stage, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, peds),
+            f"navigate: {'reached' if metrics['reached'] else 'did NOT reach'} the goal, "
+            f"{metrics['collisions']} collisions, min clearance {metrics['min_clearance_m']:.3f} m",
+        )
 
 
 # ---------------------------------------------------------------------- control
@@ -147,25 +177,25 @@ def cmd_control(args) -> int:
     from cartpush.sim.control_experiment import run_control
 
     out = _out_dir(args.out)
-    if not (math.isfinite(args.payload) and 0.0 <= args.payload <= 100.0):
-        raise InputError(f"--payload must be between 0 and 100 kg, got {args.payload}")
-    if not (math.isfinite(args.impact) and abs(args.impact) <= 5000.0):
-        raise InputError(f"--impact must be a force in N up to 5000, got {args.impact}")
-    if not (math.isfinite(args.can_hz) and 1.0 <= args.can_hz <= 3000.0):
-        raise InputError(f"--can-hz must be between 1 and 3000, got {args.can_hz}")
-    if args.task == "transport":
-        from cartpush.sim.transport import run_transport
+    _bounded("--payload", args.payload, 0, 100, " kg")
+    _bounded("--impact", args.impact, -5000, 5000, " N")
+    _bounded("--can-hz", args.can_hz, 1, 3000, " Hz")
+    with staged(out) as stage:
+        if args.task == "transport":
+            from cartpush.sim.transport import run_transport
 
-        run = run_transport(args.controller, args.payload, args.arm_failure, can_hz=args.can_hz, impact_n=args.impact)
-    else:
-        run = run_control(args.controller, args.payload, args.arm_failure, args.impact, can_hz=args.can_hz)
-    m = run.metrics()
-    m.update({"arm_failure": args.arm_failure, "impact_n": args.impact, "can_hz": args.can_hz, "warnings": run.warnings})
-    return _finish(
-        out, m, lambda d: plot_control(run, d),
-        f"{args.controller}, {args.payload:g} kg: rmse {m['rmse_rad']:.4f} rad, max {m['max_error_rad']:.4f} rad, "
-        f"lag {m['lag_s']:.3f} s",
-    )
+            run = run_transport(args.controller, args.payload, args.arm_failure, can_hz=args.can_hz,
+                                impact_n=args.impact)
+        else:
+            run = run_control(args.controller, args.payload, args.arm_failure, args.impact, can_hz=args.can_hz)
+        m = run.metrics()
+        m.update({"arm_failure": args.arm_failure, "impact_n": args.impact, "can_hz": args.can_hz,
+                  "warnings": run.warnings})
+        return _finish(
+            out, stage, m, lambda d: plot_control(run, d),
+            f"{args.controller}, {args.payload:g} kg: rmse {m['rmse_rad']:.4f} rad, max {m['max_error_rad']:.4f} rad, "
+            f"lag {m['lag_s']:.3f} s",
+        )
 
 
 # ---------------------------------------------------------------------- bench
@@ -173,7 +203,8 @@ def cmd_bench(args) -> int:
     from cartpush.experiments.bench import run_bench
 
     out = _out_dir(args.out)
-    metrics = run_bench(out, solver=args.solver, progress=_progress)
+    with staged(out) as stage:
+        metrics = run_bench(stage, solver=args.solver, progress=_progress)
     print(f"bench: report in {out / 'report.md'}")
     return 0 if metrics["ok"] else 1
 
@@ -184,7 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     from cartpush.planning.mpc import PLANNERS
     from cartpush.planning.solvers import DEFAULT_SOLVER, SOLVER_NAMES
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="cartpush",
         description="Maneuverable planning and adaptive control for dual-arm robot cart-pushing.",
     )
@@ -238,17 +269,38 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_NEGATIVE = re.compile(r"^-\.?\d")
+
+
+def _join_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--start -5.3,-15,1.57`` as ``--start=-5.3,-15,1.57``: argparse would read a value
+    that starts with '-' (and is not one plain number) as an option."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE.match(arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 0
+    args = argparse.Namespace(command=None)
     try:
+        parser = build_parser()
+        args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
+        if args.command is None:
+            parser.print_help()
+            return 0
         return args.run(args)
     except InputError as err:
         print(f"cartpush {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        where = f"cartpush {args.command}" if args.command else "cartpush"
+        lead = "\n" if sys.stderr.isatty() else ""  # a progress bar on a terminal is left mid-line
+        sys.stderr.write(f"{lead}{where}: interrupted, nothing written\n")
+        return 130
 
 
 if __name__ == "__main__":

@@ -45,7 +45,7 @@ def test_track_writes_metrics_and_figures(short_reference, tmp_path):
     [
         (["--reference", "/nonexistent.csv", "--planner", "lf-mpc"], "reference file not found: /nonexistent.csv"),
         (["--reference", "{bad}", "--planner", "lf-mpc"], "{bad}:3: not a number: 1,x,0"),
-        (["--reference", "{good}", "--planner", "lf-mpc", "--noise", "nan"], "--noise must be a non-negative number, got nan"),
+        (["--reference", "{good}", "--planner", "lf-mpc", "--noise", "nan"], "--noise must be between 0 and 1 m, got nan"),
     ],
 )
 def test_track_bad_input_is_one_line_and_writes_nothing(args, message, short_reference, tmp_path):

@@ -238,3 +238,26 @@ def test_group_configuration_types_are_checked_at_the_boundary():
     with pytest.raises(ValueError) as err:
         _core.Runtime(load_robot(), ArmMotors(bus, config).group, _core.SimulatedBase(), "gob", {"can_hz": [500]})
     assert str(err.value) == "runtime: can_hz must be a number, got [500]"
+
+
+def _robot_run(*args):
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "robot_run.py"
+    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=60)
+
+
+def test_robot_script_refuses_a_bad_configuration_in_one_line(tmp_path):
+    bad = tmp_path / "robot.toml"
+    bad.write_text(EXAMPLE.read_text().replace("watchdog_timeout_s = 0.05", "watchdog_timeout = 0.05"))
+    res = _robot_run("--config", str(bad), "--simulate")
+    assert res.returncode == 2
+    assert res.stderr == f"robot_run: error: {bad}: [safety]: unknown key 'watchdog_timeout'\n"
+
+
+def test_robot_script_runs_clean_on_simulated_motors():
+    # (the simulated motors once decoded the wrists' commands in another torque range)
+    res = _robot_run("--config", str(EXAMPLE), "--simulate", "--seconds", "1")
+    assert res.returncode == 0, res.stderr
+    assert res.stderr == ""

@@ -54,7 +54,7 @@ def test_navigate_kinematic_simulation(tmp_path):
         (["--start", "1.8,2.5", "--goal", "5.2,2.8,0"], "--start must be X,Y,THETA (three finite numbers), got '1.8,2.5'"),
         (["--start", "1.8,2.5,0", "--goal", "5,nan,0"], "--goal must be X,Y,THETA (three finite numbers), got '5,nan,0'"),
         (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--pedestrians", "-1"],
-         "--pedestrians must not be negative, got -1"),
+         "--pedestrians must be between 0 and 50, got -1"),
         (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--payload", "nan"],
          "--payload must be between 0 and 100 kg, got nan"),
     ],

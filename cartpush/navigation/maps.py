@@ -18,6 +18,7 @@ import yaml
 from scipy import ndimage
 
 FREE, UNKNOWN, OCCUPIED = 0, 1, 2
+MAX_CELLS = 100_000_000  # 500 m x 500 m at 5 cm
 
 
 class MapError(ValueError):
@@ -53,6 +54,8 @@ def read_pgm(path: Path) -> np.ndarray:
         raise MapError(f"{path}: bad PGM header") from None
     if width <= 0 or height <= 0 or not 0 < maxval < 65536:
         raise MapError(f"{path}: bad PGM size {width}x{height} or maxval {maxval}")
+    if width * height > MAX_CELLS:
+        raise MapError(f"{path}: map of {width}x{height} cells is larger than {MAX_CELLS} cells")
     if magic == b"P5":
         body = data[pos + 1 :]
         dtype = np.uint8 if maxval < 256 else np.dtype(">u2")
@@ -64,7 +67,12 @@ def read_pgm(path: Path) -> np.ndarray:
         values = data[pos:].split()
         if len(values) < width * height:
             raise MapError(f"{path}: PGM data truncated: {len(values)} of {width * height} values")
-        img = np.array([int(v) for v in values[: width * height]]).reshape(height, width)
+        try:
+            img = np.array([int(v) for v in values[: width * height]]).reshape(height, width)
+        except ValueError:
+            raise MapError(f"{path}: ASCII PGM holds a value that is not an integer") from None
+        if img.min() < 0 or img.max() > maxval:
+            raise MapError(f"{path}: ASCII PGM values must be in 0..{maxval}")
     return img.astype(float) / maxval * 255.0
 
 
@@ -104,6 +112,10 @@ class OccupancyMap:
         return (r >= 0) & (r < self.shape[0]) & (c >= 0) & (c < self.shape[1])
 
 
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def load_map(yaml_path: str | Path) -> OccupancyMap:
     """Reads a map_server YAML + image; raises MapError with one line naming the problem."""
     path = Path(yaml_path)
@@ -113,22 +125,27 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
         meta = yaml.safe_load(path.read_text())
     except (yaml.YAMLError, UnicodeDecodeError) as err:
         raise MapError(f"{path}: not valid YAML: {str(err).splitlines()[0]}") from None
+    except OSError as err:
+        raise MapError(f"{path}: cannot read the map: {err.strerror}") from None
     if not isinstance(meta, dict):
         raise MapError(f"{path}: expected a map_server YAML mapping")
     for key in ("image", "resolution", "origin"):
         if key not in meta:
             raise MapError(f"{path}: missing key '{key}'")
+    if not isinstance(meta["image"], str) or not meta["image"].strip():
+        raise MapError(f"{path}: image must be a file name, got {meta['image']!r}")
     res = meta["resolution"]
-    if not isinstance(res, (int, float)) or not math.isfinite(res) or res <= 0:
-        raise MapError(f"{path}: resolution must be a positive number, got {res!r}")
+    if not _is_number(res) or not math.isfinite(res) or not 0 < res <= 100:
+        raise MapError(f"{path}: resolution must be a positive number of m per cell, got {res!r}")
     origin = meta["origin"]
-    if not (isinstance(origin, list) and len(origin) == 3 and all(isinstance(v, (int, float)) and math.isfinite(v) for v in origin)):
+    if not (isinstance(origin, list) and len(origin) == 3
+            and all(_is_number(v) and math.isfinite(v) and abs(v) <= 1e6 for v in origin)):
         raise MapError(f"{path}: origin must be [x, y, yaw], got {origin!r}")
     occ, free = meta.get("occupied_thresh", 0.65), meta.get("free_thresh", 0.196)
-    if not (isinstance(occ, (int, float)) and isinstance(free, (int, float)) and 0.0 <= free < occ <= 1.0):
+    if not (_is_number(occ) and _is_number(free) and 0.0 <= free < occ <= 1.0):
         raise MapError(f"{path}: thresholds need 0 <= free_thresh < occupied_thresh <= 1, got {free!r} and {occ!r}")
     negate = meta.get("negate", 0)
-    if negate not in (0, 1, True, False):
+    if negate not in (0, 1) or isinstance(negate, float):
         raise MapError(f"{path}: negate must be 0 or 1, got {negate!r}")
     image = Path(meta["image"])
     if not image.is_absolute():

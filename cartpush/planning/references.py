@@ -19,6 +19,9 @@ from cartpush.planning.geometry import wrap
 
 REFERENCE_SPEED = 0.3  # m/s along the path
 WAYPOINT_SPACING = 0.25  # m between sparse waypoints
+MAX_DURATION_S = 3600.0  # a reference longer than an hour is a mistake (t in ms, say)
+MAX_COORDINATE_M = 1e5
+MAX_POSES = 1_000_000
 
 
 class ReferenceError(ValueError):
@@ -154,7 +157,11 @@ def read_csv(path: str | Path, speed: float = REFERENCE_SPEED) -> Reference:
             raise ReferenceError(f"{path}:{lineno}: not a number: {','.join(row)}") from None
         if not all(math.isfinite(v) for v in values):
             raise ReferenceError(f"{path}:{lineno}: values must be finite")
+        if abs(values[0]) > MAX_COORDINATE_M or abs(values[1]) > MAX_COORDINATE_M:
+            raise ReferenceError(f"{path}:{lineno}: x and y must be within {MAX_COORDINATE_M:g} m")
         data.append(values)
+        if len(data) > MAX_POSES:
+            raise ReferenceError(f"{path}: more than {MAX_POSES} poses")
     if len(data) < 2:
         raise ReferenceError(f"{path}: needs at least 2 poses, got {len(data)}")
     arr = np.array(data)
@@ -167,4 +174,6 @@ def read_csv(path: str | Path, speed: float = REFERENCE_SPEED) -> Reference:
         t = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(arr[:, :2], axis=0).T))]) / speed
         if np.any(np.diff(t) <= 0):
             raise ReferenceError(f"{path}: consecutive poses must differ in position when t is not given")
+    if not t[-1] - t[0] <= MAX_DURATION_S:
+        raise ReferenceError(f"{path}: the reference lasts {t[-1] - t[0]:g} s, more than {MAX_DURATION_S:g} s")
     return Reference(path.stem, t - t[0], np.column_stack([arr[:, :2], wrap(arr[:, 2])]))
