@@ -197,7 +197,8 @@ class ArmMotors:
     def __getattr__(self, name):
         return getattr(self.group, name)
 
-    def _raise_on_fault(self) -> None:
+    def raise_on_fault(self) -> None:
+        """MotorFaultError naming the motor and code if the group has latched a fault."""
         if self.group.lifecycle in ("error", "finalized"):
             for s in self.group.states:
                 if s["fault"]:
@@ -206,12 +207,12 @@ class ArmMotors:
 
     def activate(self, now: float) -> None:
         if not self.group.activate(now):
-            self._raise_on_fault()
+            self.raise_on_fault()
             raise RuntimeError(f"cannot activate the motors from state '{self.group.lifecycle}'")
 
     def cycle(self, now: float) -> dict:
         report = self.group.cycle(now)
-        self._raise_on_fault()
+        self.raise_on_fault()
         return report
 
 

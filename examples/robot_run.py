@@ -42,6 +42,7 @@ def main() -> int:
             time.sleep(0.05)
         runtime.stop()
         print(runtime.stats)
+        motors.raise_on_fault()  # a fault the bus thread latched while the runtime ran
     except MotorFaultError as err:
         print(f"robot_run: motor fault on {err.motor} (code {err.code}): {err}", file=sys.stderr)
         return 1
