@@ -203,3 +203,23 @@ def test_dpd_rate_target_stops_with_the_saturated_offset(arm):
     assert rates[10] > 0.1  # winding up: the rate target moves the joints
     assert ctrl.shaped_reference[0] == pytest.approx(0.8)  # z_d + max_offset
     assert rates[-1] < 1e-9
+
+
+def test_scalar_arguments_are_checked_at_the_boundary(arm):
+    # A wrong type is a ValueError naming the argument, not pybind's multi-line TypeError.
+    ctrl = cartpush.make_controller("gob", arm)
+    plant = cartpush.LocalPlant(arm, INERTIA, DAMPING, 0.4)
+    plant.reset([0.0, 0.0, 0.45])
+    ctrl.reset(plant.q, plant.dq)
+    cases = [
+        (lambda: ctrl.step(plant.q, plant.dq, [0, 0, 0.45], "0.4", DT), "grasp_width must be a number, got '0.4'"),
+        (lambda: ctrl.step(plant.q, plant.dq, [0, 0, 0.45], 0.4, None), "dt must be a number, got None"),
+        (lambda: ctrl.step(plant.q, plant.dq, [0, 0, 0.45], 0.4, True), "dt must be a number, got True"),
+        (lambda: ctrl.observe(np.zeros(6), float("inf")), "dt must be finite, got inf"),
+        (lambda: plant.step(np.zeros(6), np.zeros(3), 10**400), f"dt is out of range, got {10**400}"),
+        (lambda: cartpush.LocalPlant(arm, INERTIA, DAMPING, [0.4]), "grasp_width must be a number, got [0.4]"),
+    ]
+    for call, message in cases:
+        with pytest.raises(ValueError) as err:
+            call()
+        assert str(err.value) == message

@@ -93,6 +93,22 @@ inline Side side_arg(const std::string& side) {
   throw py::value_error("side must be 'left' or 'right', got '" + side + "'");
 }
 
+// A Python number (not a bool) as a finite double, else a ValueError naming the argument
+// (pybind's own cast would raise a multi-line TypeError).
+inline double scalar_arg(const py::handle& v, const std::string& name) {
+  const auto shown = [&v] { return py::repr(v).cast<std::string>(); };
+  if (PyBool_Check(v.ptr()) || !(PyFloat_Check(v.ptr()) || PyIndex_Check(v.ptr()))) {
+    throw py::value_error(name + " must be a number, got " + shown());
+  }
+  const double x = PyFloat_AsDouble(v.ptr());
+  if (PyErr_Occurred()) {
+    PyErr_Clear();
+    throw py::value_error(name + " is out of range, got " + shown());
+  }
+  if (!std::isfinite(x)) throw py::value_error(name + " must be finite, got " + shown());
+  return x;
+}
+
 inline void check_finite_scalar(double v, const char* name) {
   if (!std::isfinite(v)) throw py::value_error(std::string(name) + " must be finite, got " + (std::isnan(v) ? "nan" : "inf"));
 }

@@ -65,12 +65,12 @@ void bind_controllers(py::module_& m) {
       .def(
           "step",
           [](ControllerHandle& h, const py::handle& q, const py::handle& dq, const py::handle& z_ref,
-             double grasp_width, double dt, bool observe_command) {
+             const py::handle& grasp_width_arg, const py::handle& dt_arg, bool observe_command) {
             const Measurement meas = measurement_arg(q, dq);
             Reference ref;
             ref.z = vector_arg<3>(z_ref, "z_ref");
-            check_finite_scalar(grasp_width, "grasp_width");
-            check_finite_scalar(dt, "dt");
+            const double grasp_width = scalar_arg(grasp_width_arg, "grasp_width");
+            const double dt = scalar_arg(dt_arg, "dt");
             if (!(dt > 0.0)) throw py::value_error("dt must be positive");
             ref.grasp_width = grasp_width;
             return to_numpy(h.c->step(meas, ref, dt, observe_command));
@@ -82,8 +82,8 @@ void bind_controllers(py::module_& m) {
           "observe_command=False the observers wait for observe(applied_torque, dt).")
       .def(
           "observe",
-          [](ControllerHandle& h, const py::handle& applied_torque, double dt) {
-            check_finite_scalar(dt, "dt");
+          [](ControllerHandle& h, const py::handle& applied_torque, const py::handle& dt_arg) {
+            const double dt = scalar_arg(dt_arg, "dt");
             if (!(dt > 0.0)) throw py::value_error("dt must be positive");
             h.c->observe(vector_arg<6>(applied_torque, "applied_torque"), dt);
           },
@@ -138,7 +138,9 @@ void bind_controllers(py::module_& m) {
   py::class_<PlantHandle>(m, "LocalPlant",
                           "Nominal plant for the controllers: the cart held rigidly, a mass system in local\n"
                           "coordinates (inertia, damping per axis of z) with the arms following kinematically.")
-      .def(py::init([](DualArm& arm, const py::handle& inertia, const py::handle& damping, double grasp_width) {
+      .def(py::init([](DualArm& arm, const py::handle& inertia, const py::handle& damping,
+                       const py::handle& grasp_width_arg) {
+             const double grasp_width = scalar_arg(grasp_width_arg, "grasp_width");
              const Eigen::Vector3d in = vector_arg<3>(inertia, "inertia");
              if ((in.array() <= 0.0).any()) throw py::value_error("inertia must be positive");
              return new PlantHandle{
@@ -154,8 +156,8 @@ void bind_controllers(py::module_& m) {
           py::arg("z"))
       .def(
           "step",
-          [](PlantHandle& h, const py::handle& tau, const py::handle& disturbance, double dt) {
-            return h.p->step(vector_arg<6>(tau, "tau"), vector_arg<3>(disturbance, "disturbance"), dt);
+          [](PlantHandle& h, const py::handle& tau, const py::handle& disturbance, const py::handle& dt) {
+            return h.p->step(vector_arg<6>(tau, "tau"), vector_arg<3>(disturbance, "disturbance"), scalar_arg(dt, "dt"));
           },
           py::arg("tau"), py::arg("disturbance"), py::arg("dt"),
           "Advances one step; False once the arms can no longer reach z.")

@@ -30,18 +30,7 @@ std::string shown(const py::handle& v) { return py::repr(v).cast<std::string>();
 
 bool is_bool(const py::handle& v) { return PyBool_Check(v.ptr()); }
 
-double real(const py::handle& v, const std::string& what) {
-  if (is_bool(v) || !(PyFloat_Check(v.ptr()) || PyIndex_Check(v.ptr()))) {
-    throw py::value_error(what + " must be a number, got " + shown(v));
-  }
-  const double x = PyFloat_AsDouble(v.ptr());
-  if (PyErr_Occurred()) {
-    PyErr_Clear();
-    throw py::value_error(what + " is out of range, got " + shown(v));
-  }
-  if (!std::isfinite(x)) throw py::value_error(what + " must be finite, got " + shown(v));
-  return x;
-}
+double real(const py::handle& v, const std::string& what) { return scalar_arg(v, what); }
 
 int64_t integer(const py::handle& v, const std::string& what, int64_t lo, int64_t hi) {
   if (is_bool(v) || !PyIndex_Check(v.ptr())) throw py::value_error(what + " must be an integer, got " + shown(v));
@@ -375,12 +364,14 @@ void bind_hardware(py::module_& m) {
            }),
            py::arg("bus"), py::arg("config"))
       .def("configure", [](GroupHandle& h) { return h.group->configure(); })
-      .def("activate", [](GroupHandle& h, double now) { return h.group->activate(now); }, py::arg("now"))
+      .def("activate", [](GroupHandle& h, const py::handle& now) { return h.group->activate(real(now, "now")); },
+           py::arg("now"))
       .def("deactivate", [](GroupHandle& h) { return h.group->deactivate(); })
       .def("recover", [](GroupHandle& h) { return h.group->recover(); })
       .def(
           "set_commands",
-          [](GroupHandle& h, const py::handle& commands, double now) {
+          [](GroupHandle& h, const py::handle& commands, const py::handle& now_arg) {
+            const double now = real(now_arg, "now");
             const Array a = to_array(commands, "commands");
             const size_t n = h.group->config().motors.size();
             if (a.ndim() != 2 || a.shape(0) != static_cast<py::ssize_t>(n) || a.shape(1) != 5) {
@@ -398,7 +389,8 @@ void bind_hardware(py::module_& m) {
           "Commands (n, 5): p, v, kp, kd, tau per motor; False when refused (not active).")
       .def(
           "cycle",
-          [](GroupHandle& h, double now) {
+          [](GroupHandle& h, const py::handle& now_arg) {
+            const double now = real(now_arg, "now");
             CycleReport r;
             {
               py::gil_scoped_release release;
@@ -411,7 +403,7 @@ void bind_hardware(py::module_& m) {
             return d;
           },
           py::arg("now"), "One bus cycle: six commands out, six replies in, state updated.")
-      .def("estop", [](GroupHandle& h, double now) { h.group->estop(now); }, py::arg("now"))
+      .def("estop", [](GroupHandle& h, const py::handle& now) { h.group->estop(real(now, "now")); }, py::arg("now"))
       .def("reset_estop", [](GroupHandle& h) { h.group->reset_estop(); })
       .def("reset_watchdog", [](GroupHandle& h) { h.group->reset_watchdog(); })
       .def_property_readonly("lifecycle", [](const GroupHandle& h) { return lifecycle_name(h.group->lifecycle()); })
@@ -487,20 +479,19 @@ void bind_hardware(py::module_& m) {
            py::arg("config") = py::dict(), py::keep_alive<1, 2>(), py::keep_alive<1, 3>(), py::keep_alive<1, 4>())
       .def(
           "set_plan",
-          [](Runtime& r, const py::handle& z, double grasp_width, double v0, double w0) {
+          [](Runtime& r, const py::handle& z, const py::handle& grasp_width, const py::handle& v0,
+             const py::handle& w0) {
             Plan p;
             p.z = vector_arg<3>(z, "z");
-            check_finite_scalar(grasp_width, "grasp_width");
-            check_finite_scalar(v0, "v0");
-            check_finite_scalar(w0, "w0");
-            p.grasp_width = grasp_width, p.v0 = v0, p.w0 = w0;
+            p.grasp_width = real(grasp_width, "grasp_width"), p.v0 = real(v0, "v0"), p.w0 = real(w0, "w0");
             r.set_plan(p);
           },
           py::arg("z"), py::arg("grasp_width"), py::arg("v0"), py::arg("w0"),
           "The planner's latest output: arm reference z = (theta1, theta2, R), grasp width, base (v0, w0).")
       .def(
           "run_for",
-          [](Runtime& r, double seconds) {
+          [](Runtime& r, const py::handle& seconds_arg) {
+            const double seconds = real(seconds_arg, "seconds");
             py::gil_scoped_release release;
             r.run_for(seconds);
           },

@@ -59,7 +59,9 @@ void bind_kinematics(py::module_& m) {
       "(positions only; theta2 wrapped to (-pi, pi]).");
   m.def(
       "cart_pose_from_psi",
-      [](const py::handle& psi, double lc) { return to_numpy(cart_pose_from_psi(vector_arg<4>(psi, "psi"), lc)); },
+      [](const py::handle& psi, const py::handle& lc) {
+        return to_numpy(cart_pose_from_psi(vector_arg<4>(psi, "psi"), scalar_arg(lc, "lc")));
+      },
       py::arg("psi"), py::arg("lc") = 0.35,
       "Pose of the cart centre (the virtual arm's end effector) in B; lc is link 2 (L1 = 0.35 m).");
   m.def(
