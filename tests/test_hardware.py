@@ -19,7 +19,7 @@ def test_codec_from_python():
     assert data == bytes([0x80, 0x00, 0x80, 0x00, 0x00, 0x00, 0x08, 0x00]) and saturated == 0
     data, saturated = _core.encode_command(1, 20.0, 0.0, 0.0, 0.0, 30.0, r)
     assert saturated == 1 | 16  # p and tau saturated, reported
-    with pytest.raises(ValueError, match="^MIT command values must be finite$"):
+    with pytest.raises(ValueError, match="^p must be finite, got nan$"):
         _core.encode_command(1, float("nan"), 0.0, 0.0, 0.0, 0.0, r)
     assert _core.encode_special(2, "enter") == b"\xff" * 7 + b"\xfc"
     reply = _core.decode_reply(bytes([3, 0x80, 0x00, 0x80, 0x08, 0x00, 40, 0]), r)

@@ -139,7 +139,7 @@ def test_bad_ranges_are_refused(edit, message):
 def test_bad_command_values_are_refused():
     with pytest.raises(ValueError) as err:
         _core.encode_command(1, float("nan"), 0, 0, 0, 0, RANGE)
-    assert str(err.value) == "MIT command values must be finite"
+    assert str(err.value) == "p must be finite, got nan"
     with pytest.raises(ValueError) as err:
         _core.encode_command(1, 0, 0, "1", 0, 0, RANGE)
     assert str(err.value) == "kp must be a number, got '1'"

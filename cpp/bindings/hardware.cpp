@@ -201,13 +201,7 @@ void bind_hardware(py::module_& m) {
         double x[5];
         const py::handle args[5] = {p, v, kp, kd, tau};
         const char* names[5] = {"p", "v", "kp", "kd", "tau"};
-        for (int k = 0; k < 5; ++k) {
-          if (is_bool(args[k]) || !(PyFloat_Check(args[k].ptr()) || PyIndex_Check(args[k].ptr()))) {
-            throw py::value_error(std::string(names[k]) + " must be a number, got " + shown(args[k]));
-          }
-          x[k] = PyFloat_AsDouble(args[k].ptr());
-          if (PyErr_Occurred()) PyErr_Clear(), x[k] = NAN;
-        }
+        for (int k = 0; k < 5; ++k) x[k] = real(args[k], names[k]);  // finite numbers only
         can_frame f;
         const EncodeResult e = encode_command(id, MitCommand{x[0], x[1], x[2], x[3], x[4]}, r, f);
         if (!e.ok) throw py::value_error("MIT command values must be finite");
