@@ -32,7 +32,7 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=20000)
     args = parser.parse_args()
     config = load_config(EXAMPLE)
-    config.group["max_missed_replies"] = 10**6  # measure the cost; a VM stall must not fault the run
+    config.group["max_missed_replies"] = 1000  # the most allowed: measure the cost; a VM stall must not fault the run
     bus, sim = open_bus(config, simulate=True)
     motors = ArmMotors(bus, config)
     motors.configure()
@@ -41,9 +41,10 @@ def main() -> None:
     threaded = np.array(_core.benchmark_cycle(motors.group, sim, args.cycles, False))
     missed = sum(s["missed"] for s in motors.states)
     n = 20000
+    r = config.motors[0]["range"]
     t0 = time.perf_counter()
     for _ in range(n):
-        _core.encode_command(1, 0.1, 0.2, 10.0, 1.0, 0.5)
+        _core.encode_command(1, 0.1, 0.2, 10.0, 1.0, 0.5, r)
     codec_py = n / (time.perf_counter() - t0)
     cycle_bits = 6 * (frame_bits(8) + frame_bits(8)) * 1.0  # command + 8-byte reply per motor
     print(

@@ -197,6 +197,8 @@ def test_activation_retries_the_mode_change():
         motors.activate(0.0)
     assert str(err.value) == ("not every motor answered enter-motor-mode in 2 attempts: 'left_shoulder', "
                               "'left_elbow', 'left_wrist', 'right_shoulder', 'right_elbow', 'right_wrist'")
+    time.sleep(0.05)
+    assert [frame for _, frame in sim.last_frames()] == [EXIT] * 6  # sent out of motor mode again
 
 
 def test_commands_at_the_range_tops_keep_the_motors_in_motor_mode():
