@@ -15,7 +15,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from cartpush import __version__
+from cartpush import __version__, interrupt
 from cartpush.report.staging import check_writable, staged
 
 
@@ -287,6 +287,7 @@ def _join_negative_values(argv: Sequence[str]) -> list[str]:
 def main(argv: Sequence[str] | None = None) -> int:
     args = argparse.Namespace(command=None)
     try:
+        interrupt.install()
         parser = build_parser()
         args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
         if args.command is None:

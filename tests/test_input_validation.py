@@ -11,6 +11,7 @@ import stat
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -119,6 +120,7 @@ def test_ctrl_c_is_one_line_exit_130_and_writes_nothing(tmp_path):
                             stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=tempfile.gettempdir())
     first = proc.stderr.readline()  # the progress bar's first line: the run has started
     assert first.startswith("track lf-mpc ["), first
+    time.sleep(0.5)  # most likely inside a solve, where CasADi catches the interrupt itself
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130

@@ -66,7 +66,7 @@ def test_costmap_inflation(tmp_path):
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        ("resolution", "{y}: resolution must be a positive number, got -0.1"),
+        ("resolution", "{y}: resolution must be a positive number of m per cell, got -0.1"),
         ("origin", "{y}: origin must be [x, y, yaw], got [0.0, 0.0]"),
         ("thresh", "{y}: thresholds need 0 <= free_thresh < occupied_thresh <= 1, got 0.7 and 0.65"),
         ("image", "{y}: map image not found: {d}/missing.pgm"),

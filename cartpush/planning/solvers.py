@@ -27,6 +27,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from cartpush import interrupt
 from cartpush.planning.ocp import Ocp
 
 SOLVER_NAMES = ("fatrop", "ipopt")
@@ -183,7 +184,15 @@ class BufferedSolver:
             raise ValueError(f"unknown solver inputs: {', '.join(sorted(unknown))}")
         for name, a in zip(self._names_in, self._in):
             np.copyto(a, np.ravel(inputs.get(name, 0.0)))  # ValueError on a wrong size
-        self._evaluate()
+        try:
+            self._evaluate()
+        except SystemError as err:
+            # Ctrl-C during a solve: CasADi stops the solver, but its buffer call returns with
+            # the KeyboardInterrupt still set, which Python reports as a SystemError.
+            if isinstance(err.__cause__, KeyboardInterrupt):
+                raise KeyboardInterrupt from None
+            raise
+        interrupt.check()  # or CasADi kept the interrupt to itself
         return {name: a.copy() for name, a in zip(self._names_out, self._out)}
 
     def stats(self) -> dict:
