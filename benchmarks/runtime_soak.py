@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from cartpush.hardware import ArmMotors, load_config, make_runtime, open_bus
+from cartpush.robot import CENTRED_PSI, load_robot
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
 
@@ -42,6 +43,7 @@ def main() -> None:
     args = parser.parse_args()
     config = load_config(EXAMPLE)
     bus, sim = open_bus(config, simulate=True)
+    sim.set_positions(load_robot().psi_to_q(CENTRED_PSI))  # gripping the handle, as on the robot
     motors = ArmMotors(bus, config)
     motors.configure()
     motors.activate(0.0)

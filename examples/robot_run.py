@@ -15,7 +15,7 @@ import sys
 import time
 
 from cartpush.hardware import ArmMotors, ConfigError, MotorFaultError, load_config, make_runtime, open_bus
-from cartpush.robot import CENTRED_PSI
+from cartpush.robot import CENTRED_PSI, load_robot
 
 
 def main() -> int:
@@ -26,10 +26,12 @@ def main() -> int:
     args = parser.parse_args()
     try:
         config = load_config(args.config)
-        bus, _sim = open_bus(config, simulate=args.simulate)
+        bus, sim = open_bus(config, simulate=args.simulate)
     except (ConfigError, ValueError) as err:
         print(f"robot_run: error: {err}", file=sys.stderr)
         return 2
+    if sim is not None:  # the simulated arms start where the real ones would: gripping the handle
+        sim.set_positions(load_robot().psi_to_q(CENTRED_PSI))
     motors = ArmMotors(bus, config)
     motors.configure()
     try:

@@ -137,6 +137,7 @@ def test_watchdog_trips_from_python(rig):
 
 def test_runtime_closed_loop_and_stale_plan_stop(rig):
     config, motors, sim = rig
+    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))  # gripping the handle
     runtime, base = make_runtime(config, motors)
     runtime.start()
     t_end = time.monotonic() + 1.0
@@ -152,6 +153,7 @@ def test_runtime_closed_loop_and_stale_plan_stop(rig):
     assert np.allclose(base.last_command, [0.0, 0.0])
     assert stats["control_ticks"] > 1000 and stats["can_cycles"] > 200
     assert stats["control_ticks"] / stats["can_cycles"] == pytest.approx(6.0, rel=0.2)
+    assert not stats["stopped_for_fault"] and motors.lifecycle == "active"
     for key in ("control_misses", "can_misses", "max_lateness_us", "missed_replies"):
         assert key in stats
 
@@ -269,3 +271,48 @@ def test_robot_script_reports_a_fault_latched_while_it_ran():
     else:
         assert res.returncode == 1
         assert res.stderr.startswith("robot_run: motor fault on ") and res.stderr.count("\n") == 1
+
+
+def test_a_latched_fault_stops_the_base_at_once_and_for_good(rig):
+    config, motors, sim = rig
+    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))
+    runtime, base = make_runtime(config, motors)
+    runtime.start()
+    for _ in range(20):
+        runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.2, 0.1)
+        time.sleep(0.01)
+    assert np.allclose(base.last_command, [0.2, 0.1])
+    sim.inject(4, "error_code", error_code=7)
+    poses = []
+    for _ in range(30):  # the planner keeps asking the base to drive
+        runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.2, 0.1)
+        time.sleep(0.01)
+        poses.append(base.pose.copy())
+    stats = runtime.stats
+    runtime.stop()
+    assert stats["stopped_for_fault"]
+    assert (stats["fault_motor"], stats["fault_code"]) == ("right_elbow", 7)
+    assert stats["fault"] == "motor 'right_elbow' fault code 7"
+    assert np.allclose(base.last_command, [0.0, 0.0])
+    # held at zero from then on: the last 20 poses (200 ms) do not move
+    assert np.abs(np.diff(np.array(poses[10:]), axis=0)).max() == 0.0
+    with pytest.raises(MotorFaultError):
+        motors.raise_on_fault()
+
+
+def test_estop_stops_the_base(rig):
+    config, motors, sim = rig
+    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))
+    runtime, base = make_runtime(config, motors)
+    runtime.start()
+    for _ in range(10):
+        runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.2, 0.1)
+        time.sleep(0.01)
+    runtime.estop()
+    for _ in range(10):
+        runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.2, 0.1)
+        time.sleep(0.01)
+    stats = runtime.stats
+    runtime.stop()
+    assert stats["stopped_for_fault"] and stats["fault"] == "e-stop"
+    assert np.allclose(base.last_command, [0.0, 0.0])

@@ -328,6 +328,20 @@ void bind_hardware(py::module_& m) {
             s.sim->start();
           },
           py::arg("n"), "Every motor leaves its next n frames unanswered (a transient loss), then answers again.")
+      .def(
+          "set_positions",
+          [](SimulatedMotors& s, const py::handle& positions) {
+            const Array a = to_array(positions, "positions");
+            const size_t n = s.sim->motors().size();
+            if (a.ndim() != 1 || a.shape(0) != static_cast<py::ssize_t>(n)) {
+              throw py::value_error("positions must have shape (" + std::to_string(n) + ",), got " + shape_str(a));
+            }
+            check_finite(a, "positions");
+            s.sim->stop();
+            for (size_t i = 0; i < n; ++i) s.sim->motors()[i].p = a.data()[i], s.sim->motors()[i].v = 0.0;
+            s.sim->start();
+          },
+          py::arg("positions"), "Puts the motors at rest at these joint positions (rad), e.g. a push pose.")
       .def("positions", [](SimulatedMotors& s) {
         std::vector<double> p;
         for (const auto& mo : s.sim->motors()) p.push_back(mo.p);
@@ -491,6 +505,8 @@ void bind_hardware(py::module_& m) {
           },
           py::arg("seconds"), "Runs the loops on this thread (GIL released).")
       .def("start", &Runtime::start, "Runs the loops on a thread of their own.")
+      .def("estop", &Runtime::estop,
+           "E-stop from any thread: the bus thread stops the motors (latched) and commands the base to zero.")
       .def("stop", [](Runtime& r) {
         py::gil_scoped_release release;
         r.stop();
@@ -505,6 +521,8 @@ void bind_hardware(py::module_& m) {
         d["max_can_lateness_us"] = s.max_can_lateness_us;
         d["stopped_for_stale_plan"] = s.stopped_for_stale_plan, d["missed_replies"] = s.missed_replies;
         d["elapsed_s"] = s.elapsed_s;
+        d["stopped_for_fault"] = s.stopped_for_fault, d["fault"] = s.fault;
+        d["fault_motor"] = s.fault_motor, d["fault_code"] = s.fault_code;
         return d;
       });
 }

@@ -154,6 +154,7 @@ void Runtime::can_loop(double until_s) {
       tau = tau_, q = q_, held = held_;
     }
     for (int i = 0; i < 6; ++i) commands[i] = {q[i], 0.0, 0.0, 0.0, tau[i]};  // torque mode
+    if (estop_request_.load()) group_.estop(t);  // the group is this thread's alone
     group_.set_commands(commands, t);
     {
       std::lock_guard<std::mutex> lock(io_mutex_);
@@ -169,7 +170,23 @@ void Runtime::can_loop(double until_s) {
       std::lock_guard<std::mutex> lock(plan_mutex_);
       plan = plan_;
     }
-    base_.command(held ? 0.0 : plan.v0, held ? 0.0 : plan.w0, t);
+    // A group that is no longer driving the arms must not leave the base driving the cart.
+    if (!base_stopped_ && (group_.lifecycle() != can::Lifecycle::kActive || r.estop || r.watchdog)) {
+      base_stopped_ = true;
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      stats_.stopped_for_fault = true;
+      stats_.fault = group_.lifecycle() != can::Lifecycle::kActive ? group_.last_error()
+                                                                   : (r.estop ? "e-stop" : "command watchdog");
+      for (size_t i = 0; i < group_.states().size(); ++i) {
+        if (group_.states()[i].fault) {
+          stats_.fault_motor = group_.config().motors[i].name;
+          stats_.fault_code = group_.states()[i].fault;
+          break;
+        }
+      }
+    }
+    const bool stop_base = held || base_stopped_;
+    base_.command(stop_base ? 0.0 : plan.v0, stop_base ? 0.0 : plan.w0, t);
     const bool missed = clock::now() > next;
     const double late = sleep_until(next);
     std::lock_guard<std::mutex> lock(stats_mutex_);

@@ -3,7 +3,8 @@
 // must not delay the control loop), plans from the planner in Python at its own rate, and
 // the base commanded by velocity through a small driver interface. They meet in two small
 // mutex-guarded buffers: the motors' latest state and the latest torque command. A plan older
-// than the plan timeout is a safe stop: the base stops and the arms hold where they are.
+// than the plan timeout is a safe stop: the base stops and the arms hold where they are. A
+// motor-group fault, e-stop or watchdog stops the base in the same bus cycle, latched.
 // Deadline misses of both loops are counted.
 #pragma once
 
@@ -64,6 +65,12 @@ struct RuntimeStats {
   bool stopped_for_stale_plan = false;
   uint64_t missed_replies = 0;
   double elapsed_s = 0.0;
+  // The motor group left `active` (a latched fault) or stopped the motors (e-stop, watchdog):
+  // the base was commanded to zero in the same bus cycle and is held there for good.
+  bool stopped_for_fault = false;
+  std::string fault;          // the group's last error, or "e-stop" / "command watchdog"
+  std::string fault_motor;    // the motor whose fault latched ("" when none is named)
+  int fault_code = 0;         // its code (motor-reported 1..127, host 0x81 / 0x82)
 };
 
 class Runtime {
@@ -78,6 +85,8 @@ class Runtime {
   RuntimeStats run_for(double seconds);
   void start();  // on a thread of its own
   void stop();
+  // Thread-safe e-stop: the bus thread stops the motors (latched in the group) and the base.
+  void estop() { estop_request_.store(true); }
   RuntimeStats stats() const;
 
  private:
@@ -95,8 +104,10 @@ class Runtime {
   Vector6d q_ = Vector6d::Zero(), dq_ = Vector6d::Zero(), tau_ = Vector6d::Zero();  // io buffers
   Vector6d sent_tau_ = Vector6d::Zero();  // the torque the motors hold: the last one sent
   bool held_ = false;
+  bool base_stopped_ = false;  // bus thread only
   RuntimeStats stats_;
   std::atomic<bool> running_{false};
+  std::atomic<bool> estop_request_{false};
   std::thread thread_, can_thread_;
 };
 
