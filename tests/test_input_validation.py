@@ -200,11 +200,13 @@ yaml_value = st.one_of(st.none(), st.booleans(), st.integers(-5, 5), st.floats(a
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(edits=st.dictionaries(st.sampled_from(["image", "resolution", "origin", "negate", "occupied_thresh",
                                               "free_thresh"]), yaml_value, max_size=3),
+       prefix=st.sampled_from([b"P5 4 3 255\n" + bytes(12), b"P2 4 3 255\n", b"P5 4 3 65535\n", b"P6 4 3 255\n",
+                               b"\x89PNG\r\n\x1a\n", b"GIF89a", b"BM", b"II*\x00", b""]),
        pgm=st.binary(max_size=40))
-def test_the_map_loader_reads_or_refuses_in_one_line(tmp_path, edits, pgm):
+def test_the_map_loader_reads_or_refuses_in_one_line(tmp_path, edits, prefix, pgm):
     import yaml
 
-    (tmp_path / "m.pgm").write_bytes(pgm if pgm[:1] == b"P" else b"P5 4 3 255\n" + bytes(12) + pgm)
+    (tmp_path / "m.pgm").write_bytes(prefix + pgm)  # map_server reads any image format: so do we
     meta = {"image": "m.pgm", "resolution": 0.05, "origin": [0.0, 0.0, 0.0], **edits}
     path = tmp_path / "m.yaml"
     path.write_text(yaml.safe_dump(meta))

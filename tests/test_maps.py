@@ -70,7 +70,7 @@ def test_costmap_inflation(tmp_path):
         ("origin", "{y}: origin must be [x, y, yaw], got [0.0, 0.0]"),
         ("thresh", "{y}: thresholds need 0 <= free_thresh < occupied_thresh <= 1, got 0.7 and 0.65"),
         ("image", "{y}: map image not found: {d}/missing.pgm"),
-        ("pgm", "{d}/m.pgm: not a PGM image (magic 'P6', expected P5 or P2)"),
+        ("pgm", "{d}/m.pgm: not an image map_server can read (PGM, PNG, ...): cannot identify image file '{d}/m.pgm'"),
         ("truncated", "{d}/m.pgm: PGM data truncated: 10 of 20 bytes"),
         ("yaml", "{y}: missing key 'image'"),
     ],
@@ -87,7 +87,7 @@ def test_bad_maps_are_refused_with_one_line(tmp_path, edit, message):
     elif edit == "image":
         y.write_text(text.replace("image: m.pgm", "image: missing.pgm"))
     elif edit == "pgm":
-        (tmp_path / "m.pgm").write_bytes(b"P6\n5 4\n255\n" + bytes(60))
+        (tmp_path / "m.pgm").write_bytes(b"not an image at all")
     elif edit == "truncated":
         (tmp_path / "m.pgm").write_bytes(b"P5\n5 4\n255\n" + bytes(10))
     elif edit == "yaml":

@@ -1,10 +1,23 @@
-"""Maps in the ROS map_server format (a YAML file naming a PGM image) and the inflated
+"""Maps in the ROS map_server format (a YAML file naming an image) and the inflated
 costmap the global planner searches.
 
-map_server semantics: a pixel's occupancy probability is p = (255 - value) / 255, or
-value / 255 with ``negate: 1``; p > occupied_thresh is occupied, p < free_thresh free, in
-between unknown. The image's first row is the map's top (largest y); ``origin`` is the pose
-(x, y, yaw) of the lower-left pixel's corner.
+The image is read as Nav2's map_server reads it (``nav2_map_server/src/map_io.cpp``, the
+Kilted-era version): PGM (8/16-bit, binary or ASCII) by our own reader, PNG and the other
+formats by Pillow, converted to 8-bit grey (colour by ITU-R 601 luma, as GraphicsMagick's
+grayscale). With ``occ = 1 - grey / 255`` (``grey / 255`` with ``negate: 1``), ``mode``
+(default ``trinary``) gives the OccupancyGrid value:
+
+- ``trinary``: occ >= occupied_thresh -> 100, occ <= free_thresh -> 0, else -1 (unknown);
+- ``scale``: as trinary, and in between ``round(100 (occ - free_thresh) / (occupied_thresh -
+  free_thresh))``;
+- ``raw``: the grey value itself if it is in 0..100, else -1 (``negate`` does not apply);
+- in ``trinary`` and ``scale``, a pixel that is not fully opaque is -1.
+
+(ROS 1's map_server compared strictly and averaged alpha into trinary maps; Nav2's rules are
+the ones followed here.) The planners see three kinds of cell, as Nav2's static layer does with
+its defaults (``trinary_costmap``, ``lethal_cost_threshold`` 100): -1 unknown, 100 occupied,
+any other value free. The image's first row is the map's top (largest y); ``origin`` is the
+pose (x, y, yaw) of the lower-left pixel's corner.
 """
 
 from __future__ import annotations
@@ -19,6 +32,8 @@ from scipy import ndimage
 
 FREE, UNKNOWN, OCCUPIED = 0, 1, 2
 MAX_CELLS = 100_000_000  # 500 m x 500 m at 5 cm
+MODES = ("trinary", "scale", "raw")
+LETHAL = 100  # an OccupancyGrid value at or above this is an obstacle (Nav2's default)
 
 
 class MapError(ValueError):
@@ -76,12 +91,60 @@ def read_pgm(path: Path) -> np.ndarray:
     return img.astype(float) / maxval * 255.0
 
 
+def read_image(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """(grey, alpha or None): 8-bit (rows, cols) arrays of a PGM or any image Pillow reads."""
+    with open(path, "rb") as f:
+        magic = f.read(2)
+    if magic in (b"P2", b"P5"):
+        return np.rint(read_pgm(path)).astype(np.uint8), None
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as img:
+            img.load()
+            if img.width * img.height > MAX_CELLS:
+                raise MapError(f"{path}: map of {img.width}x{img.height} cells is larger than {MAX_CELLS} cells")
+            if img.mode in ("I;16", "I;16B", "I;16L", "I"):
+                return np.rint(np.asarray(img, dtype=float) / 65535.0 * 255.0).astype(np.uint8), None
+            has_alpha = "A" in img.getbands() or (img.mode == "P" and "transparency" in img.info)
+            alpha = np.asarray(img.convert("RGBA"))[..., 3].copy() if has_alpha else None
+            return np.asarray(img.convert("L")).copy(), alpha
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError, EOFError, Image.DecompressionBombError) as err:
+        raise MapError(f"{path}: not an image map_server can read (PGM, PNG, ...): {str(err).splitlines()[0]}") from None
+
+
+def occupancy_values(grey: np.ndarray, alpha: np.ndarray | None, mode: str, negate: bool, occupied_thresh: float,
+                     free_thresh: float) -> np.ndarray:
+    """OccupancyGrid values (-1, 0..100) of the pixels, as Nav2's map_server computes them
+    (in single precision, as it does)."""
+    values = np.full(grey.shape, -1, dtype=np.int8)
+    if mode == "raw":
+        ok = grey <= 100
+        values[ok] = grey[ok]
+        return values
+    f32 = np.float32
+    occ = grey.astype(f32) / f32(255.0)
+    if not negate:
+        occ = f32(1.0) - occ
+    hi, lo = f32(occupied_thresh), f32(free_thresh)
+    values[occ >= hi] = 100
+    values[occ <= lo] = 0
+    if mode == "scale":
+        between = (occ > lo) & (occ < hi)
+        scaled = (occ[between] - lo) / (hi - lo) * f32(100)
+        values[between] = np.floor(scaled + np.float32(0.5)).astype(np.int8)  # round half away from zero
+    if alpha is not None:
+        values[alpha < 255] = -1
+    return values
+
+
 @dataclass
 class OccupancyMap:
     cells: np.ndarray  # (rows, cols) of FREE / UNKNOWN / OCCUPIED, row 0 at the bottom (y = origin y)
     resolution: float  # m per cell
     origin: tuple[float, float, float]  # pose of the lower-left corner of cell (0, 0)
     name: str = "map"
+    values: np.ndarray | None = None  # the OccupancyGrid values (-1, 0..100), same layout as cells
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -147,17 +210,20 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
     negate = meta.get("negate", 0)
     if negate not in (0, 1) or isinstance(negate, float):
         raise MapError(f"{path}: negate must be 0 or 1, got {negate!r}")
+    mode = meta.get("mode", "trinary")
+    if mode not in MODES:
+        raise MapError(f"{path}: mode must be one of {', '.join(MODES)}, got {mode!r}")
     image = Path(meta["image"])
     if not image.is_absolute():
         image = path.parent / image
     if not image.is_file():
         raise MapError(f"{path}: map image not found: {image}")
-    pixels = read_pgm(image)
-    p = pixels / 255.0 if negate else (255.0 - pixels) / 255.0
-    cells = np.full(p.shape, UNKNOWN, dtype=np.int8)
-    cells[p > occ] = OCCUPIED
-    cells[p < free] = FREE
-    return OccupancyMap(cells[::-1].copy(), float(res), tuple(float(v) for v in origin), path.stem)
+    grey, alpha = read_image(image)
+    values = occupancy_values(grey, alpha, mode, bool(negate), float(occ), float(free))[::-1].copy()
+    cells = np.full(values.shape, FREE, dtype=np.int8)
+    cells[values < 0] = UNKNOWN
+    cells[values >= LETHAL] = OCCUPIED
+    return OccupancyMap(cells, float(res), tuple(float(v) for v in origin), path.stem, values)
 
 
 @dataclass
