@@ -110,3 +110,18 @@ def test_the_maps_nav2_ships_load(name, mode, values):
 
 
 THRESHOLDS = {"depot": (0.65, 0.25), "depot_speed": (1.0, 0.0)}
+
+
+def test_the_figure_view_follows_the_origin_yaw_and_zooms_to_the_route():
+    from cartpush.navigation.figures import map_corners, route_view
+    from cartpush.navigation.maps import OccupancyMap
+
+    yawed = OccupancyMap(np.zeros((100, 200), np.int8), 0.05, (1.0, -2.0, np.pi / 2))  # 10 m x 5 m, turned 90 deg
+    np.testing.assert_allclose(map_corners(yawed), [[1, -2], [1, 8], [-4, 8], [-4, -2]], atol=1e-12)
+    goal = (-3.0, 7.0)  # inside the turned map, outside the unturned one's box
+    (x0, x1), (y0, y1) = route_view(yawed, [(0.0, 0.0), goal])
+    assert (x0, x1, y0, y1) == pytest.approx((-4.0, 1.0, -2.0, 8.0))  # the whole turned map
+    assert x0 <= goal[0] <= x1 and y0 <= goal[1] <= y1
+    large = OccupancyMap(np.zeros((2000, 2000), np.int8), 0.05, (-50.0, -50.0, 0.0))  # 100 m x 100 m
+    (x0, x1), (y0, y1) = route_view(large, [(0.0, 0.0), (3.0, 1.0)])
+    assert (x0, x1, y0, y1) == (-2.5, 5.5, -2.5, 3.5)  # the route and 2.5 m of map around it

@@ -1,5 +1,7 @@
 """Figures of a navigation run: the map, the global path, the cart and robot footprints over
-time, the pedestrians (navigation.png), and an animated GIF of the run (navigation.gif)."""
+time, the pedestrians (navigation.png), and an animated GIF of the run (navigation.gif). The
+map is drawn as its image placed by the origin pose (yaw included: free white, unknown light
+grey, occupied dark, outside the map tinted), zoomed to the route with a margin around it."""
 
 from __future__ import annotations
 
@@ -14,17 +16,58 @@ GIF_FRAMES = 60
 GIF_FPS = 10
 
 
-def _draw_map(ax, occupancy, path, goal):
-    pts = occupancy.occupied_points()
-    ax.plot(pts[:, 0], pts[:, 1], "s", color="0.25", ms=1.2)
+ROUTE_MARGIN_M = 2.5  # map shown around the route
+
+
+def map_corners(occupancy) -> np.ndarray:
+    """(4, 2) world corners of the map image, its origin yaw applied."""
+    h, w = occupancy.shape
+    ox, oy, yaw = occupancy.origin
+    u = np.array([0.0, w, w, 0.0]) * occupancy.resolution
+    v = np.array([0.0, 0.0, h, h]) * occupancy.resolution
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.column_stack([ox + c * u - s * v, oy + s * u + c * v])
+
+
+def route_view(occupancy, points) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Axis limits (x, y) that hold the route's points with a margin of the map around them,
+    within the (rotated) map's bounding box."""
+    corners = map_corners(occupancy)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts):
+        lo = np.maximum(lo, pts.min(axis=0) - ROUTE_MARGIN_M)
+        hi = np.minimum(hi, pts.max(axis=0) + ROUTE_MARGIN_M)
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+
+
+def _draw_map(ax, occupancy, path, goal, view):
+    from matplotlib.transforms import Affine2D
+
+    from cartpush.navigation.maps import OCCUPIED, UNKNOWN
+
+    h, w = occupancy.shape
+    ox, oy, yaw = occupancy.origin
+    shade = np.ones(occupancy.shape)
+    shade[occupancy.cells == UNKNOWN] = 0.85
+    shade[occupancy.cells == OCCUPIED] = 0.25
+    ax.set_facecolor("#e6ecf3")  # outside the map
+    # the image in the map's own frame, placed by its origin pose (yaw included)
+    ax.imshow(shade, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", interpolation="nearest",
+              extent=(0.0, w * occupancy.resolution, 0.0, h * occupancy.resolution),
+              transform=Affine2D().rotate(yaw).translate(ox, oy) + ax.transData)
     ax.plot(path[:, 0], path[:, 1], "k--", lw=0.9, label="Hybrid A* (TT) path")
     ax.annotate("", xy=np.asarray(goal[:2]) + 0.5 * np.array([np.cos(goal[2]), np.sin(goal[2])]), xytext=goal[:2],
                 arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 2})
     ax.plot(*goal[:2], "o", color="tab:red", ms=5, label="goal")
-    h, w = occupancy.shape
-    ax.set_xlim(occupancy.origin[0], occupancy.origin[0] + w * occupancy.resolution)
-    ax.set_ylim(occupancy.origin[1], occupancy.origin[1] + h * occupancy.resolution)
+    ax.set_xlim(*view[0])
+    ax.set_ylim(*view[1])
     ax.set_aspect("equal")
+
+
+def _route_points(run, path, goal) -> np.ndarray:
+    return np.vstack([run.cart[:, :2], run.base[:, :2], np.asarray(path)[:, :2], np.asarray(goal)[None, :2]])
 
 
 def _title(metrics: dict) -> str:
@@ -35,7 +78,7 @@ def _title(metrics: dict) -> str:
 
 def plot_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal, peds=None) -> Path:
     fig, ax = plt.subplots(figsize=(8, 6))
-    _draw_map(ax, occupancy, path, goal)
+    _draw_map(ax, occupancy, path, goal, route_view(occupancy, _route_points(run, path, goal)))
     colour = PLANNER_COLOURS.get(run.planner, "tab:cyan")
     draw_run(ax, run, colour, poses_every_s=3.0)
     if peds is not None and peds.size:
@@ -54,10 +97,11 @@ def animate_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal,
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     colour = PLANNER_COLOURS.get(run.planner, "tab:cyan")
     frames = np.unique(np.linspace(0, len(run.t) - 1, GIF_FRAMES).astype(int))
+    view = route_view(occupancy, _route_points(run, path, goal))
 
     def draw(k):
         ax.clear()
-        _draw_map(ax, occupancy, path, goal)
+        _draw_map(ax, occupancy, path, goal, view)
         ax.plot(run.cart[: k + 1, 0], run.cart[: k + 1, 1], color=colour, lw=1.4)
         draw_push_pose(ax, run.base[k], run.arms[k], colour, alpha=1.0)
         if peds is not None and peds.size:
