@@ -273,21 +273,31 @@ def test_robot_script_reports_a_fault_latched_while_it_ran():
         assert res.stderr.startswith("robot_run: motor fault on ") and res.stderr.count("\n") == 1
 
 
-def test_a_latched_fault_stops_the_base_at_once_and_for_good(rig):
+def _started_runtime(rig):
     config, motors, sim = rig
-    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))
+    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))  # gripping the handle
     runtime, base = make_runtime(config, motors)
     runtime.start()
-    for _ in range(20):
-        runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.2, 0.1)
-        time.sleep(0.01)
-    assert np.allclose(base.last_command, [0.2, 0.1])
-    sim.inject(4, "error_code", error_code=7)
+    return runtime, base
+
+
+def _drive(runtime, base, ticks):
+    """The planner asking the base to drive every 10 ms; the base poses seen meanwhile."""
     poses = []
-    for _ in range(30):  # the planner keeps asking the base to drive
+    for _ in range(ticks):
         runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.2, 0.1)
         time.sleep(0.01)
         poses.append(base.pose.copy())
+    return np.array(poses)
+
+
+def test_a_latched_fault_stops_the_base_at_once_and_for_good(rig):
+    _, motors, sim = rig
+    runtime, base = _started_runtime(rig)
+    _drive(runtime, base, 20)
+    assert np.allclose(base.last_command, [0.2, 0.1])
+    sim.inject(4, "error_code", error_code=7)
+    poses = _drive(runtime, base, 30)
     stats = runtime.stats
     runtime.stop()
     assert stats["stopped_for_fault"]
@@ -295,23 +305,16 @@ def test_a_latched_fault_stops_the_base_at_once_and_for_good(rig):
     assert stats["fault"] == "motor 'right_elbow' fault code 7"
     assert np.allclose(base.last_command, [0.0, 0.0])
     # held at zero from then on: the last 20 poses (200 ms) do not move
-    assert np.abs(np.diff(np.array(poses[10:]), axis=0)).max() == 0.0
+    assert np.abs(np.diff(poses[10:], axis=0)).max() == 0.0
     with pytest.raises(MotorFaultError):
         motors.raise_on_fault()
 
 
 def test_estop_stops_the_base(rig):
-    config, motors, sim = rig
-    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))
-    runtime, base = make_runtime(config, motors)
-    runtime.start()
-    for _ in range(10):
-        runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.2, 0.1)
-        time.sleep(0.01)
+    runtime, base = _started_runtime(rig)
+    _drive(runtime, base, 10)
     runtime.estop()
-    for _ in range(10):
-        runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.2, 0.1)
-        time.sleep(0.01)
+    _drive(runtime, base, 10)
     stats = runtime.stats
     runtime.stop()
     assert stats["stopped_for_fault"] and stats["fault"] == "e-stop"
