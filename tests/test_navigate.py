@@ -44,6 +44,7 @@ def test_navigate_kinematic_simulation(tmp_path):
     assert res.returncode == 0, res.stderr
     m = json.loads((out / "metrics.json").read_text())
     assert m["ok"] and m["simulation"] == "kinematic" and m["controller"] is None
+    assert m["global_plan_ms"] > 0.0  # the search was timed
 
 
 @pytest.mark.parametrize(

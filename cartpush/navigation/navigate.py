@@ -12,6 +12,7 @@ The frameworks of the paper's navigation experiments are planner + controller pa
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -56,11 +57,14 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
     if simulation not in SIMULATIONS:
         raise ValueError(f"unknown simulation '{simulation}' (choose from {', '.join(SIMULATIONS)})")
     costmap = Costmap.inflate(occupancy, 0.0)
+    global_plan_ms = None  # a path handed in was planned elsewhere
     if path is None:
         check_endpoints(costmap, start, goal)  # ValueError before anything is said
         if status is not None:
             status("global path (Hybrid A* on the truck-trailer model) ...")
+        t0 = time.perf_counter()
         path = np.array(plan(costmap, start, goal))
+        global_plan_ms = (time.perf_counter() - t0) * 1e3
     reference = to_reference(list(path))
     obstacles = ObstacleSet(points=occupancy.occupied_points())
     mpc = MpcPlanner(planner)
@@ -104,6 +108,7 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         "duration_s": float(at_goal if at_goal is not None else run.t[-1]),
         "path_length_m": float(np.sum(np.hypot(*np.diff(run.cart[:, :2], axis=0).T))),
         "global_path_length_m": float(np.sum(np.hypot(*np.diff(np.array(path)[:, :2], axis=0).T))),
+        "global_plan_ms": global_plan_ms,  # wall time of the global search
         "planner": planner,
         "solver": mpc.solver_name,
         "controller": controller if simulation == "mujoco" else None,
