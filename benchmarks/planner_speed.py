@@ -1,8 +1,9 @@
 """LF-MPC solve time, the paper's configuration (CasADi + IPOPT) against ours (FATROP on
-compiled functions), on the same closed-loop run: N = 50, 10 obstacle points within reach
-of the path (5 nearest per capsule enter the CBF constraints). Prints one JSON object.
+compiled functions), on the same closed-loop run, one row per number of CBF points per
+capsule: N = 50; with 5 per capsule (the paper's setting) 10 posts beside the path, with 10
+per capsule (what a scan gives: many points) 40 posts. Prints one JSON object.
 
-    python benchmarks/planner_speed.py [--reference sharp_sine]
+    python benchmarks/planner_speed.py [--reference sharp_sine] [--n-obs 5,10]
 """
 
 from __future__ import annotations
@@ -33,8 +34,11 @@ def obstacles_along(ref, count=10, offset=1.1, seed=3) -> ObstacleSet:
     return ObstacleSet(points=pts)
 
 
-def measure(solver: str, ref, obstacles, horizon: int) -> dict:
-    planner = MpcPlanner("lf-mpc", solver, config=OcpConfig(horizon=horizon, n_obs=5))
+POSTS = {5: 10, 10: 40}  # CBF points per capsule -> posts beside the path
+
+
+def measure(solver: str, ref, obstacles, horizon: int, n_obs: int) -> dict:
+    planner = MpcPlanner("lf-mpc", solver, config=OcpConfig(horizon=horizon, n_obs=n_obs))
     run = run_tracking(ref, planner, obstacles)
     m = run.metrics()
     return {
@@ -51,25 +55,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--reference", default="sharp_sine", choices=list(GENERATORS))
     parser.add_argument("--horizon", type=int, default=50)
+    parser.add_argument("--n-obs", default="5,10", help="CBF points per capsule, one row each")
     args = parser.parse_args()
     ref = GENERATORS[args.reference]()
-    obstacles = obstacles_along(ref)
-    ours = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon)
-    paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon)
-    print(
-        json.dumps(
-            {
-                "horizon": args.horizon,
-                "obstacle_points": len(obstacles),
-                "reference": args.reference,
-                "ours": ours,
-                "paper": paper,
-                "speedup": round(paper["median_ms"] / ours["median_ms"], 2),
-                "error_ratio": round(ours["mean_error"] / paper["mean_error"], 4),
-            },
-            indent=2,
-        )
-    )
+    rows = []
+    for n_obs in (int(v) for v in args.n_obs.split(",")):
+        obstacles = obstacles_along(ref, count=POSTS.get(n_obs, 4 * n_obs))
+        ours = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs)
+        paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon, n_obs)
+        rows.append({
+            "cbf_points_per_capsule": n_obs,
+            "obstacle_points": len(obstacles),
+            "ours": ours,
+            "paper": paper,
+            "speedup": round(paper["median_ms"] / ours["median_ms"], 2),
+            "error_ratio": round(ours["mean_error"] / paper["mean_error"], 4),
+        })
+    print(json.dumps({"horizon": args.horizon, "reference": args.reference, "rows": rows}, indent=2))
 
 
 if __name__ == "__main__":
