@@ -125,3 +125,23 @@ def test_the_figure_view_follows_the_origin_yaw_and_zooms_to_the_route():
     large = OccupancyMap(np.zeros((2000, 2000), np.int8), 0.05, (-50.0, -50.0, 0.0))  # 100 m x 100 m
     (x0, x1), (y0, y1) = route_view(large, [(0.0, 0.0), (3.0, 1.0)])
     assert (x0, x1, y0, y1) == (-2.5, 5.5, -2.5, 3.5)  # the route and 2.5 m of map around it
+
+
+def test_the_local_planner_sees_the_border_of_occupied_and_unknown_space():
+    from cartpush.navigation.maps import OccupancyMap
+
+    cells = np.full((10, 10), FREE, np.int8)
+    cells[:, :3] = OCCUPIED  # a 3-cell-thick wall
+    cells[:, 7:] = UNKNOWN  # unexplored space
+    m = OccupancyMap(cells, 0.1, (0.0, 0.0, 0.0))
+    pts = m.obstacle_points()
+    xs = np.unique(np.round(pts[:, 0], 6))
+    np.testing.assert_allclose(xs, [0.25, 0.75])  # the wall's face and the unknown's edge only
+    assert len(pts) == 20
+    np.testing.assert_allclose(np.unique(np.round(m.obstacle_points(unknown=False)[:, 0], 6)), [0.25])
+    # a nearest point is on the border: the same as from every blocked cell
+    from scipy.spatial import cKDTree
+
+    blocked = m.cell_centres(*np.nonzero(cells != FREE))
+    probe = m.cell_centres(*np.nonzero(cells == FREE))
+    np.testing.assert_allclose(cKDTree(pts).query(probe)[0], cKDTree(blocked).query(probe)[0])

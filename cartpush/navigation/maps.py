@@ -166,8 +166,20 @@ class OccupancyMap:
         return np.column_stack([ox + c * u - s * v, oy + s * u + c * v])
 
     def occupied_points(self) -> np.ndarray:
-        """World positions of the occupied cells' centres (the obstacle points of the CBF)."""
+        """World positions of the occupied cells' centres."""
         rows, cols = np.nonzero(self.cells == OCCUPIED)
+        return self.cell_centres(rows, cols)
+
+    def obstacle_points(self, unknown: bool = True) -> np.ndarray:
+        """The obstacle points of the local planner's CBF: centres of the occupied (and, with
+        `unknown`, unknown) cells that border a free cell. A nearest point is always on that
+        border, so the interior of walls and of unexplored space is left out (a real map's
+        unknown area holds millions of cells)."""
+        blocked = self.cells == OCCUPIED
+        if unknown:
+            blocked |= self.cells == UNKNOWN
+        border = blocked & ndimage.binary_dilation(~blocked, structure=np.ones((3, 3), bool))
+        rows, cols = np.nonzero(border)
         return self.cell_centres(rows, cols)
 
     def inside(self, x, y) -> np.ndarray:

@@ -1,6 +1,7 @@
 """``cartpush navigate``: a ROS map, the inflated costmap, Hybrid A* on the truck-trailer
 model for the global path, and the local planner (LF-MPC by default) with CBF constraints
-from the N_obs nearest obstacle points (python-fcl) of the map and of the pedestrians,
+from the N_obs nearest obstacle points (python-fcl) of the map (the border of its occupied
+and unknown space) and of the pedestrians,
 replanning every 0.1 s; below it the arm controller (GOB by default) at 3 kHz driving the
 MuJoCo robot that pushes the cart, or, with ``simulation="kinematic"``, the kinematic
 simulator in place of controller and physics.
@@ -66,7 +67,7 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         path = np.array(plan(costmap, start, goal))
         global_plan_ms = (time.perf_counter() - t0) * 1e3
     reference = to_reference(list(path))
-    obstacles = ObstacleSet(points=occupancy.occupied_points())
+    obstacles = ObstacleSet(points=occupancy.obstacle_points(unknown=True))  # unknown space is not free
     mpc = MpcPlanner(planner)
     walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
     log = []
