@@ -197,6 +197,7 @@ yaml_value = st.one_of(st.none(), st.booleans(), st.integers(-5, 5), st.floats(a
                        st.lists(st.one_of(st.integers(-3, 3), st.floats(-3, 3), st.booleans()), max_size=4))
 
 
+@pytest.mark.filterwarnings("ignore:Corrupt EXIF data")  # Pillow, reading the garbage it is given
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(edits=st.dictionaries(st.sampled_from(["image", "resolution", "origin", "negate", "occupied_thresh",
                                               "free_thresh"]), yaml_value, max_size=3),
