@@ -124,7 +124,9 @@ def test_ctrl_c_is_one_line_exit_130_and_writes_nothing(tmp_path):
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130
-    assert stderr.splitlines()[-1] == "cartpush track: interrupted, nothing written"
+    lines = stderr.splitlines()
+    assert lines[-1] == "cartpush track: interrupted, nothing written"
+    assert all(line.startswith("track lf-mpc [") for line in lines[:-1]), lines  # nothing else (no solver noise)
     assert stdout == ""
     assert not out.exists()
 

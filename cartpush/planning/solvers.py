@@ -185,14 +185,14 @@ class BufferedSolver:
         for name, a in zip(self._names_in, self._in):
             np.copyto(a, np.ravel(inputs.get(name, 0.0)))  # ValueError on a wrong size
         try:
-            self._evaluate()
+            with interrupt.native():  # the command line's Ctrl-C waits for the solve to end
+                self._evaluate()
         except SystemError as err:
-            # Ctrl-C during a solve: CasADi stops the solver, but its buffer call returns with
-            # the KeyboardInterrupt still set, which Python reports as a SystemError.
+            # Ctrl-C during a solve (Python's own handler): CasADi stops the solver, but its
+            # buffer call returns with the KeyboardInterrupt still set: a SystemError.
             if isinstance(err.__cause__, KeyboardInterrupt):
                 raise KeyboardInterrupt from None
             raise
-        interrupt.check()  # or CasADi kept the interrupt to itself
         return {name: a.copy() for name, a in zip(self._names_out, self._out)}
 
     def stats(self) -> dict:
