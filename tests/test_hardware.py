@@ -1,5 +1,6 @@
 """The motor driver from Python: codec, typed faults, configuration files, the runtime."""
 
+import ast
 import time
 
 import numpy as np
@@ -261,10 +262,23 @@ def test_robot_script_refuses_a_bad_configuration_in_one_line(tmp_path):
 
 
 
+def test_robot_script_runs_clean_on_simulated_motors(tmp_path):
+    # The simulated arms start gripping the handle, as the real ones do (at q = 0 the free
+    # inertias overspeed under the controller and the group latched code 130 in every run).
+    # The reply timeout is generous here: a loaded CI machine must not miss replies.
+    config = tmp_path / "robot.toml"
+    config.write_text(EXAMPLE.read_text().replace("reply_timeout_us = 1500", "reply_timeout_us = 200000"))
+    res = _robot_run("--config", str(config), "--simulate", "--seconds", "2")
+    assert res.returncode == 0, res.stderr
+    assert res.stderr == ""
+    stats = ast.literal_eval(res.stdout.strip().splitlines()[-1])  # the runtime's stats, printed
+    assert not stats["stopped_for_fault"] and stats["can_cycles"] > 500
+
+
 def test_robot_script_reports_a_fault_latched_while_it_ran():
-    # The simulated motors are free inertias (no cart closes the chain): held in the push
-    # pose by the controller, one overspeeds and the group latches code 130. The script must
-    # say so and fail, not exit 0 with the group in error.
+    # With the shipped 1.5 ms reply timeout a loaded machine may miss replies until the group
+    # latches 0x81: whichever way the run goes, a fault must be said and fail the script,
+    # never end in exit 0 with the group in error.
     res = _robot_run("--config", str(EXAMPLE), "--simulate", "--seconds", "1")
     if res.returncode == 0:
         assert res.stderr == ""
