@@ -173,9 +173,9 @@ def _rig(reply_timeout_us=20_000, **group):
 
 def test_late_replies_latch_and_the_motors_are_sent_out_of_motor_mode():
     # A reply at 1.5x the timeout, every cycle: a missed reply each time, never a stale state.
-    _, motors, sim = _rig()
+    _, motors, sim = _rig(reply_timeout_us=40_000)  # 20 ms of margin either side for a loaded machine
     motors.activate(0.0)
-    sim.inject(2, "late_reply", late_us=30_000)
+    sim.inject(2, "late_reply", late_us=60_000)
     with pytest.raises(MotorFaultError) as err:
         for k in range(10):
             motors.set_commands(np.zeros((6, 5)), 0.002 * k)

@@ -352,12 +352,13 @@ void test_group_at_the_range_tops_keeps_motor_mode() {
 // latches the reply-timeout fault after max_missed_replies cycles and the motors' last
 // frame is exit-motor-mode.
 void test_late_replies_latch() {
-  Rig rig(false, [](GroupConfig& c, std::vector<SimulatedMotor>&) { c.reply_timeout_us = 20000; });
+  // (40 ms: a margin of 20 ms on either side of the late reply for a loaded machine)
+  Rig rig(false, [](GroupConfig& c, std::vector<SimulatedMotor>&) { c.reply_timeout_us = 40000; });
   rig.sim->start();
   CHECK(rig.up());
   rig.sim->stop();
   rig.sim->motors()[2].fault = Fault::kLateReply;
-  rig.sim->motors()[2].late_us = 30000;  // 1.5x the timeout
+  rig.sim->motors()[2].late_us = 60000;  // 1.5x the timeout
   rig.sim->start();
   double t = 0.0;
   int cycles = 0, late = 0;
