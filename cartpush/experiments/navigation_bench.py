@@ -59,11 +59,12 @@ def navigation_experiments(out: Path, progress=None, seeds=SEEDS) -> dict:
 
 
 def _plot_scenario(out: Path, scenario, occupancy, path, shown) -> str:
-    from cartpush.navigation.figures import _draw_map
+    from cartpush.navigation.figures import draw_map, route_points, route_view
     from cartpush.report.plots import _save, draw_push_pose, plt
 
     fig, ax = plt.subplots(figsize=(8, 6))
-    _draw_map(ax, occupancy, path, scenario.goal)
+    runs = [run for run, _, _ in shown.values()]
+    draw_map(ax, occupancy, path, scenario.goal, route_view(occupancy, route_points(runs, path, scenario.goal)))
     for framework, (run, m, peds) in shown.items():
         colour = FRAMEWORK_COLOURS[framework]
         verdict = "reached" if m["reached"] else ("stopped" if m["failure"] else "not reached")

@@ -42,7 +42,9 @@ def route_view(occupancy, points) -> tuple[tuple[float, float], tuple[float, flo
     return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
 
 
-def _draw_map(ax, occupancy, path, goal, view):
+def draw_map(ax, occupancy, path, goal, view=None):
+    """The map, the global path and the goal on `ax`, limited to `view` (route_view's limits;
+    by default those of the path and the goal)."""
     from matplotlib.transforms import Affine2D
 
     from cartpush.navigation.maps import OCCUPIED, UNKNOWN
@@ -61,13 +63,17 @@ def _draw_map(ax, occupancy, path, goal, view):
     ax.annotate("", xy=np.asarray(goal[:2]) + 0.5 * np.array([np.cos(goal[2]), np.sin(goal[2])]), xytext=goal[:2],
                 arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 2})
     ax.plot(*goal[:2], "o", color="tab:red", ms=5, label="goal")
+    if view is None:
+        view = route_view(occupancy, np.vstack([np.asarray(path)[:, :2], np.asarray(goal)[None, :2]]))
     ax.set_xlim(*view[0])
     ax.set_ylim(*view[1])
     ax.set_aspect("equal")
 
 
-def _route_points(run, path, goal) -> np.ndarray:
-    return np.vstack([run.cart[:, :2], run.base[:, :2], np.asarray(path)[:, :2], np.asarray(goal)[None, :2]])
+def route_points(runs, path, goal) -> np.ndarray:
+    """Every point a figure of these runs must show: their cart and base tracks, path, goal."""
+    tracks = [body[:, :2] for run in runs for body in (run.cart, run.base)]
+    return np.vstack([*tracks, np.asarray(path)[:, :2], np.asarray(goal)[None, :2]])
 
 
 def _title(metrics: dict) -> str:
@@ -78,7 +84,7 @@ def _title(metrics: dict) -> str:
 
 def plot_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal, peds=None) -> Path:
     fig, ax = plt.subplots(figsize=(8, 6))
-    _draw_map(ax, occupancy, path, goal, route_view(occupancy, _route_points(run, path, goal)))
+    draw_map(ax, occupancy, path, goal, route_view(occupancy, route_points([run], path, goal)))
     colour = PLANNER_COLOURS.get(run.planner, "tab:cyan")
     draw_run(ax, run, colour, poses_every_s=3.0)
     if peds is not None and peds.size:
@@ -97,11 +103,11 @@ def animate_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal,
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     colour = PLANNER_COLOURS.get(run.planner, "tab:cyan")
     frames = np.unique(np.linspace(0, len(run.t) - 1, GIF_FRAMES).astype(int))
-    view = route_view(occupancy, _route_points(run, path, goal))
+    view = route_view(occupancy, route_points([run], path, goal))
 
     def draw(k):
         ax.clear()
-        _draw_map(ax, occupancy, path, goal, view)
+        draw_map(ax, occupancy, path, goal, view)
         ax.plot(run.cart[: k + 1, 0], run.cart[: k + 1, 1], color=colour, lw=1.4)
         draw_push_pose(ax, run.base[k], run.arms[k], colour, alpha=1.0)
         if peds is not None and peds.size:
