@@ -93,19 +93,21 @@ inline Side side_arg(const std::string& side) {
   throw py::value_error("side must be 'left' or 'right', got '" + side + "'");
 }
 
+// A value as an error message shows it.
+inline std::string shown(const py::handle& v) { return py::repr(v).cast<std::string>(); }
+
 // A Python number (not a bool) as a finite double, else a ValueError naming the argument
 // (pybind's own cast would raise a multi-line TypeError).
 inline double scalar_arg(const py::handle& v, const std::string& name) {
-  const auto shown = [&v] { return py::repr(v).cast<std::string>(); };
   if (PyBool_Check(v.ptr()) || !(PyFloat_Check(v.ptr()) || PyIndex_Check(v.ptr()))) {
-    throw py::value_error(name + " must be a number, got " + shown());
+    throw py::value_error(name + " must be a number, got " + shown(v));
   }
   const double x = PyFloat_AsDouble(v.ptr());
   if (PyErr_Occurred()) {
     PyErr_Clear();
-    throw py::value_error(name + " is out of range, got " + shown());
+    throw py::value_error(name + " is out of range, got " + shown(v));
   }
-  if (!std::isfinite(x)) throw py::value_error(name + " must be finite, got " + shown());
+  if (!std::isfinite(x)) throw py::value_error(name + " must be finite, got " + shown(v));
   return x;
 }
 

@@ -26,11 +26,7 @@ using namespace cartpush::can;
 
 // Values from Python config dicts, strictly typed: a bool is not a number, a float is not an
 // integer, and every failure is a ValueError naming the key (never a pybind cast error).
-std::string shown(const py::handle& v) { return py::repr(v).cast<std::string>(); }
-
 bool is_bool(const py::handle& v) { return PyBool_Check(v.ptr()); }
-
-double real(const py::handle& v, const std::string& what) { return scalar_arg(v, what); }
 
 int64_t integer(const py::handle& v, const std::string& what, int64_t lo, int64_t hi) {
   if (is_bool(v) || !PyIndex_Check(v.ptr())) throw py::value_error(what + " must be an integer, got " + shown(v));
@@ -50,7 +46,7 @@ py::dict dict_arg(const py::handle& v, const std::string& what) {
 }
 
 double real_or(const py::dict& d, const char* key, double fallback, const std::string& where) {
-  return d.contains(key) ? real(d[key], where + ": " + key) : fallback;
+  return d.contains(key) ? scalar_arg(d[key], where + ": " + key) : fallback;
 }
 
 int64_t integer_or(const py::dict& d, const char* key, int64_t fallback, int64_t lo, int64_t hi,
@@ -70,13 +66,14 @@ void reject_unknown(const py::dict& d, std::initializer_list<const char*> known,
 // All ten values are required: a motor's ranges are its firmware's, never a default.
 MotorRange range_from(const py::handle& obj, const std::string& where) {
   const py::dict d = dict_arg(obj, where);
-  static const char* keys[] = {"p_min", "p_max", "v_min", "v_max", "kp_min", "kp_max", "kd_min", "kd_max", "t_min", "t_max"};
-  reject_unknown(d, {"p_min", "p_max", "v_min", "v_max", "kp_min", "kp_max", "kd_min", "kd_max", "t_min", "t_max"},
-                 where);
+  static const std::initializer_list<const char*> keys = {"p_min",  "p_max",  "v_min", "v_max", "kp_min",
+                                                          "kp_max", "kd_min", "kd_max", "t_min", "t_max"};
+  reject_unknown(d, keys, where);
   double v[10];
-  for (int k = 0; k < 10; ++k) {
-    if (!d.contains(keys[k])) throw py::value_error(where + ": '" + keys[k] + "' is missing");
-    v[k] = real(d[keys[k]], where + ": " + keys[k]);
+  int k = 0;
+  for (const char* key : keys) {
+    if (!d.contains(key)) throw py::value_error(where + ": '" + key + "' is missing");
+    v[k++] = scalar_arg(d[key], where + ": " + key);
   }
   MotorRange r{v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9]};
   const std::string problem = r.invalid();
@@ -113,9 +110,11 @@ GroupConfig group_config_from(const py::handle& obj) {
   }
   const std::string g = "motor group";
   c.master_id = static_cast<uint32_t>(integer_or(d, "master_id", c.master_id, 0, CAN_SFF_MASK, g));
-  c.reply_timeout_us = integer_or(d, "reply_timeout_us", c.reply_timeout_us, 1, 1000000, g);
-  c.max_missed_replies = static_cast<int>(integer_or(d, "max_missed_replies", c.max_missed_replies, 1, 1000, g));
-  c.activation_attempts = static_cast<int>(integer_or(d, "activation_attempts", c.activation_attempts, 1, 100, g));
+  c.reply_timeout_us = integer_or(d, "reply_timeout_us", c.reply_timeout_us, 1, kMaxReplyTimeoutUs, g);
+  c.max_missed_replies =
+      static_cast<int>(integer_or(d, "max_missed_replies", c.max_missed_replies, 1, kMaxMissedReplies, g));
+  c.activation_attempts =
+      static_cast<int>(integer_or(d, "activation_attempts", c.activation_attempts, 1, kMaxActivationAttempts, g));
   c.watchdog_timeout_s = real_or(d, "watchdog_timeout_s", c.watchdog_timeout_s, g);
   c.damping_kd = real_or(d, "damping_kd", c.damping_kd, g);
   c.damping_duration_s = real_or(d, "damping_duration_s", c.damping_duration_s, g);
@@ -201,7 +200,7 @@ void bind_hardware(py::module_& m) {
         double x[5];
         const py::handle args[5] = {p, v, kp, kd, tau};
         const char* names[5] = {"p", "v", "kp", "kd", "tau"};
-        for (int k = 0; k < 5; ++k) x[k] = real(args[k], names[k]);  // finite numbers only
+        for (int k = 0; k < 5; ++k) x[k] = scalar_arg(args[k], names[k]);  // finite numbers only
         can_frame f;
         const EncodeResult e = encode_command(id, MitCommand{x[0], x[1], x[2], x[3], x[4]}, r, f);
         if (!e.ok) throw py::value_error("MIT command values must be finite");
@@ -372,14 +371,14 @@ void bind_hardware(py::module_& m) {
            }),
            py::arg("bus"), py::arg("config"))
       .def("configure", [](GroupHandle& h) { return h.group->configure(); })
-      .def("activate", [](GroupHandle& h, const py::handle& now) { return h.group->activate(real(now, "now")); },
+      .def("activate", [](GroupHandle& h, const py::handle& now) { return h.group->activate(scalar_arg(now, "now")); },
            py::arg("now"))
       .def("deactivate", [](GroupHandle& h) { return h.group->deactivate(); })
       .def("recover", [](GroupHandle& h) { return h.group->recover(); })
       .def(
           "set_commands",
           [](GroupHandle& h, const py::handle& commands, const py::handle& now_arg) {
-            const double now = real(now_arg, "now");
+            const double now = scalar_arg(now_arg, "now");
             const Array a = to_array(commands, "commands");
             const size_t n = h.group->config().motors.size();
             if (a.ndim() != 2 || a.shape(0) != static_cast<py::ssize_t>(n) || a.shape(1) != 5) {
@@ -398,7 +397,7 @@ void bind_hardware(py::module_& m) {
       .def(
           "cycle",
           [](GroupHandle& h, const py::handle& now_arg) {
-            const double now = real(now_arg, "now");
+            const double now = scalar_arg(now_arg, "now");
             CycleReport r;
             {
               py::gil_scoped_release release;
@@ -411,7 +410,7 @@ void bind_hardware(py::module_& m) {
             return d;
           },
           py::arg("now"), "One bus cycle: six commands out, six replies in, state updated.")
-      .def("estop", [](GroupHandle& h, const py::handle& now) { h.group->estop(real(now, "now")); }, py::arg("now"))
+      .def("estop", [](GroupHandle& h, const py::handle& now) { h.group->estop(scalar_arg(now, "now")); }, py::arg("now"))
       .def("reset_estop", [](GroupHandle& h) { h.group->reset_estop(); })
       .def("reset_watchdog", [](GroupHandle& h) { h.group->reset_watchdog(); })
       .def_property_readonly("lifecycle", [](const GroupHandle& h) { return lifecycle_name(h.group->lifecycle()); })
@@ -491,7 +490,7 @@ void bind_hardware(py::module_& m) {
              const py::handle& w0) {
             Plan p;
             p.z = vector_arg<3>(z, "z");
-            p.grasp_width = real(grasp_width, "grasp_width"), p.v0 = real(v0, "v0"), p.w0 = real(w0, "w0");
+            p.grasp_width = scalar_arg(grasp_width, "grasp_width"), p.v0 = scalar_arg(v0, "v0"), p.w0 = scalar_arg(w0, "w0");
             r.set_plan(p);
           },
           py::arg("z"), py::arg("grasp_width"), py::arg("v0"), py::arg("w0"),
@@ -499,7 +498,7 @@ void bind_hardware(py::module_& m) {
       .def(
           "run_for",
           [](Runtime& r, const py::handle& seconds_arg) {
-            const double seconds = real(seconds_arg, "seconds");
+            const double seconds = scalar_arg(seconds_arg, "seconds");
             py::gil_scoped_release release;
             r.run_for(seconds);
           },

@@ -30,9 +30,11 @@ std::string GroupConfig::validate() const {
   if (master_id > CAN_SFF_MASK) return "master_id must be a standard CAN id (0..2047)";
   if (ids.count(static_cast<int>(master_id))) return "master_id " + std::to_string(master_id) + " is also a motor's id";
   // Bounds a robot can live with: a cycle's wait, a stop, a start-up all stay short.
-  if (!(reply_timeout_us > 0 && reply_timeout_us <= 1000000)) return "reply_timeout_us must be in 1..1000000";
-  if (!(max_missed_replies >= 1 && max_missed_replies <= 1000)) return "max_missed_replies must be in 1..1000";
-  if (!(activation_attempts >= 1 && activation_attempts <= 100)) return "activation_attempts must be in 1..100";
+  const auto in = [](int64_t x, int64_t hi) { return x >= 1 && x <= hi; };
+  const auto bound = [](const char* what, int64_t hi) { return std::string(what) + " must be in 1.." + std::to_string(hi); };
+  if (!in(reply_timeout_us, kMaxReplyTimeoutUs)) return bound("reply_timeout_us", kMaxReplyTimeoutUs);
+  if (!in(max_missed_replies, kMaxMissedReplies)) return bound("max_missed_replies", kMaxMissedReplies);
+  if (!in(activation_attempts, kMaxActivationAttempts)) return bound("activation_attempts", kMaxActivationAttempts);
   if (!(watchdog_timeout_s > 0.0 && watchdog_timeout_s <= 10.0)) return "watchdog_timeout_s must be in (0, 10] s";
   if (!(damping_kd >= 0.0) || !std::isfinite(damping_kd)) return "damping_kd must not be negative";
   if (!(damping_duration_s >= 0.0 && damping_duration_s <= 60.0)) return "damping_duration_s must be in [0, 60] s";
@@ -116,7 +118,7 @@ bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleRep
       continue;
     }
     if (got_[i]) continue;
-    got_[i] = true;
+    got_[i] = 1;
     ++report.received;
     MotorState& s = states_[i];
     s.p = reply.p, s.v = reply.v, s.tau = reply.tau;

@@ -42,6 +42,11 @@ struct MotorConfig {
   double p_min = -2.6, p_max = 2.6;  // rad: command positions clipped to the joint limits
 };
 
+// Bounds of the integer settings (GroupConfig::validate and the bindings' parser share them).
+constexpr int64_t kMaxReplyTimeoutUs = 1000000;
+constexpr int kMaxMissedReplies = 1000;
+constexpr int kMaxActivationAttempts = 100;
+
 struct GroupConfig {
   std::vector<MotorConfig> motors;
   uint32_t master_id = 0;            // the host's id: where the motors send their replies
@@ -122,7 +127,9 @@ class MotorGroup {
   std::vector<MotorState> states_;
   std::vector<MitCommand> commands_;
   std::vector<can_frame> frames_;
-  std::vector<char> got_;  // per motor: a reply seen this cycle (preallocated: no allocation per cycle)
+  // per motor this cycle: 0 no reply, 1 a reply in time, 2 one after the timeout (still a miss);
+  // preallocated: no allocation per cycle
+  std::vector<char> got_;
   double command_time_s_ = -1.0;
   bool watchdog_ = false, estop_ = false;
   double stop_since_s_ = 0.0;
