@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cartpush import _core
+from cartpush.documents import read_document
 from cartpush.robot import load_robot
 
 #: The arm joints in motor order (the order of q).
@@ -120,14 +121,8 @@ def load_config(path: str | Path) -> RobotConfig:
     """Reads and validates a robot configuration (see examples/robot.toml). Every problem is
     a ConfigError with one line naming the file, the table and the key."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"robot configuration not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise ConfigError(f"{path}: not valid TOML: {str(err).splitlines()[0]}") from None
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read the robot configuration: {err.strerror}") from None
+    data = read_document(path, tomllib.loads, (tomllib.TOMLDecodeError,), "TOML", ConfigError, "robot configuration",
+                         "robot configuration")
     _known(data, {*_TABLES, "models", "motors"}, str(path))
     tables = {}
     for name, known in _TABLES.items():

@@ -11,6 +11,6 @@ def test_the_scenario_figure_is_drawn_from_a_navigation_run(tmp_path):
     scenario = SCENARIOS["narrow_u_turn"]
     occupancy = load_map(scenario.map_path)
     path = global_path(occupancy, scenario.start, scenario.goal)
-    m, run, _, peds = run_navigation(occupancy, scenario.start, scenario.goal, path=path, simulation="kinematic")
+    m, run, _, peds = run_navigation(occupancy, scenario.start, scenario.goal, path=path)  # the kinematic simulator
     name = _plot_scenario(tmp_path, scenario, occupancy, path, {"lf-mpc+gob": (run, m, peds)})
     assert name == "navigation_narrow_u_turn.png" and (tmp_path / name).stat().st_size > 20_000

@@ -1,33 +1,24 @@
 """cartpush navigate: end to end on a small map, and every bad input refused with one line."""
 
 import json
-import subprocess
-import sys
-import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 
-def write_map(tmp_path, full_wall=False):
-    cells = np.full((40, 70), 254, dtype=np.uint8)
-    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 0
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
+
+
+def nav_map(pgm_map, room, full_wall=False):
+    cells = room(40, 70)
     cells[0 if full_wall else 15 : 40, 35] = 0  # a wall from the bottom, leaving a gap above it
-    (tmp_path / "nav.pgm").write_bytes(b"P5\n70 40\n255\n" + cells.tobytes())
-    y = tmp_path / "nav.yaml"
-    y.write_text("image: nav.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
-                 "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
-    return y
+    return pgm_map(cells, "nav")
 
 
-def run(*args):
-    return subprocess.run([sys.executable, "-m", "cartpush", "navigate", *args], capture_output=True, text=True,
-                          cwd=tempfile.gettempdir())
-
-
-def test_navigates_past_a_wall(tmp_path):
+def test_navigates_past_a_wall(tmp_path, pgm_map, room, cli):
     out = tmp_path / "out"
-    res = run("--map", str(write_map(tmp_path)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--out", str(out))
+    res = cli("navigate", "--map", str(nav_map(pgm_map, room)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--out", str(out))
     assert res.returncode == 0, res.stderr
     m = json.loads((out / "metrics.json").read_text())
     for key in ("ok", "reached", "collisions", "min_clearance_m", "duration_s", "path_length_m", "planner_hz_median"):
@@ -37,9 +28,9 @@ def test_navigates_past_a_wall(tmp_path):
     assert (out / "navigation.png").exists() and (out / "navigation.gif").exists()
 
 
-def test_navigate_kinematic_simulation(tmp_path):
+def test_navigate_kinematic_simulation(tmp_path, pgm_map, room, cli):
     out = tmp_path / "out"
-    res = run("--map", str(write_map(tmp_path)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
+    res = cli("navigate", "--map", str(nav_map(pgm_map, room)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
               "--simulation", "kinematic", "--out", str(out))
     assert res.returncode == 0, res.stderr
     m = json.loads((out / "metrics.json").read_text())
@@ -58,32 +49,41 @@ def test_navigate_kinematic_simulation(tmp_path):
          "--pedestrians must be between 0 and 50, got -1"),
         (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--payload", "nan"],
          "--payload must be between 0 and 100 kg, got nan"),
+        (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--simulate"],
+         "--simulate needs --robot CONFIG.toml (the robot whose motors are simulated)"),
+        (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--robot", str(EXAMPLE)],
+         "--robot without --simulate drives a real robot, whose base, pose and scan come from its own drivers; "
+         "navigate runs a robot configuration only with --simulate"),
+        (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--robot", str(EXAMPLE), "--simulate", "--controller", "pd"],
+         "--controller cannot be combined with --robot: the robot configuration decides"),
+        (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--robot", "none.toml", "--simulate"],
+         "robot configuration not found: none.toml"),
     ],
 )
-def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, message):
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, message, pgm_map, room, cli):
     out = tmp_path / "out"
-    res = run("--map", str(write_map(tmp_path)), *args, "--out", str(out))
+    res = cli("navigate", "--map", str(nav_map(pgm_map, room)), *args, "--out", str(out))
     assert res.returncode == 2
     assert res.stderr == f"cartpush navigate: error: {message}\n"
     assert not out.exists()
 
 
-def test_unreachable_goal_and_bad_map(tmp_path):
+def test_unreachable_goal_and_bad_map(tmp_path, pgm_map, room, cli):
     out = tmp_path / "out"
-    res = run("--map", str(write_map(tmp_path, full_wall=True)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
+    res = cli("navigate", "--map", str(nav_map(pgm_map, room, full_wall=True)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
               "--out", str(out))
     assert res.returncode == 2 and res.stderr.startswith("cartpush navigate: error: goal unreachable: ")
     assert not out.exists()
-    res = run("--map", str(tmp_path / "none.yaml"), "--start", "1,1,0", "--goal", "2,2,0", "--out", str(out))
+    res = cli("navigate", "--map", str(tmp_path / "none.yaml"), "--start", "1,1,0", "--goal", "2,2,0", "--out", str(out))
     assert res.returncode == 2
     assert res.stderr == f"cartpush navigate: error: map file not found: {tmp_path / 'none.yaml'}\n"
 
 
-def test_pedestrians_are_seeded_and_cross_the_path(tmp_path):
+def test_pedestrians_are_seeded_and_cross_the_path(tmp_path, pgm_map, room, cli):
     from cartpush.navigation.maps import Costmap, load_map
     from cartpush.navigation.pedestrians import Pedestrians
 
-    cost = Costmap.inflate(load_map(write_map(tmp_path)), 0.0)
+    cost = Costmap.inflate(load_map(nav_map(pgm_map, room)), 0.0)
     path = np.column_stack([np.linspace(1.0, 6.0, 50), np.full(50, 2.8)])
     a, b = Pedestrians(cost, path, 4, seed=3), Pedestrians(cost, path, 4, seed=3)
     np.testing.assert_array_equal(a.advance_to(5.0), b.advance_to(5.0))
@@ -96,13 +96,13 @@ def test_pedestrians_are_seeded_and_cross_the_path(tmp_path):
     assert np.all(cost.clearance(walkers.pos[:, 0], walkers.pos[:, 1]) > 0.0)  # and stays in free space
 
 
-def test_pedestrians_make_way_for_the_robot(tmp_path):
+def test_pedestrians_make_way_for_the_robot(tmp_path, pgm_map, room, cli):
     from cartpush.navigation.maps import Costmap, load_map
     from cartpush.navigation.pedestrians import RADIUS, YIELD_M, Pedestrians
     from cartpush.planning.cbf import capsule_sdf_batch
     from cartpush.planning.geometry import GEOMETRY as G
 
-    cost = Costmap.inflate(load_map(write_map(tmp_path)), 0.0)
+    cost = Costmap.inflate(load_map(nav_map(pgm_map, room)), 0.0)
     path = np.column_stack([np.linspace(1.0, 3.0, 20), np.full(20, 2.8)])
     walkers = Pedestrians(cost, path, 1, seed=0)
     walkers.pos[0], walkers.vel[0] = [2.0, 1.2], [0.0, 0.8]  # walking straight at a robot body
@@ -119,9 +119,9 @@ def test_pedestrians_make_way_for_the_robot(tmp_path):
     np.testing.assert_allclose(np.hypot(*(rim - walkers.pos[0]).T), RADIUS)
 
 
-def test_navigate_with_pedestrians_reports_them(tmp_path):
+def test_navigate_with_pedestrians_reports_them(tmp_path, pgm_map, room, cli):
     out = tmp_path / "out"
-    res = run("--map", str(write_map(tmp_path)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
+    res = cli("navigate", "--map", str(nav_map(pgm_map, room)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
               "--pedestrians", "3", "--seed", "1", "--out", str(out))
     m = json.loads((out / "metrics.json").read_text())
     assert m["pedestrians"] == 3 and m["seed"] == 1

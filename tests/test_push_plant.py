@@ -7,6 +7,7 @@ import pytest
 
 from cartpush.planning.geometry import base_from_cart, wrap
 from cartpush.planning.models import make_model
+from cartpush.robot_interface import LocalPlan
 from cartpush.sim.push_plant import MujocoPushPlant
 
 LF = make_model("leader_follower")
@@ -17,17 +18,18 @@ def test_placed_at_the_start_pose_in_the_centred_push_pose():
     np.testing.assert_allclose(p.cart, [1.5, -0.7, 0.8], atol=1e-9)
     np.testing.assert_allclose(p.base, base_from_cart([1.5, -0.7, 0.8], 0.0, 0.0), atol=1e-6)
     assert abs(p.theta1) < 1e-6 and abs(p.theta2) < 1e-6
-    np.testing.assert_allclose(p.model_state(LF), [1.5, -0.7, 0.8, p.theta1, p.theta2])
+    # the state as the robot measures it (base pose and arm joints) is where the cart is
+    np.testing.assert_allclose(p.model_state(LF), [1.5, -0.7, 0.8, p.theta1, p.theta2], atol=1e-6)
 
 
 @pytest.mark.parametrize("payload", [0.0, 22.2])
 def test_pushes_the_cart_straight_at_the_planned_speed(payload):
     p = MujocoPushPlant([0.0, 0.0, 0.3], payload_kg=payload)
     for _ in range(20):  # speed up, and let the heavy cart catch up with the base
-        p.execute(LF, [0.3, 0.0], 0.1)
+        p.execute(LocalPlan(LF, np.array([0.3, 0.0]), 0.1))
     c0 = p.cart
     for _ in range(10):
-        p.execute(LF, [0.3, 0.0], 0.1)
+        p.execute(LocalPlan(LF, np.array([0.3, 0.0]), 0.1))
     c1 = p.cart
     travelled = np.hypot(*(c1[:2] - c0[:2]))
     assert travelled == pytest.approx(0.3, rel=0.05)
@@ -38,10 +40,10 @@ def test_pushes_the_cart_straight_at_the_planned_speed(payload):
 def test_turns_the_cart_with_the_arms():
     p = MujocoPushPlant([0.0, 0.0, 0.0])
     for _ in range(5):
-        p.execute(LF, [0.3, 0.0], 0.1)
+        p.execute(LocalPlan(LF, np.array([0.3, 0.0]), 0.1))
     th0 = p.cart[2]
     for _ in range(10):
-        p.execute(LF, [0.3, 0.4], 0.1)  # the LF model turns the cart about its axle: w_c = 0.4
+        p.execute(LocalPlan(LF, np.array([0.3, 0.4]), 0.1))  # the LF model turns the cart about its axle: w_c = 0.4
     assert wrap(p.cart[2] - th0) == pytest.approx(0.4, rel=0.3)
     assert p.theta2 > 0.2  # the arms turned the cart relative to the base
     assert p.cart_slip < 0.02
@@ -55,7 +57,7 @@ def test_a_rigid_spin_is_not_executed_and_the_cart_is_not_dragged():
     p = MujocoPushPlant([0.0, 0.0, 0.0], controller="pd")
     slip = []
     for _ in range(30):
-        p.execute(uni, [0.0, 1.0], 0.1)  # 3 rad of base rotation asked
+        p.execute(LocalPlan(uni, np.array([0.0, 1.0]), 0.1))  # 3 rad of base rotation asked
         slip.append(p.cart_slip)
     assert max(slip) < 0.05
     assert abs(p.base[2]) < 1.0
@@ -64,10 +66,10 @@ def test_a_rigid_spin_is_not_executed_and_the_cart_is_not_dragged():
 
 def test_an_arm_out_of_its_workspace_stops_the_run_with_the_reason():
     p = MujocoPushPlant([0.0, 0.0, 0.0])
-    p.execute(LF, [0.1, 0.0], 0.05)
+    p.execute(LocalPlan(LF, np.array([0.1, 0.0]), 0.05))
     p.sim.data.qpos[p.sim.arm_qpos[0]] = 2.7  # the left shoulder past its 2.6 rad limit
-    p.execute(LF, [0.1, 0.0], 0.05)
+    p.execute(LocalPlan(LF, np.array([0.1, 0.0]), 0.05))
     assert p.failure.startswith("arm forced out of its workspace at t = 0.05 s: q_to_psi: left_shoulder = 2.7")
     t = p.t
-    p.execute(LF, [0.1, 0.0], 0.1)
+    p.execute(LocalPlan(LF, np.array([0.1, 0.0]), 0.1))
     assert p.t == t  # a stopped plant does not run on

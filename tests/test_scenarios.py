@@ -41,11 +41,16 @@ def test_the_u_turn_corridor_is_too_narrow_for_a_rigid_turn():
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_the_proposed_stack_runs_each_scenario(name):
-    """Hybrid A* -> LF-MPC with CBF -> GOB on the MuJoCo robot, from the shipped files."""
+    """Hybrid A* -> LF-MPC with CBF from the simulated scan -> GOB on the MuJoCo robot, from
+    the shipped files."""
     from cartpush.navigation.navigate import run_navigation
+    from cartpush.sim.robots import robot_factory
 
     s = SCENARIOS[name]
-    m, run, path, peds = run_navigation(load_map(s.map_path), s.start, s.goal, pedestrians=s.pedestrians, seed=0)
+    occupancy = load_map(s.map_path)
+    m, run, path, peds = run_navigation(occupancy, s.start, s.goal, pedestrians=s.pedestrians, seed=0,
+                                        robot=robot_factory("mujoco", occupancy))
     assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None, m
+    assert m["simulation"] == "mujoco" and m["replans"] == 0
     assert m["planner_hz_median"] > 100.0 and m["cart_slip_max_mps"] < 0.05
     assert peds.shape == (len(run.t), s.pedestrians, 2)

@@ -2,7 +2,8 @@
 
 The shipped ``narrow_u_turn`` map (a dead-end corridor with a pillar): Hybrid A* on the
 truck-trailer model plans the global path, LF-MPC (FATROP) with CBF constraints from the
-walls' nearest points (python-fcl) replans every 0.1 s, and the GOB controller at 3 kHz
+nearest points (python-fcl) of the robot's simulated 2-D scan replans every 0.1 s, and the
+GOB controller at 3 kHz
 drives the arms of the MuJoCo robot pushing the cart, its commands reaching the motors at the
 CAN rate. Writes metrics.json, navigation.png and navigation.gif.
 """
@@ -14,6 +15,7 @@ from pathlib import Path
 from cartpush.navigation.maps import load_map
 from cartpush.navigation.navigate import run_navigation
 from cartpush.navigation.scenarios import SCENARIOS
+from cartpush.sim.robots import robot_factory
 
 SCENARIO = "narrow_u_turn"
 
@@ -25,7 +27,7 @@ def run_demo(out: Path, progress=None, status=None) -> dict:
     scenario = SCENARIOS[SCENARIO]
     occupancy = load_map(scenario.map_path)
     metrics, run, path, peds = run_navigation(occupancy, scenario.start, scenario.goal, progress=progress,
-                                               status=status)
+                                               status=status, robot=robot_factory("mujoco", occupancy))
     metrics = {"scenario": SCENARIO, **metrics}
     out.mkdir(parents=True, exist_ok=True)
     metrics["figures"] = [p.name for p in navigation_figures(occupancy, run, path, out, metrics, scenario.goal, peds)]

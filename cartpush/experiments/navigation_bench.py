@@ -11,6 +11,7 @@ import numpy as np
 
 from cartpush.navigation.maps import load_map
 from cartpush.navigation.navigate import FRAMEWORKS, global_path, run_navigation
+from cartpush.sim.robots import robot_factory
 from cartpush.navigation.scenarios import SCENARIOS
 
 SEEDS = tuple(range(10))
@@ -43,7 +44,8 @@ def navigation_experiments(out: Path, progress=None, seeds=SEEDS) -> dict:
             runs = []
             for seed in seeds if scenario.pedestrians else (0,):
                 m, run, _, peds = run_navigation(occupancy, scenario.start, scenario.goal, planner,
-                                                 scenario.pedestrians, seed, controller=controller, path=path)
+                                                 scenario.pedestrians, seed, path=path,
+                                                 robot=robot_factory("mujoco", occupancy, controller))
                 runs.append({"scenario": scenario.name, "framework": framework, **m})
                 if seed == seeds[0]:
                     shown[framework] = (run, m, peds)

@@ -1,5 +1,6 @@
 """Figures of a navigation run: the map, the global path, the cart and robot footprints over
-time, the pedestrians (navigation.png), and an animated GIF of the run (navigation.gif). The
+time, the pedestrians, obstacles the map does not show and re-planned paths
+(navigation.png), and an animated GIF of the run (navigation.gif). The
 map is drawn as its image placed by the origin pose (yaw included: free white, unknown light
 grey, occupied dark, outside the map tinted), zoomed to the route with a margin around it."""
 
@@ -42,6 +43,17 @@ def route_view(occupancy, points) -> tuple[tuple[float, float], tuple[float, flo
     return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
 
 
+def draw_extras(ax, run, unmapped=()) -> None:
+    """The obstacles the map does not show (anything with `corners()`), and the global paths
+    re-planned during the run."""
+    for i, box in enumerate(unmapped):
+        c = box.corners()
+        ax.fill(c[:, 0], c[:, 1], color="tab:orange", alpha=0.8, label="not on the map" if i == 0 else None)
+    for i, (_, ref) in enumerate(run.references[1:]):
+        ax.plot(ref.poses[:, 0], ref.poses[:, 1], "-.", color="tab:purple", lw=0.9,
+                label="re-planned path" if i == 0 else None)
+
+
 def draw_map(ax, occupancy, path, goal, view=None):
     """The map, the global path and the goal on `ax`, limited to `view` (route_view's limits;
     by default those of the path and the goal)."""
@@ -82,9 +94,10 @@ def _title(metrics: dict) -> str:
             f"{metrics['collisions']} collisions, min clearance {metrics['min_clearance_m']:.2f} m")
 
 
-def plot_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal, peds=None) -> Path:
+def plot_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal, peds=None, unmapped=()) -> Path:
     fig, ax = plt.subplots(figsize=(8, 6))
     draw_map(ax, occupancy, path, goal, route_view(occupancy, route_points([run], path, goal)))
+    draw_extras(ax, run, unmapped)
     colour = PLANNER_COLOURS.get(run.planner, "tab:cyan")
     draw_run(ax, run, colour, poses_every_s=3.0)
     if peds is not None and peds.size:
@@ -96,7 +109,7 @@ def plot_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal, pe
     return _save(fig, Path(out_dir) / "navigation.png", 120)
 
 
-def animate_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal, peds=None) -> Path:
+def animate_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal, peds=None, unmapped=()) -> Path:
     """navigation.gif: GIF_FRAMES frames over the run (Pillow writes it, through matplotlib)."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
@@ -108,6 +121,7 @@ def animate_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal,
     def draw(k):
         ax.clear()
         draw_map(ax, occupancy, path, goal, view)
+        draw_extras(ax, run, unmapped)
         ax.plot(run.cart[: k + 1, 0], run.cart[: k + 1, 1], color=colour, lw=1.4)
         draw_push_pose(ax, run.base[k], run.arms[k], colour, alpha=1.0)
         if peds is not None and peds.size:
@@ -123,6 +137,7 @@ def animate_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal,
     return target
 
 
-def navigation_figures(occupancy, run, path, out_dir: Path, metrics: dict, goal, peds=None) -> list[Path]:
-    return [plot_navigation(occupancy, run, path, out_dir, metrics, goal, peds),
-            animate_navigation(occupancy, run, path, out_dir, metrics, goal, peds)]
+def navigation_figures(occupancy, run, path, out_dir: Path, metrics: dict, goal, peds=None,
+                       unmapped=()) -> list[Path]:
+    return [plot_navigation(occupancy, run, path, out_dir, metrics, goal, peds, unmapped),
+            animate_navigation(occupancy, run, path, out_dir, metrics, goal, peds, unmapped)]

@@ -125,7 +125,9 @@ class PrimitiveTable:
 
 def footprints_clear(costmap: Costmap, states, geom: ChainGeometry = GEOMETRY, margin: float = 0.0) -> bool:
     """Both capsules (the cart's at C, the base's at its axle) clear of the map's obstacles,
-    for every state in `states` (n, 4), checked in one vectorised look-up."""
+    for every state in `states` (n, 4), checked in one vectorised look-up. The costmap's
+    distances run between cell centres; an obstacle's surface is up to half a cell nearer
+    (what a scanner sees), so half a cell is kept besides the margin."""
     st = np.atleast_2d(np.asarray(states, dtype=float))
     x, y, thc, th1 = st.T
     phi = thc  # theta2 = 0: link 1 along the cart
@@ -135,7 +137,7 @@ def footprints_clear(costmap: Costmap, states, geom: ChainGeometry = GEOMETRY, m
     s = np.linspace(-geom.cap_half_length, geom.cap_half_length, 5)
     px = np.concatenate([(x[:, None] + s * np.cos(thc)[:, None]).ravel(), (bx[:, None] + s * np.cos(th0)[:, None]).ravel()])
     py = np.concatenate([(y[:, None] + s * np.sin(thc)[:, None]).ravel(), (by[:, None] + s * np.sin(th0)[:, None]).ravel()])
-    return bool(np.all(costmap.clearance(px, py) > geom.cap_radius + margin))
+    return bool(np.all(costmap.clearance(px, py) > geom.cap_radius + margin + 0.5 * costmap.map.resolution))
 
 
 def footprint_clear(costmap: Costmap, state, geom: ChainGeometry = GEOMETRY, margin: float = 0.0) -> bool:
@@ -180,9 +182,12 @@ def check_endpoints(costmap: Costmap, start, goal) -> None:
         raise ValueError("goal pose is in collision")
 
 
-def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0.25, 0.25)) -> list[np.ndarray]:
+def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0.25, 0.25),
+         margin: float = 0.0) -> list[np.ndarray]:
     """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
-    at the start. Raises ValueError for a start or goal in collision, NoPathError otherwise."""
+    at the start, both bodies `margin` clear of the obstacles beyond their capsules (the start
+    and goal only need to be clear). Raises ValueError for a start or goal in collision,
+    NoPathError otherwise."""
     check_endpoints(costmap, start, goal)
     start = np.array([*start, 0.0], dtype=float)
     goal = np.asarray(goal, dtype=float)
@@ -213,7 +218,7 @@ def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0
             if np.any(np.abs(seg[:, 3]) > THETA1_MAX):  # jackknife
                 continue
             # both bodies every 4 cm of cart travel (the map's cells are coarser), one look-up
-            if footprints_clear(costmap, seg[2::2]):
+            if footprints_clear(costmap, seg[2::2], margin=margin):
                 out.append((d, a, list(seg)))
         return out
 
@@ -237,7 +242,7 @@ def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0
                 return None
             path.append(s)
             if at_goal(s):
-                return path if footprints_clear(costmap, np.array(path[1:])) else None
+                return path if footprints_clear(costmap, np.array(path[1:]), margin=margin) else None
         return None
 
     nodes = [(0.0, tuple(start), -1, 1)]  # (g, state, parent, direction)
@@ -273,6 +278,16 @@ def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0
     if heap:
         raise NoPathError(f"no path found within {max_expansions} expansions")
     raise NoPathError("no path: every reachable state was searched")
+
+
+def plan_clear(costmap: Costmap, start, goal) -> list[np.ndarray]:
+    """`plan` keeping the local planner's safety distance (the CBF's d_safe) where the map has
+    room for it, so that the local planner can follow the path without leaving it; squeezing
+    through with no margin only where it must."""
+    try:
+        return plan(costmap, start, goal, margin=GEOMETRY.d_safe)
+    except NoPathError:
+        return plan(costmap, start, goal)
 
 
 def to_reference(path: list[np.ndarray], spacing: float = 0.25, speed: float = 0.3) -> Reference:

@@ -30,6 +30,8 @@ import numpy as np
 import yaml
 from scipy import ndimage
 
+from cartpush.documents import read_document
+
 FREE, UNKNOWN, OCCUPIED = 0, 1, 2
 MAX_CELLS = 100_000_000  # 500 m x 500 m at 5 cm
 MODES = ("trinary", "scale", "raw")
@@ -194,14 +196,7 @@ def _is_number(v) -> bool:
 def load_map(yaml_path: str | Path) -> OccupancyMap:
     """Reads a map_server YAML + image; raises MapError with one line naming the problem."""
     path = Path(yaml_path)
-    if not path.is_file():
-        raise MapError(f"map file not found: {path}")
-    try:
-        meta = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as err:
-        raise MapError(f"{path}: not valid YAML: {str(err).splitlines()[0]}") from None
-    except OSError as err:
-        raise MapError(f"{path}: cannot read the map: {err.strerror}") from None
+    meta = read_document(path, yaml.safe_load, (yaml.YAMLError,), "YAML", MapError, "map file", "map")
     if not isinstance(meta, dict):
         raise MapError(f"{path}: expected a map_server YAML mapping")
     for key in ("image", "resolution", "origin"):

@@ -1,10 +1,13 @@
 """``cartpush navigate``: a ROS map, the inflated costmap, Hybrid A* on the truck-trailer
 model for the global path, and the local planner (LF-MPC by default) with CBF constraints
-from the N_obs nearest obstacle points (python-fcl) of the map (the border of its occupied
-and unknown space) and of the pedestrians,
-replanning every 0.1 s; below it the arm controller (GOB by default) at 3 kHz driving the
-MuJoCo robot that pushes the cart, or, with ``simulation="kinematic"``, the kinematic
-simulator in place of controller and physics.
+from the N_obs nearest obstacle points (python-fcl) of what the robot sees (its 2-D scan; a
+robot without a scanner, the kinematic simulator, sees the border of the map's occupied and
+unknown space) and of the pedestrians, replanning every 0.1 s. The global path is re-planned
+from where the cart is when the scan shows it blocked or progress stops.
+
+The loop drives a robot of the robot interface (``cartpush.robot_interface``), made by a
+factory the caller picks: the kinematic simulator (the default), the MuJoCo robot with its
+arm controller at 3 kHz, or the robot itself. This module knows none of them.
 
 The frameworks of the paper's navigation experiments are planner + controller pairs
 (FRAMEWORKS): the proposed LF-MPC + GOB, and the baselines NMPC + PD and WB-MPC + PD.
@@ -18,18 +21,19 @@ from pathlib import Path
 
 import numpy as np
 
-from cartpush.navigation.hybrid_astar import check_endpoints, plan, to_reference
+from cartpush.navigation.hybrid_astar import check_endpoints, plan_clear, to_reference
 from cartpush.navigation.maps import Costmap, OccupancyMap
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
 from cartpush.navigation.pedestrians import Pedestrians
+from cartpush.navigation.replanning import Replanner
 from cartpush.planning.cbf import capsule_sdf_batch
 from cartpush.planning.geometry import GEOMETRY
+from cartpush.planning.kinematic_sim import KinematicFactory
 from cartpush.planning.mpc import MpcPlanner
 from cartpush.planning.obstacles import ObstacleSet
 from cartpush.planning.tracking import run_tracking
 
 GOAL_TOLERANCE_M, GOAL_TOLERANCE_RAD = 0.3, 0.35
-SIMULATIONS = ("mujoco", "kinematic")
 #: The paper's navigation frameworks: name -> (local planner, arm controller).
 FRAMEWORKS = {"lf-mpc+gob": ("lf-mpc", "gob"), "nmpc+pd": ("nmpc", "pd"), "wb-mpc+pd": ("wb-mpc", "pd")}
 
@@ -46,17 +50,19 @@ def capsule_clearance(costmap: Costmap, centres_headings) -> np.ndarray:
 
 def global_path(occupancy: OccupancyMap, start, goal) -> np.ndarray:
     """Hybrid A* (TT) states from start to goal; ValueError (in collision) or NoPathError."""
-    return np.array(plan(Costmap.inflate(occupancy, 0.0), start, goal))
+    return np.array(plan_clear(Costmap.inflate(occupancy, 0.0), start, goal))
 
 
 def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
-                   seed: int = 0, progress=None, controller: str = "gob", simulation: str = "mujoco",
-                   path: np.ndarray | None = None, payload_kg: float = 0.0, status=None):
-    """One navigation run; `path` reuses a global path already planned for start and goal;
-    `status(text)` hears when the (slow) global search starts, once the poses are accepted.
-    Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
-    if simulation not in SIMULATIONS:
-        raise ValueError(f"unknown simulation '{simulation}' (choose from {', '.join(SIMULATIONS)})")
+                   seed: int = 0, progress=None, robot=None, path: np.ndarray | None = None, status=None,
+                   truth: OccupancyMap | None = None):
+    """One navigation run on the robot `robot(start_cart_pose)` makes (a factory with `name`,
+    `controller` and `scanner`; the kinematic simulator if None). `path` reuses a global
+    path already planned for start and goal; `status(text)` hears when the (slow) global
+    search starts, once the poses are accepted; `truth` is the world as it is, when it holds
+    more than the map (a simulation's unmapped obstacles): clearance and collisions are
+    measured on it. Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
+    robot = robot if robot is not None else KinematicFactory()
     costmap = Costmap.inflate(occupancy, 0.0)
     global_plan_ms = None  # a path handed in was planned elsewhere
     if path is None:
@@ -64,12 +70,15 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         if status is not None:
             status("global path (Hybrid A* on the truck-trailer model) ...")
         t0 = time.perf_counter()
-        path = np.array(plan(costmap, start, goal))
+        path = np.array(plan_clear(costmap, start, goal))
         global_plan_ms = (time.perf_counter() - t0) * 1e3
     reference = to_reference(list(path))
-    obstacles = ObstacleSet(points=occupancy.obstacle_points(unknown=True))  # unknown space is not free
+    # a robot that sees takes its CBF points from its scan; one that does not, from the map
+    obstacles = None if robot.scanner else ObstacleSet(points=occupancy.obstacle_points(unknown=True))
     mpc = MpcPlanner(planner)
     walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
+    replanner = Replanner(occupancy, goal, path)
+    replanner.follow(reference)
     log = []
 
     def moving(t, cart, base):
@@ -77,12 +86,9 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         log.append(p)
         return walkers.surface_points(p)
 
-    plant = None
-    if simulation == "mujoco":
-        from cartpush.sim.push_plant import PlantFactory
-
-        plant = PlantFactory(controller=controller, payload_kg=payload_kg)
-    run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving, plant=plant)
+    run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving, plant=robot,
+                       supervisor=replanner)
+    costmap = Costmap.inflate(truth, 0.0) if truth is not None else costmap
     n = len(run.t)
     clear = np.minimum(capsule_clearance(costmap, run.cart), capsule_clearance(costmap, run.base))
     while len(log) < n:  # the last logged step has no planning tick after it: walkers as they are
@@ -99,7 +105,7 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
                    and abs(math.remainder(end[2] - goal[2], 2 * math.pi)) < GOAL_TOLERANCE_RAD)
     collisions = int((clear[0] < 0) + np.sum((clear[1:] < 0) & (clear[:-1] >= 0)))
     m = run.metrics()
-    failure = plant.plant.failure if plant is not None else None
+    failure = run.failure
     at_goal = _arrival_time(run, goal)
     metrics = {
         "ok": bool(reached and collisions == 0 and not failure),
@@ -112,8 +118,8 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         "global_plan_ms": global_plan_ms,  # wall time of the global search
         "planner": planner,
         "solver": mpc.solver_name,
-        "controller": controller if simulation == "mujoco" else None,
-        "simulation": simulation,
+        "controller": robot.controller,
+        "simulation": robot.name,
         "planner_hz_median": float(1e3 / np.median(run.solve_ms)),
         "solve_ms_p95": m["solve_ms_p95"],
         "solver_failures": m["solver_failures"],
@@ -121,8 +127,10 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         "cart_slip_max_mps": m["cart_slip_max_mps"],
         "pedestrians": pedestrians,
         "seed": seed,
-        "payload_kg": payload_kg,
-        "failure": failure,  # why the simulation stopped early (diverged, arm out of reach)
+        "payload_kg": robot.payload_kg,
+        "replans": len(replanner.replans),
+        "failure": failure,  # why the run stopped early: diverged, arm out of reach, stalled, a fault
+        "runtime": getattr(robot.robot, "stats", None),  # the on-robot runtime's counters (hil, robot)
     }
     return metrics, run, np.array(path), peds
 

@@ -1,24 +1,29 @@
 """Kinematic simulator of the whole chain: the base as a unicycle and the arm angles
 integrated from the commands (v0, w0, theta1', theta2'); the cart pose follows from the base
-pose and the arms (R, L held). Closes the loop for the planners; optional noise on the pose
-the planner measures."""
+pose and the arms (R, L held). Closes the loop for the planners through the robot interface
+(its arm joints from the arm's inverse kinematics, as encoders would give them; no scanner)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry, cart_from_base, wrap
-from cartpush.planning.models import ReducedModel
+from cartpush.robot import CENTRED_PSI, load_robot
+from cartpush.robot_interface import LocalPlan, Observation
 
 
 class KinematicSimulator:
+    name = "kinematic"
+
     def __init__(self, base_pose, theta1: float = 0.0, theta2: float = 0.0, geom: ChainGeometry = GEOMETRY):
         self.geom = geom
         self.base = np.asarray(base_pose, dtype=float).copy()
         self.theta1 = float(theta1)
         self.theta2 = float(theta2)
+        self.t = 0.0
         self.commands = np.zeros(4)  # last (v0, w0, theta1', theta2')
-        self.failure: str | None = None  # it cannot fail; the dynamic plant's interface has it
+        self.failure: str | None = None  # set only when the arms leave their reach
+        self._arm = load_robot()
 
     @classmethod
     def from_cart_pose(cls, cart_pose, theta1=0.0, theta2=0.0, geom: ChainGeometry = GEOMETRY):
@@ -30,12 +35,23 @@ class KinematicSimulator:
     def cart(self) -> np.ndarray:
         return cart_from_base(self.base, self.theta1, self.theta2, self.geom)
 
-    def model_state(self, model: ReducedModel, rng=None, pose_noise: float = 0.0) -> np.ndarray:
-        x = model.state_from_chain(self.base, self.theta1, self.theta2)
-        if rng is not None and pose_noise > 0:
-            x[:2] += rng.normal(0.0, pose_noise, 2)
-            x[2] += rng.normal(0.0, pose_noise / 2)
-        return x
+    def observe(self) -> Observation:
+        psi = (self.theta1, self.theta2, self.geom.radius, CENTRED_PSI[3])
+        try:
+            q = np.asarray(self._arm.psi_to_q(psi))
+        except ValueError as err:  # the planner's arm bounds keep it in reach; say so if not
+            self.failure = self.failure or f"arms out of reach at t = {self.t:.2f} s: {err}"
+            q = np.asarray(self._arm.psi_to_q(CENTRED_PSI))
+        return Observation(self.t, self.base.copy(), q)
+
+    def truth(self):
+        return self.cart, self.base.copy()
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def stop(self) -> None:
+        self.commands = np.zeros(4)
 
     def step_commands(self, v0, w0, w1, w2, dt: float) -> None:
         """Integrates one step of constant commands exactly (arc of the unicycle)."""
@@ -51,10 +67,23 @@ class KinematicSimulator:
         self.theta2 += w2 * dt
         self.commands = np.array([v0, w0, w1, w2], dtype=float)
 
-    def execute(self, model: ReducedModel, u, duration: float, substeps: int = 10) -> None:
-        """Holds the model input u for `duration`; the low-level layer re-evaluates the
-        chain commands from the current configuration at every substep."""
-        dt = duration / substeps
+    def execute(self, plan: LocalPlan, substeps: int = 10) -> None:
+        """Carries the plan out for its duration; the low-level layer re-evaluates the chain
+        commands from the current configuration at every substep."""
+        dt = plan.duration / substeps
         for _ in range(substeps):
-            cmd = np.asarray(model.full_inputs(model.state_from_chain(self.base, self.theta1, self.theta2), u)).ravel()
-            self.step_commands(*cmd, dt)
+            self.step_commands(*plan.commands(plan.model.state_from_chain(self.base, self.theta1, self.theta2)), dt)
+        self.t += plan.duration
+
+
+class KinematicFactory:
+    """The navigation loop's robot factory for this simulator: no controller, no scanner."""
+
+    name = "kinematic"
+    controller = None
+    scanner = False
+    payload_kg = 0.0
+
+    def __call__(self, cart_pose) -> KinematicSimulator:
+        self.robot = KinematicSimulator.from_cart_pose(cart_pose)
+        return self.robot

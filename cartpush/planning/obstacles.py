@@ -8,8 +8,12 @@ import math
 import fcl
 import numpy as np
 
+from cartpush.planning.cbf import capsule_sdf_batch
+
 _HEIGHT = 1.0  # obstacles and capsules are prisms around the plane z = 0
 _POINT_RADIUS = 1e-3  # a point obstacle is a tiny sphere
+SPACING = 0.15  # m between the nearest points handed to the CBF
+PRESELECT = 8  # candidates per point asked for, for the exact distances
 
 
 def _transform(x: float, y: float, yaw: float, axis_along_x: bool = False) -> fcl.Transform:
@@ -43,6 +47,15 @@ class ObstacleSet:
             self._add(fcl.Cylinder(r, _HEIGHT), _transform(cx, cy, 0.0), cx, cy, r)
         self._xyr = np.array(self._centres).reshape(-1, 3)
 
+    @classmethod
+    def from_scan(cls, points, around, reach: float = 5.0, cell: float = 0.05) -> "ObstacleSet":
+        """A scan's points within `reach` of `around` (x, y), one per `cell`-sized square:
+        a scanner returns hundreds of points per wall, the CBF needs the nearest few."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        pts = pts[np.hypot(pts[:, 0] - around[0], pts[:, 1] - around[1]) <= reach]
+        _, keep = np.unique(np.floor(pts / cell).astype(np.int64), axis=0, return_index=True)
+        return cls(points=pts[np.sort(keep)])
+
     def _add(self, geom, tf, x, y, r):
         self._objects.append(fcl.CollisionObject(geom, tf))
         self._centres.append((x, y, r))
@@ -50,16 +63,19 @@ class ObstacleSet:
     def __len__(self) -> int:
         return len(self._objects)
 
-    def nearest_points(self, centre, heading, half_length, radius, n, reach=4.0) -> np.ndarray:
-        """The nearest obstacle point of each of the n closest obstacles to the capsule
-        (centre, heading, half length, radius), sorted by distance: (k <= n, 2)."""
+    def nearest_points(self, centre, heading, half_length, radius, n, reach=4.0, spacing=SPACING) -> np.ndarray:
+        """The nearest point of each of the n closest obstacles to the capsule (centre,
+        heading, half length, radius), sorted by distance, no two closer than `spacing`:
+        (k <= n, 2). Dense obstacle points (a scan, a fine map) would otherwise give n copies
+        of the one wall nearest, and the CBF would not see the corner it is about to meet."""
         if not len(self._objects):
             return np.zeros((0, 2))
-        # Cheap pre-selection by centre distance, then exact FCL distances.
-        d_centre = np.hypot(self._xyr[:, 0] - centre[0], self._xyr[:, 1] - centre[1]) - self._xyr[:, 2]
-        candidates = np.flatnonzero(d_centre < reach + half_length + radius)
-        if candidates.size > 4 * n:
-            candidates = candidates[np.argsort(d_centre[candidates])[: 4 * n]]
+        # Cheap pre-selection by the distance of the bounding circles to the capsule's axis
+        # (exact for points), then exact FCL distances.
+        d_axis = capsule_sdf_batch(centre, heading, self._xyr[:, :2], half_length, 0.0) - self._xyr[:, 2]
+        candidates = np.flatnonzero(d_axis < reach + radius)
+        if candidates.size > PRESELECT * n:
+            candidates = candidates[np.argsort(d_axis[candidates])[: PRESELECT * n]]
         capsule = fcl.CollisionObject(
             fcl.Capsule(radius, 2.0 * half_length), _transform(centre[0], centre[1], heading, axis_along_x=True)
         )
@@ -70,4 +86,10 @@ class ObstacleSet:
             dist = fcl.distance(capsule, self._objects[i], request, result)
             found.append((dist, result.nearest_points[1][:2]))
         found.sort(key=lambda item: item[0])
-        return np.array([p for _, p in found[:n]]).reshape(-1, 2)
+        chosen: list[np.ndarray] = []
+        for _, p in found:
+            if all(math.hypot(p[0] - q[0], p[1] - q[1]) >= spacing for q in chosen):
+                chosen.append(p)
+                if len(chosen) == n:
+                    break
+        return np.array(chosen).reshape(-1, 2)

@@ -12,6 +12,8 @@ from cartpush.planning.kinematic_sim import KinematicSimulator
 from cartpush.planning.mpc import MpcPlanner
 from cartpush.planning.obstacles import ObstacleSet
 from cartpush.planning.references import Reference
+from cartpush.robot import load_robot
+from cartpush.robot_interface import LocalPlan, chain_state
 
 SETTLE_S = 8.0  # simulated after the reference ends
 CUSP_SPEED = 0.03  # m/s: a reversal counts once the cart moves this fast the other way
@@ -55,6 +57,10 @@ def _nearest(sets, centre, heading, geom, n) -> np.ndarray:
     return pts
 
 
+class Stop(Exception):
+    """Raised by a supervisor to end a run: the message says why and where."""
+
+
 @dataclass
 class TrackingRun:
     planner: str
@@ -68,6 +74,8 @@ class TrackingRun:
     error: np.ndarray
     solve_ms: np.ndarray
     actions: list[str] = field(default_factory=list)
+    failure: str | None = None  # why the run ended early: the robot's failure or a supervisor's Stop
+    references: list[tuple[float, Reference]] = field(default_factory=list)  # (from t, reference) followed
 
     def metrics(self) -> dict:
         finite = bool(np.all(np.isfinite(self.cart)) and np.all(np.isfinite(self.error)))
@@ -77,7 +85,7 @@ class TrackingRun:
         failures = sum(a != "solved" for a in self.actions)
         final = float(self.error[-1]) if finite else float("inf")
         return {
-            "ok": bool(not diverged and final < 0.25 and "stop" not in self.actions),
+            "ok": bool(not diverged and final < 0.25 and "stop" not in self.actions and self.failure is None),
             "planner": self.planner,
             "solver": self.solver,
             "reference": self.reference.name,
@@ -105,43 +113,78 @@ def run_tracking(
     progress=None,
     moving=None,
     plant=None,
+    supervisor=None,
 ) -> TrackingRun:
-    """Closed loop: plan at the planner's dt, execute the first input, repeat.
-    `moving(t, cart, base)` gives moving obstacle points (pedestrians) at time t, seen with
-    the static ones (it is told the robot's poses: people make way).
-    `plant(start_cart_pose)` makes what executes the plan (the kinematic simulator by
-    default; ``sim.push_plant.MujocoPushPlant`` for the dynamic one)."""
+    """Closed loop on the robot interface: observe, plan at the planner's dt, carry out the
+    first input, repeat. The planner sees `obstacles` (the map's), the robot's scan points
+    and `moving(t, cart, base)` (pedestrians at time t; they are told the robot's poses:
+    people make way). `plant(start_cart_pose)` makes the robot (the kinematic simulator by
+    default; ``sim.push_plant.MujocoPushPlant`` for the dynamic one).
+    `supervisor(t, state, obs, t_in_reference, robot)` may return a new Reference to follow
+    from t on (a re-plan) or raise Stop."""
     dt, n = planner.config.dt, planner.config.horizon
     model, geom = planner.model, planner.model.geom
     rng = np.random.default_rng(seed)
-    sim = (plant or KinematicSimulator.from_cart_pose)(reference.start_pose)
+    robot = (plant or KinematicSimulator.from_cart_pose)(reference.start_pose)
+    arm = load_robot()
     planner.reset()
-    steps = int(round((reference.duration + settle_s) / dt))
+    t_ref = 0.0  # when the reference being followed began
+    followed = [(0.0, reference)]
     t_log, cart, base, arms, refs, solve_ms, actions = [], [], [], [], [], [], []
-    for k in range(steps + 1):
-        t = k * dt
-        t_log.append(t)
-        cart.append(sim.cart)
-        base.append(sim.base.copy())
-        arms.append([sim.theta1, sim.theta2])
-        refs.append(reference.at(t))
-        if k == steps:
-            break
-        x = sim.model_state(model, rng, pose_noise)
-        cart_pts = base_pts = None
-        sets = [o for o in (obstacles, ObstacleSet(points=moving(t, sim.cart, sim.base)) if moving is not None else None) if o is not None and len(o)]
-        if sets:
-            base_pose = model.base_pose(x)
-            cart_pts = _nearest(sets, x[:2], x[2], geom, planner.config.n_obs)
-            base_pts = _nearest(sets, base_pose[:2], base_pose[2], geom, planner.config.n_obs)
-        result = planner.plan(x, reference.window(t, n, dt), cart_pts, base_pts)
-        solve_ms.append(result.solve_ms)
-        actions.append(result.action)
-        sim.execute(model, result.u, dt)
-        if progress is not None:
-            progress(k + 1, steps)
-        if sim.failure or not np.all(np.isfinite(sim.base)):
-            break
+    failure = None
+    k = 0
+    try:
+        while True:
+            t = k * dt
+            obs = robot.observe()
+            try:
+                state = chain_state(obs, arm, geom)
+            except ValueError as err:  # on a robot: a safe stop
+                failure = f"arms out of reach at t = {t:.2f} s: {err}"
+                break
+            true_cart, true_base = robot.truth() or (state.cart, state.base)
+            t_log.append(t)
+            cart.append(np.asarray(true_cart, dtype=float))
+            base.append(np.asarray(true_base, dtype=float))
+            arms.append(state.psi[:2].copy())
+            refs.append(reference.at(t - t_ref))
+            if robot.failure:
+                failure = robot.failure
+                break
+            if t >= t_ref + reference.duration + settle_s - 1e-9 or not np.all(np.isfinite(state.base)):
+                break
+            if supervisor is not None:
+                try:
+                    new = supervisor(t, state, obs, t - t_ref, robot)
+                except Stop as stop:
+                    failure = str(stop)
+                    break
+                if new is not None:
+                    reference, t_ref = new, t
+                    followed.append((t, new))
+                    planner.reset()
+            x = state.model_state(model)
+            if pose_noise > 0:
+                x[:2] += rng.normal(0.0, pose_noise, 2)
+                x[2] += rng.normal(0.0, pose_noise / 2)
+            cart_pts = base_pts = None
+            sets = [o for o in (obstacles, ObstacleSet.from_scan(obs.scan, state.cart[:2]) if len(obs.scan) else None,
+                                ObstacleSet(points=moving(t, state.cart, state.base)) if moving is not None else None)
+                    if o is not None and len(o)]
+            if sets:
+                base_pose = model.base_pose(x)
+                cart_pts = _nearest(sets, x[:2], x[2], geom, planner.config.n_obs)
+                base_pts = _nearest(sets, base_pose[:2], base_pose[2], geom, planner.config.n_obs)
+            result = planner.plan(x, reference.window(t - t_ref, n, dt), cart_pts, base_pts)
+            solve_ms.append(result.solve_ms)
+            actions.append(result.action)
+            robot.execute(LocalPlan(model, np.asarray(result.u, dtype=float), dt))
+            k += 1
+            if progress is not None:
+                progress(k, int(round((t_ref + reference.duration + settle_s) / dt)))
+    finally:  # a robot is left safe whatever ended the run (Ctrl-C included)
+        robot.stop()
+        robot.close()
     cart, refs = np.array(cart), np.array(refs)
     return TrackingRun(
         planner.name,
@@ -153,6 +196,8 @@ def run_tracking(
         np.array(arms),
         refs,
         tracking_error(refs, cart),
-        np.array(solve_ms),
+        np.array(solve_ms) if solve_ms else np.full(1, np.nan),
         actions,
+        failure,
+        followed,
     )

@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 
 from cartpush.robot import CART_URDF, CENTRED_PSI, L1, ROBOT_URDF, load_robot
+from cartpush.sim.world import SENSED_GROUP
 
 WHEEL_RADIUS = 0.08
 CART_WHEEL_RADIUS = 0.06
@@ -43,6 +44,7 @@ class Scenario:
     payload_kg: float = 0.0
     payload_offset: tuple[float, float, float] = (0.1, 0.05, 0.35)  # CoM in the cart frame (m)
     rolling_resistance: float = 0.02
+    world: tuple = ()  # boxes around the robot (cartpush.sim.world.Box): walls, unmapped obstacles
 
 
 def _robot_spec() -> mujoco.MjSpec:
@@ -68,6 +70,14 @@ def build_spec(scenario: Scenario = Scenario()) -> mujoco.MjSpec:
     for name in ("front_caster", "rear_caster"):  # ball casters roll freely: no friction
         for g in spec.body(name).geoms:
             g.condim, g.priority = 1, 1  # the higher priority's condim wins over the floor's
+    # The world's boxes are seen by the scanner, not felt (see cartpush.sim.world): their
+    # affinity bit 2 matches no contype in the model (0/0 would make them "visual", and the
+    # URDF compiler discards those).
+    for i, b in enumerate(scenario.world):
+        world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, name=f"world_box_{i}", pos=[b.x, b.y, 0.5 * b.height],
+                       quat=[np.cos(b.yaw / 2), 0.0, 0.0, np.sin(b.yaw / 2)],
+                       size=[0.5 * b.size_x, 0.5 * b.size_y, 0.5 * b.height], contype=0, conaffinity=2,
+                       group=SENSED_GROUP, rgba=[0.55, 0.55, 0.6, 1])
     base = spec.body("base_link")
     base.pos = [0.0, 0.0, WHEEL_RADIUS]
     base.add_freejoint(name="base_free")

@@ -1,9 +1,9 @@
 """The dynamic plant under the planner: the MuJoCo robot pushing the cart (payload, wheels
 with friction), the arm controller at 3 kHz with its MIT commands at the CAN rate, the base
-on wheel velocity servos. Same interface as the kinematic simulator (`cart`, `base`,
-`theta1`, `theta2`, `model_state`, `execute`), so the navigation loop runs on either.
+on wheel velocity servos. A robot of the robot interface (``cartpush.robot_interface``), as
+the kinematic simulator is, so the navigation loop runs on either.
 
-The planner's input is turned into the chain's commands (v0, w0, theta1', theta2') from the
+The local plan is turned into the chain's commands (v0, w0, theta1', theta2') from the
 measured state, as the kinematic simulator does; the base gets (v0, w0) as wheel speeds, the
 arms a desired z = (theta1, theta2, R) that integrates the planned arm rates (held inside the
 arm bounds). What the cart does is up to the physics: its fixed wheels do not slide unless
@@ -20,7 +20,9 @@ import numpy as np
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart
 from cartpush.planning.models import THETA1_MAX, THETA2_MAX, ReducedModel
 from cartpush.robot import CENTRED_PSI
+from cartpush.robot_interface import LocalPlan, Observation, chain_state
 from cartpush.sim.arm_drive import CAN_HZ, CONTROL_HZ, ArmDrive
+from cartpush.sim.lidar import Lidar, LidarConfig
 from cartpush.sim.mujoco_model import (
     IMPACT_AT_S,
     IMPACT_DURATION_S,
@@ -38,31 +40,41 @@ def _yaw_quat(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
 
-def _planar_pose(data, body: int) -> np.ndarray:
+def place_chain(sim: CartPushSim, cart_pose, geom: ChainGeometry = GEOMETRY) -> None:
+    """Puts the robot and the cart, arms centred, with the cart at cart_pose."""
+    m, d = sim.model, sim.data
+    cart_pose = np.asarray(cart_pose, dtype=float)
+    base = base_from_cart(cart_pose, 0.0, 0.0, geom)
+    for joint, pose in (("base_free", base), ("cart_free", cart_pose)):
+        adr = m.joint(joint).qposadr[0]
+        d.qpos[adr : adr + 2] = pose[:2]
+        d.qpos[adr + 3 : adr + 7] = _yaw_quat(pose[2])
+    mujoco.mj_forward(m, d)
+
+
+def planar_pose(data, body: int) -> np.ndarray:
     m = data.xmat[body]
     return np.array([data.xpos[body][0], data.xpos[body][1], math.atan2(m[3], m[0])])
 
 
 class MujocoPushPlant:
+    name = "mujoco"
+
     def __init__(self, cart_pose, controller: str = "gob", payload_kg: float = 0.0, can_hz: float = CAN_HZ,
-                 geom: ChainGeometry = GEOMETRY, arm_failure: str | None = None, impact_n: float = 0.0):
-        """`impact_n`: a push on the cart's front, sideways, at IMPACT_AT_S for IMPACT_DURATION_S."""
+                 geom: ChainGeometry = GEOMETRY, arm_failure: str | None = None, impact_n: float = 0.0,
+                 world=(), lidar: LidarConfig | None = None):
+        """`impact_n`: a push on the cart's front, sideways, at IMPACT_AT_S for IMPACT_DURATION_S;
+        `world`: the boxes around the robot (cartpush.sim.world); `lidar`: a scanner on the base."""
         self.geom = geom
         self.impact_n = float(impact_n)
         self.drive = ArmDrive(controller, CONTROL_HZ, can_hz, arm_failure)
-        self.sim = CartPushSim(Scenario(payload_kg=payload_kg))
+        self.sim = CartPushSim(Scenario(payload_kg=payload_kg, world=tuple(world)))
         m, d = self.sim.model, self.sim.data
         m.opt.timestep = self.drive.dt
         self._base_body = m.body("base_link").id
+        self.lidar = Lidar(m, d, self._base_body, lidar) if lidar is not None else None
         self._cart_body = m.body("cart_cart_link").id
-        # place the chain, centred, with the cart at cart_pose
-        cart_pose = np.asarray(cart_pose, dtype=float)
-        base = base_from_cart(cart_pose, 0.0, 0.0, geom)
-        for joint, pose in (("base_free", base), ("cart_free", cart_pose)):
-            adr = m.joint(joint).qposadr[0]
-            d.qpos[adr : adr + 2] = pose[:2]
-            d.qpos[adr + 3 : adr + 7] = _yaw_quat(pose[2])
-        mujoco.mj_forward(m, d)
+        place_chain(self.sim, cart_pose, geom)
         self.drive.reset(d.qpos[self.sim.arm_qpos].copy(), d.qvel[self.sim.arm_dof].copy())
         self.z_ref = np.array(CENTRED_PSI[:3], dtype=float)
         self.t = 0.0
@@ -75,11 +87,11 @@ class MujocoPushPlant:
     # ------------------------------------------------------------------ measurements
     @property
     def cart(self) -> np.ndarray:
-        return _planar_pose(self.sim.data, self._cart_body)
+        return planar_pose(self.sim.data, self._cart_body)
 
     @property
     def base(self) -> np.ndarray:
-        return _planar_pose(self.sim.data, self._base_body)
+        return planar_pose(self.sim.data, self._base_body)
 
     def _psi(self) -> np.ndarray:
         """Local coordinates from the arm joints; an arm pushed out of its joint limits or
@@ -102,27 +114,48 @@ class MujocoPushPlant:
     def theta2(self) -> float:
         return float(self._psi()[1])
 
-    def model_state(self, model: ReducedModel, rng=None, pose_noise: float = 0.0) -> np.ndarray:
-        psi = self._psi()
-        x = np.concatenate([self.cart, psi[: model.nx - 3]])
-        if rng is not None and pose_noise > 0:
-            x[:2] += rng.normal(0.0, pose_noise, 2)
-            x[2] += rng.normal(0.0, pose_noise / 2)
-        return x
+    def model_state(self, model: ReducedModel) -> np.ndarray:
+        """The planner's state as the robot measures it: base pose and arm joints."""
+        try:
+            return chain_state(self._joints(), self.drive.arm, self.geom).model_state(model)
+        except ValueError as err:  # JointLimitError, UnreachableError
+            self.failure = self.failure or f"arm forced out of its workspace at t = {self.t:.2f} s: {err}"
+            return np.concatenate([self.cart, self._last_psi[: model.nx - 3]])
+
+    def _joints(self) -> Observation:
+        return Observation(self.t, self.base, self.sim.data.qpos[self.sim.arm_qpos].copy())
+
+    def observe(self) -> Observation:
+        """Base pose (exact: the simulation's localisation is perfect), arm joints, scan."""
+        obs = self._joints()
+        if self.lidar is None:
+            return obs
+        return Observation(obs.t, obs.base_pose, obs.arm_q, self.lidar.scan())
+
+    def truth(self):
+        return self.cart, self.base
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def stop(self) -> None:
+        self.sim.data.ctrl[self.sim.wheel_act] = 0.0
+        self.commands = np.zeros(4)
 
     # ------------------------------------------------------------------ actuation
-    def execute(self, model: ReducedModel, u, duration: float) -> None:
-        """Holds the planner's input u for `duration` seconds of simulated time; stops, with
-        `failure` saying why, if MuJoCo's accelerations blow up (mjWARN_BADQACC) or an arm
-        is forced out of its workspace."""
+    def execute(self, plan: LocalPlan) -> None:
+        """Carries the plan out for its duration of simulated time; stops, with `failure`
+        saying why, if MuJoCo's accelerations blow up (mjWARN_BADQACC) or an arm is forced
+        out of its workspace."""
         m, d, sim = self.sim.model, self.sim.data, self.sim
-        steps = int(round(duration / self.drive.dt))
+        model = plan.model
+        steps = int(round(plan.duration / self.drive.dt))
         for k in range(steps if self.failure is None else 0):
             if k % COMMAND_EVERY == 0:
                 x = self.model_state(model)
                 if model.nx == 5:
                     self.z_log.append((self.t, self.z_ref[0], x[3], self.z_ref[1], x[4]))
-                v0, w0, w1, w2 = np.asarray(model.full_inputs(x, u)).ravel()
+                v0, w0, w1, w2 = plan.commands(x)
                 self.commands = np.array([v0, w0, w1, w2])
                 half = 0.5 * WHEEL_SEPARATION * w0
                 d.ctrl[sim.wheel_act] = [(v0 - half) / WHEEL_RADIUS, (v0 + half) / WHEEL_RADIUS]
@@ -153,10 +186,24 @@ class PlantFactory:
     """`run_tracking`'s `plant` argument for this plant: makes it at the reference's start pose
     with `settings` (MujocoPushPlant's keywords) and keeps it, as `plant`, for the metrics."""
 
+    name = "mujoco"
+
     def __init__(self, **settings):
         self.settings = settings
         self.plant: MujocoPushPlant | None = None
 
+    @property
+    def controller(self) -> str:
+        return self.settings.get("controller", "gob")
+
+    @property
+    def payload_kg(self) -> float:
+        return float(self.settings.get("payload_kg", 0.0))
+
+    @property
+    def scanner(self) -> bool:
+        return self.settings.get("lidar") is not None
+
     def __call__(self, cart_pose) -> MujocoPushPlant:
-        self.plant = MujocoPushPlant(cart_pose, **self.settings)
+        self.plant = self.robot = MujocoPushPlant(cart_pose, **self.settings)
         return self.plant
