@@ -139,33 +139,59 @@ def _pose(text: str, what: str) -> tuple[float, float, float]:
     return values
 
 
+def _robot_config(args):
+    """The robot configuration of ``--robot FILE --simulate`` (hardware in the loop), or None."""
+    if args.robot is None:
+        if args.simulate:
+            raise InputError("--simulate needs --robot CONFIG.toml (the robot whose motors are simulated)")
+        return None
+    from cartpush.hardware import ConfigError, load_config
+
+    if not args.simulate:
+        raise InputError("--robot without --simulate drives a real robot, whose base, pose and scan come "
+                         "from its own drivers; navigate runs a robot configuration only with --simulate")
+    for option, value in (("--controller", args.controller), ("--simulation", args.simulation)):
+        if value is not None:
+            raise InputError(f"{option} cannot be combined with --robot: the robot configuration decides")
+    try:
+        return load_config(args.robot)
+    except ConfigError as err:
+        raise InputError(str(err)) from None
+
+
 def cmd_navigate(args) -> int:
     from cartpush.navigation.hybrid_astar import NoPathError
     from cartpush.navigation.maps import load_map
     from cartpush.navigation.figures import navigation_figures
     from cartpush.navigation.navigate import run_navigation
+    from cartpush.sim.robots import robot_factory
+    from cartpush.sim.world import load_world_obstacles, with_boxes
 
     out = _out_dir(args.out)
     start, goal = _pose(args.start, "--start"), _pose(args.goal, "--goal")
     _bounded("--pedestrians", args.pedestrians, 0, MAX_PEDESTRIANS)
     _bounded("--seed", args.seed, 0, MAX_SEED)
     _bounded("--payload", args.payload, 0, 100, " kg")
+    config = _robot_config(args)
     try:
         occupancy = load_map(args.map)
-    except ValueError as err:  # MapError
+        boxes = load_world_obstacles(args.world_obstacles) if args.world_obstacles else ()
+        robot = robot_factory(args.simulation or "mujoco", occupancy, args.controller or "gob", args.payload, boxes,
+                              robot_config=config)
+    except ValueError as err:  # MapError, WorldError, a simulation that cannot take the boxes
         raise InputError(str(err)) from None
+    truth = with_boxes(occupancy, boxes) if boxes else None
     with staged(out) as stage:
         try:
             metrics, run, path, peds = run_navigation(
                 occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
-                controller=args.controller, simulation=args.simulation, payload_kg=args.payload,
-                status=_tty_status("navigate"))
+                robot=robot, status=_tty_status("navigate"), truth=truth)
         except ValueError as err:  # the start or goal in collision, outside the map
             raise InputError(str(err)) from None
         except NoPathError as err:
             raise InputError(f"goal unreachable: {err}") from None
         return _finish(
-            out, stage, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, peds),
+            out, stage, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, peds, boxes),
             f"navigate: {'reached' if metrics['reached'] else 'did NOT reach'} the goal, "
             f"{metrics['collisions']} collisions, min clearance {metrics['min_clearance_m']:.3f} m",
         )
@@ -211,7 +237,7 @@ def cmd_bench(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from cartpush._core import CONTROLLER_NAMES
-    from cartpush.navigation.navigate import SIMULATIONS
+    from cartpush.sim.robots import SIMULATIONS
     from cartpush.planning.mpc import PLANNERS
     from cartpush.planning.solvers import DEFAULT_SOLVER, SOLVER_NAMES
 
@@ -240,10 +266,18 @@ def build_parser() -> argparse.ArgumentParser:
     nav.add_argument("--start", required=True, metavar="X,Y,TH")
     nav.add_argument("--goal", required=True, metavar="X,Y,TH")
     nav.add_argument("--planner", default="lf-mpc", choices=list(PLANNERS))
-    nav.add_argument("--controller", default="gob", choices=list(CONTROLLER_NAMES))
-    nav.add_argument("--simulation", default="mujoco", choices=list(SIMULATIONS),
-                     help="mujoco: controller + physics; kinematic: the planner's commands executed exactly")
+    nav.add_argument("--controller", default=None, choices=list(CONTROLLER_NAMES), help="arm controller (default gob)")
+    nav.add_argument("--simulation", default=None, choices=list(SIMULATIONS),
+                     help="mujoco (default): controller + physics + simulated LiDAR; kinematic: the planner's "
+                          "commands executed exactly")
+    nav.add_argument("--robot", metavar="CONFIG.toml", default=None,
+                     help="with --simulate: the MuJoCo robot behind this robot's real driver path (simulated MIT "
+                          "motors on a can_frame socket, the C++ motor group and runtime in real time)")
+    nav.add_argument("--simulate", action="store_true", help="simulate the motors and base of --robot")
     nav.add_argument("--payload", type=float, default=0.0, metavar="KG", help="payload on the cart (MuJoCo)")
+    nav.add_argument("--world-obstacles", metavar="FILE.yaml", default=None,
+                     help="boxes placed in the simulated world only (boxes: [{x, y, yaw, size_x, size_y, height}]): "
+                          "the robot must see them with its scanner (MuJoCo)")
     nav.add_argument("--pedestrians", type=int, default=0)
     nav.add_argument("--seed", type=int, default=0)
     nav.add_argument("--out", required=True, metavar="DIR")

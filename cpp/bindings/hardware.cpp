@@ -274,7 +274,7 @@ void bind_hardware(py::module_& m) {
                               "Simulated MIT motors (impedance law on an inertia, own limits) on a socketpair,\n"
                               "served on their own thread; .bus is the host's end. Built from a motor group\n"
                               "configuration: the same ids, ranges, joint limits and master id.")
-      .def(py::init([](const py::handle& config, double step_s, double inertia, int reply_length) {
+      .def(py::init([](const py::handle& config, double step_s, double inertia, int reply_length, bool external) {
              const GroupConfig gc = group_config_from(config);
              if (!(step_s > 0.0 && std::isfinite(step_s))) throw py::value_error("step_s must be positive");
              if (!(inertia > 0.0 && std::isfinite(inertia))) throw py::value_error("inertia must be positive");
@@ -292,6 +292,7 @@ void bind_hardware(py::module_& m) {
                sm.reply_length = reply_length;
                sm.step_s = step_s;
                sm.inertia = inertia;
+               sm.external = external;
                motors.push_back(sm);
              }
              auto h = new SimulatedMotors{std::make_shared<CanBus>(fds[0], true),
@@ -299,7 +300,32 @@ void bind_hardware(py::module_& m) {
              h->sim->start();
              return h;
            }),
-           py::arg("config"), py::arg("step_s") = 1.0 / 500.0, py::arg("inertia") = 0.02, py::arg("reply_length") = 8)
+           py::arg("config"), py::arg("step_s") = 1.0 / 500.0, py::arg("inertia") = 0.02, py::arg("reply_length") = 8,
+           py::arg("external") = false)
+      .def(
+          "exchange",
+          [](SimulatedMotors& s, const py::handle& q, const py::handle& dq) {
+            const size_t n = s.sim->motors().size();
+            const std::string shape = "(" + std::to_string(n) + ",)";
+            double tau[16] = {};
+            const Array qa = to_array(q, "q"), da = to_array(dq, "dq");
+            for (const auto* a : {&qa, &da}) {
+              if (a->ndim() != 1 || a->shape(0) != static_cast<py::ssize_t>(n)) {
+                throw py::value_error(std::string(a == &qa ? "q" : "dq") + " must have shape " + shape + ", got " +
+                                      shape_str(*a));
+              }
+            }
+            check_finite(qa, "q");
+            check_finite(da, "dq");
+            s.sim->exchange(qa.data(), da.data(), tau, n);
+            py::array_t<double> out(static_cast<py::ssize_t>(n));
+            std::copy(tau, tau + n, out.mutable_data());
+            return out;
+          },
+          py::arg("q"), py::arg("dq"),
+          "External motors (external=True): sets the joints' positions and velocities, as a physics\n"
+          "simulation has them, and returns the torques the motors apply there (their impedance law\n"
+          "on the last command; 0 out of motor mode).")
       .def_property_readonly("bus", [](SimulatedMotors& s) { return s.bus; })
       .def(
           "inject",
@@ -511,6 +537,14 @@ void bind_hardware(py::module_& m) {
         r.stop();
       })
       .def_property_readonly("now", &Runtime::now_s)
+      .def_property_readonly(
+          "joint_state",
+          [](const Runtime& r) {
+            Vector6d q, dq;
+            r.joint_state(q, dq);
+            return py::make_tuple(to_numpy(q), to_numpy(dq));
+          },
+          "(q, dq): the arm joints as the motors last reported them.")
       .def_property_readonly("stats", [](const Runtime& r) {
         const RuntimeStats s = r.stats();
         py::dict d;
@@ -522,6 +556,7 @@ void bind_hardware(py::module_& m) {
         d["elapsed_s"] = s.elapsed_s;
         d["stopped_for_fault"] = s.stopped_for_fault, d["fault"] = s.fault;
         d["fault_motor"] = s.fault_motor, d["fault_code"] = s.fault_code;
+        d["fault_cycle"] = s.fault_cycle, d["base_stop_cycle"] = s.base_stop_cycle;
         return d;
       });
 }

@@ -175,6 +175,7 @@ void Runtime::can_loop(double until_s) {
       base_stopped_ = true;
       std::lock_guard<std::mutex> lock(stats_mutex_);
       stats_.stopped_for_fault = true;
+      stats_.fault_cycle = static_cast<int64_t>(stats_.can_cycles);
       stats_.fault = group_.lifecycle() != can::Lifecycle::kActive ? group_.last_error()
                                                                    : (r.estop ? "e-stop" : "command watchdog");
       for (size_t i = 0; i < group_.states().size(); ++i) {
@@ -187,6 +188,10 @@ void Runtime::can_loop(double until_s) {
     }
     const bool stop_base = held || base_stopped_;
     base_.command(stop_base ? 0.0 : plan.v0, stop_base ? 0.0 : plan.w0, t);
+    if (base_stopped_) {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      if (stats_.base_stop_cycle < 0) stats_.base_stop_cycle = static_cast<int64_t>(stats_.can_cycles);
+    }
     const bool missed = clock::now() > next;
     const double late = sleep_until(next);
     std::lock_guard<std::mutex> lock(stats_mutex_);
@@ -219,6 +224,11 @@ void Runtime::start() {
   }
   can_thread_ = std::thread([this] { can_loop(INFINITY); });
   thread_ = std::thread([this] { control_loop(INFINITY); });
+}
+
+void Runtime::joint_state(Vector6d& q, Vector6d& dq) const {
+  std::lock_guard<std::mutex> lock(io_mutex_);
+  q = q_, dq = dq_;
 }
 
 void Runtime::stop() {

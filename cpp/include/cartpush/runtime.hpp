@@ -71,6 +71,9 @@ struct RuntimeStats {
   std::string fault;          // the group's last error, or "e-stop" / "command watchdog"
   std::string fault_motor;    // the motor whose fault latched ("" when none is named)
   int fault_code = 0;         // its code (motor-reported 1..127, host 0x81 / 0x82)
+  // The bus cycle (index from 0) whose exchange showed the fault, and the one in which the base
+  // was commanded to zero for it: the same cycle, unless something is wrong.
+  int64_t fault_cycle = -1, base_stop_cycle = -1;
 };
 
 class Runtime {
@@ -88,6 +91,8 @@ class Runtime {
   // Thread-safe e-stop: the bus thread stops the motors (latched in the group) and the base.
   void estop() { estop_request_.store(true); }
   RuntimeStats stats() const;
+  // The arm joints as the motors last reported them (the bus thread's latest replies).
+  void joint_state(Vector6d& q, Vector6d& dq) const;
 
  private:
   void control_loop(double until_s);

@@ -12,19 +12,22 @@ bool SimulatedMotor::handle(const can_frame& f, can_frame& reply, int64_t& delay
   Special which;
   if (is_special(f, which)) {
     if (which == Special::kEnterMotorMode) enabled = true;
-    if (which == Special::kExitMotorMode) enabled = false, tau = 0.0;
+    if (which == Special::kExitMotorMode) enabled = false, tau = 0.0, has_command = false;
     if (which == Special::kSetZero) p = 0.0;
   } else {
     MitCommand c;
     if (decode_command(f, range, c) != DecodeStatus::kOk) return false;
-    tau = enabled ? c.kp * (c.p - p) + c.kd * (c.v - v) + c.tau : 0.0;
-    tau = std::fmin(torque_limit, std::fmax(-torque_limit, tau));
-    // semi-implicit Euler on the inertia; hard stops absorb the motion
-    v += step_s * (tau - damping * v) / inertia;
-    p += step_s * v;
-    if (p < p_min || p > p_max) {
-      p = std::fmin(p_max, std::fmax(p_min, p));
-      v = 0.0;
+    command = c;
+    has_command = true;
+    tau = impedance_torque();
+    if (!external) {
+      // semi-implicit Euler on the inertia; hard stops absorb the motion
+      v += step_s * (tau - damping * v) / inertia;
+      p += step_s * v;
+      if (p < p_min || p > p_max) {
+        p = std::fmin(p_max, std::fmax(p_min, p));
+        v = 0.0;
+      }
     }
   }
   if (fault == Fault::kNoReply) return false;
@@ -44,12 +47,29 @@ bool SimulatedMotor::handle(const can_frame& f, can_frame& reply, int64_t& delay
   return true;
 }
 
+double SimulatedMotor::impedance_torque() const {
+  if (!enabled || !has_command) return 0.0;
+  const double t = command.kp * (command.p - p) + command.kd * (command.v - v) + command.tau;
+  return std::fmin(torque_limit, std::fmax(-torque_limit, t));
+}
+
+void SimulatedMotorBus::exchange(const double* q, const double* dq, double* tau, size_t n) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (size_t i = 0; i < n && i < motors_.size(); ++i) {
+    SimulatedMotor& m = motors_[i];
+    m.p = q[i], m.v = dq[i];
+    m.tau = m.impedance_torque();
+    tau[i] = m.tau;
+  }
+}
+
 SimulatedMotorBus::SimulatedMotorBus(int fd, std::vector<SimulatedMotor> motors)
     : bus_(fd, true), motors_(std::move(motors)) {}
 
 SimulatedMotorBus::~SimulatedMotorBus() { stop(); }
 
 void SimulatedMotorBus::serve_one(const can_frame& f) {
+  std::lock_guard<std::mutex> lock(mutex_);
   for (SimulatedMotor& m : motors_) {
     if (f.can_id == m.id) {
       can_frame reply;

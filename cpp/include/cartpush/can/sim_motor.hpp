@@ -1,11 +1,15 @@
 // Simulated MIT motors behind the other end of the bus: each applies the motor's impedance
 // law tau = kp (p_cmd - p) + kd (v_cmd - v) + tau_ff, saturated to its own torque limit, to a
 // simple inertia, and replies to every frame it receives. Faults can be injected per motor.
+// With `external`, the motor has no dynamics of its own: a physics simulation (MuJoCo) sets
+// its position and velocity and takes its torque through SimulatedMotorBus::exchange, at the
+// simulation's rate, as a motor's own current loop runs far faster than the bus.
 #pragma once
 
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <mutex>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -27,9 +31,12 @@ struct SimulatedMotor {
   double step_s = 1.0 / 500.0;       // physics advanced per command frame
   int reply_length = 8;   // 6, 7 or 8: the reply layouts of mit_protocol.hpp
   uint32_t master_id = 0;  // where replies go
+  bool external = false;  // position and velocity come from a physics simulation
   // state
   double p = 0.0, v = 0.0, tau = 0.0;
   bool enabled = false;
+  MitCommand command{};      // the last impedance command received
+  bool has_command = false;
   // faults
   Fault fault = Fault::kNone;
   int64_t late_us = 0;      // for kLateReply
@@ -41,6 +48,8 @@ struct SimulatedMotor {
   // Handles one frame addressed to this motor; fills `reply` and returns whether to send it
   // (after `delay_us`, for a late reply; the other motors are not held up meanwhile).
   bool handle(const can_frame& f, can_frame& reply, int64_t& delay_us);
+  // The impedance law at the current state, saturated; 0 out of motor mode or before a command.
+  double impedance_torque() const;
 };
 
 // Serves a set of motors on one bus end, on its own thread.
@@ -52,6 +61,9 @@ class SimulatedMotorBus {
   void stop();
   // Handles every frame already queued, on the caller's thread (deterministic tests).
   int serve_pending();
+  // For external motors: sets positions and velocities (n each) and writes the torques the
+  // motors apply at that state; thread-safe against the serving thread.
+  void exchange(const double* q, const double* dq, double* tau, size_t n);
   std::vector<SimulatedMotor>& motors() { return motors_; }
 
  private:
@@ -60,6 +72,7 @@ class SimulatedMotorBus {
   CanBus bus_;
   std::vector<std::pair<std::chrono::steady_clock::time_point, can_frame>> pending_;  // late replies
   std::vector<SimulatedMotor> motors_;
+  std::mutex mutex_;  // motors_ between the serving thread and exchange()
   std::atomic<bool> running_{false};
   std::thread thread_;
 };

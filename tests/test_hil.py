@@ -1,0 +1,102 @@
+"""Hardware in the loop: the MuJoCo arms behind simulated MIT motors on a socket of
+can_frames, the C++ motor group and runtime in real time, a whole navigation on top; a
+motor fault mid-run stops the base in the bus cycle that saw it and ends the run naming
+the motor; the three robots (kinematic, MuJoCo, HIL) give the same global path and similar
+local plans."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cartpush import _core
+from cartpush.hardware import ArmMotors, load_config
+from cartpush.navigation.maps import load_map
+from cartpush.navigation.navigate import global_path, run_navigation
+from cartpush.navigation.scenarios import SCENARIOS
+from cartpush.robot import CENTRED_PSI, load_robot
+from cartpush.sim.hil import HilFactory
+from cartpush.sim.robots import robot_factory
+from cartpush.sim.world import wall_boxes
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
+SCENARIO = SCENARIOS["narrow_u_turn"]
+
+
+def _pose(p):
+    return ",".join(f"{v:g}" for v in p)
+
+
+def test_external_motors_apply_their_impedance_law_at_the_state_they_are_given():
+    config = load_config(EXAMPLE)
+    sim = _core.SimulatedMotors(config.group_config(), external=True)
+    q = np.asarray(load_robot().psi_to_q(CENTRED_PSI))
+    dq = np.full(6, 0.05)
+    np.testing.assert_array_equal(sim.exchange(q, dq), np.zeros(6))  # not in motor mode: no torque
+    motors = ArmMotors(sim.bus, config)
+    motors.configure()
+    motors.activate(0.0)
+    cmd = np.column_stack([q + 0.1, np.full(6, 0.2), np.full(6, 5.0), np.full(6, 0.3), np.full(6, 0.4)])
+    assert motors.set_commands(cmd, 0.01)
+    motors.cycle(0.01)
+    expected = 5.0 * 0.1 + 0.3 * (0.2 - 0.05) + 0.4  # kp (p - q) + kd (v - dq) + tau_ff
+    np.testing.assert_allclose(sim.exchange(q, dq), expected, atol=0.02)  # within the MIT codes' steps
+    motors.cycle(0.012)  # the replies carry the state MuJoCo set
+    np.testing.assert_allclose([s["p"] for s in motors.states], q, atol=1e-3)
+    motors.deactivate()
+    np.testing.assert_array_equal(sim.exchange(q, dq), np.zeros(6))
+    with pytest.raises(ValueError, match=r"^q must have shape \(6,\), got \(5,\)$"):
+        sim.exchange(q[:5], dq)
+
+
+def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli):
+    out = tmp_path / "out"
+    res = cli("navigate", "--map", SCENARIO.map_path, "--start", _pose(SCENARIO.start), "--goal", _pose(SCENARIO.goal),
+              "--robot", EXAMPLE, "--simulate", "--out", out)
+    m = json.loads((out / "metrics.json").read_text())
+    assert res.returncode == 0, (res.stderr, m)
+    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None
+    assert (m["simulation"], m["controller"]) == ("hil", "gob")
+    rt = m["runtime"]
+    assert not rt["stopped_for_fault"] and rt["fault_code"] == 0 and rt["stale_plan_stops"] == 0
+    # both loops ran at their configured rates: 3 kHz control over a 500 Hz bus
+    assert rt["control_ticks"] / rt["can_cycles"] == pytest.approx(6.0, rel=0.05)
+
+
+def test_a_motor_fault_during_a_hil_run_stops_the_base_and_names_the_motor():
+    occupancy = load_map(SCENARIO.map_path)
+    factory = HilFactory(load_config(EXAMPLE), world=wall_boxes(occupancy))
+
+    def inject_at_3_s(done, total):
+        if done == 30:  # 3 s into the run, the base driving: motor 2 reports error code 5
+            factory.robot.motors.inject(1, "error_code", error_code=5)
+
+    m, run, _, _ = run_navigation(occupancy, SCENARIO.start, SCENARIO.goal, progress=inject_at_3_s, robot=factory)
+    assert not m["ok"] and not m["reached"]
+    assert m["failure"].startswith("motor fault on left_elbow (code 5): "), m["failure"]
+    rt = m["runtime"]
+    assert rt["stopped_for_fault"] and rt["fault_motor"] == "left_elbow" and rt["fault_code"] == 5
+    assert rt["fault_cycle"] >= 0 and rt["base_stop_cycle"] == rt["fault_cycle"]  # the same bus cycle
+    np.testing.assert_array_equal(factory.robot.base_driver.last_command, [0.0, 0.0])
+    assert 3.0 <= run.t[-1] < 3.5  # the run ended at the fault, not at the goal
+
+
+def test_kinematic_mujoco_and_hil_runs_agree():
+    """The same global path for all three robots; local plans that track it alike."""
+    occupancy = load_map(SCENARIO.map_path)
+    path = global_path(occupancy, SCENARIO.start, SCENARIO.goal)
+    runs = {}
+    for name, factory in (("kinematic", robot_factory("kinematic", occupancy)),
+                          ("mujoco", robot_factory("mujoco", occupancy)),
+                          ("hil", robot_factory("mujoco", occupancy, robot_config=load_config(EXAMPLE)))):
+        m, run, used, _ = run_navigation(occupancy, SCENARIO.start, SCENARIO.goal, robot=factory)
+        assert m["ok"] and m["replans"] == 0, (name, m)
+        np.testing.assert_array_equal(used, path)
+        runs[name] = run
+    ref = runs["kinematic"]
+    for name in ("mujoco", "hil"):
+        run = runs[name]
+        k = min(len(run.t), len(ref.t))
+        gap = np.hypot(*(run.cart[:k, :2] - ref.cart[:k, :2]).T)
+        assert np.max(gap) < 0.35 and np.mean(gap) < 0.12, (name, float(np.max(gap)), float(np.mean(gap)))
