@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
+import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -139,6 +141,19 @@ def _pose(text: str, what: str) -> tuple[float, float, float]:
     return values
 
 
+def _record_path(path: str | None) -> Path | None:
+    """The --record file, checked before the run: a file (not a directory) in a writable one."""
+    if path is None:
+        return None
+    p = Path(path)
+    if not path.strip() or p.is_dir():
+        raise InputError(f"--record must name a file, got '{path}'")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"--record {path}: {parent} is not a writable directory")
+    return p
+
+
 def _robot_config(args):
     """The robot configuration of ``--robot FILE --simulate`` (hardware in the loop), or None."""
     if args.robot is None:
@@ -181,15 +196,24 @@ def cmd_navigate(args) -> int:
     except ValueError as err:  # MapError, WorldError, a simulation that cannot take the boxes
         raise InputError(str(err)) from None
     truth = with_boxes(occupancy, boxes) if boxes else None
+    record = _record_path(args.record)
     with staged(out) as stage:
+        recorder = None
+        if record is not None:
+            from cartpush.recording import Recorder
+
+            recorder = Recorder(stage / ".recording.mcap")  # partial until the run ends
         try:
             metrics, run, path, peds = run_navigation(
                 occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
-                robot=robot, status=_tty_status("navigate"), truth=truth)
+                robot=robot, status=_tty_status("navigate"), truth=truth, record=recorder)
         except ValueError as err:  # the start or goal in collision, outside the map
             raise InputError(str(err)) from None
         except NoPathError as err:
             raise InputError(f"goal unreachable: {err}") from None
+        if recorder is not None:
+            shutil.move(recorder.path, record)
+            metrics["recording"] = str(record)
         return _finish(
             out, stage, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, peds, boxes),
             f"navigate: {'reached' if metrics['reached'] else 'did NOT reach'} the goal, "
@@ -274,6 +298,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="with --simulate: the MuJoCo robot behind this robot's real driver path (simulated MIT "
                           "motors on a can_frame socket, the C++ motor group and runtime in real time)")
     nav.add_argument("--simulate", action="store_true", help="simulate the motors and base of --robot")
+    nav.add_argument("--record", metavar="FILE.mcap", default=None,
+                     help="record the run as ROS 2 messages in an MCAP file (Foxglove, ros2 bag)")
     nav.add_argument("--payload", type=float, default=0.0, metavar="KG", help="payload on the cart (MuJoCo)")
     nav.add_argument("--world-obstacles", metavar="FILE.yaml", default=None,
                      help="boxes placed in the simulated world only (boxes: [{x, y, yaw, size_x, size_y, height}]): "

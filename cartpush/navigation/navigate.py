@@ -25,6 +25,7 @@ from cartpush.navigation.hybrid_astar import check_endpoints, plan_clear, to_ref
 from cartpush.navigation.maps import Costmap, OccupancyMap
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
 from cartpush.navigation.pedestrians import Pedestrians
+from cartpush.navigation.record import NavigationRecorder
 from cartpush.navigation.replanning import Replanner
 from cartpush.planning.cbf import capsule_sdf_batch
 from cartpush.planning.geometry import GEOMETRY
@@ -55,13 +56,14 @@ def global_path(occupancy: OccupancyMap, start, goal) -> np.ndarray:
 
 def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
                    seed: int = 0, progress=None, robot=None, path: np.ndarray | None = None, status=None,
-                   truth: OccupancyMap | None = None):
+                   truth: OccupancyMap | None = None, record=None):
     """One navigation run on the robot `robot(start_cart_pose)` makes (a factory with `name`,
     `controller` and `scanner`; the kinematic simulator if None). `path` reuses a global
     path already planned for start and goal; `status(text)` hears when the (slow) global
     search starts, once the poses are accepted; `truth` is the world as it is, when it holds
     more than the map (a simulation's unmapped obstacles): clearance and collisions are
-    measured on it. Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
+    measured on it; `record` (a cartpush.recording.Recorder) gets the run as ROS 2 messages.
+    Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
     robot = robot if robot is not None else KinematicFactory()
     costmap = Costmap.inflate(occupancy, 0.0)
     global_plan_ms = None  # a path handed in was planned elsewhere
@@ -86,8 +88,9 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         log.append(p)
         return walkers.surface_points(p)
 
+    recorder = NavigationRecorder(record, occupancy, replanner.paths) if record is not None else None
     run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving, plant=robot,
-                       supervisor=replanner)
+                       supervisor=replanner, observer=recorder)
     costmap = Costmap.inflate(truth, 0.0) if truth is not None else costmap
     n = len(run.t)
     clear = np.minimum(capsule_clearance(costmap, run.cart), capsule_clearance(costmap, run.base))
@@ -132,6 +135,8 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         "failure": failure,  # why the run stopped early: diverged, arm out of reach, stalled, a fault
         "runtime": getattr(robot.robot, "stats", None),  # the on-robot runtime's counters (hil, robot)
     }
+    if recorder is not None:
+        recorder.finish(metrics, float(run.t[-1]))
     return metrics, run, np.array(path), peds
 
 

@@ -114,6 +114,7 @@ def run_tracking(
     moving=None,
     plant=None,
     supervisor=None,
+    observer=None,
 ) -> TrackingRun:
     """Closed loop on the robot interface: observe, plan at the planner's dt, carry out the
     first input, repeat. The planner sees `obstacles` (the map's), the robot's scan points
@@ -121,7 +122,8 @@ def run_tracking(
     people make way). `plant(start_cart_pose)` makes the robot (the kinematic simulator by
     default; ``sim.push_plant.MujocoPushPlant`` for the dynamic one).
     `supervisor(t, state, obs, t_in_reference, robot)` may return a new Reference to follow
-    from t on (a re-plan) or raise Stop."""
+    from t on (a re-plan) or raise Stop; `observer(t, state, obs, result, robot)` sees every
+    tick once planned (a recording, a ROS node's topics)."""
     dt, n = planner.config.dt, planner.config.horizon
     model, geom = planner.model, planner.model.geom
     rng = np.random.default_rng(seed)
@@ -178,6 +180,8 @@ def run_tracking(
             result = planner.plan(x, reference.window(t - t_ref, n, dt), cart_pts, base_pts)
             solve_ms.append(result.solve_ms)
             actions.append(result.action)
+            if observer is not None:
+                observer(t, state, obs, result, robot)
             robot.execute(LocalPlan(model, np.asarray(result.u, dtype=float), dt))
             k += 1
             if progress is not None:

@@ -135,6 +135,14 @@ class MujocoPushPlant:
     def truth(self):
         return self.cart, self.base
 
+    def controller_state(self) -> tuple[tuple[str, ...], np.ndarray]:
+        """(labels, values): the arm controller's tracking errors z_d - z and its disturbance
+        estimate, for a recording."""
+        err = self.z_ref - self._psi()[:3]
+        xi = np.asarray(self.drive.controller.disturbance_estimate, dtype=float)
+        labels = ("e_theta1", "e_theta2", "e_R") + tuple(f"xi_hat_{i}" for i in range(len(xi)))
+        return labels, np.concatenate([err, xi])
+
     def close(self) -> None:
         """Nothing to release."""
 

@@ -54,27 +54,43 @@ double SimulatedMotor::impedance_torque() const {
 }
 
 void SimulatedMotorBus::exchange(const double* q, const double* dq, double* tau, size_t n) {
-  std::lock_guard<std::mutex> lock(mutex_);
   for (size_t i = 0; i < n && i < motors_.size(); ++i) {
-    SimulatedMotor& m = motors_[i];
-    m.p = q[i], m.v = dq[i];
-    m.tau = m.impedance_torque();
-    tau[i] = m.tau;
+    Port& port = ports_[i];
+    port.p.store(q[i], std::memory_order_relaxed);
+    port.v.store(dq[i], std::memory_order_relaxed);
+    double t = 0.0;
+    if (port.active.load(std::memory_order_acquire)) {
+      t = port.kp.load(std::memory_order_relaxed) * (port.p_cmd.load(std::memory_order_relaxed) - q[i]) +
+          port.kd.load(std::memory_order_relaxed) * (port.v_cmd.load(std::memory_order_relaxed) - dq[i]) +
+          port.tau_ff.load(std::memory_order_relaxed);
+      t = std::fmin(motors_[i].torque_limit, std::fmax(-motors_[i].torque_limit, t));
+    }
+    tau[i] = t;
   }
 }
 
 SimulatedMotorBus::SimulatedMotorBus(int fd, std::vector<SimulatedMotor> motors)
-    : bus_(fd, true), motors_(std::move(motors)) {}
+    : bus_(fd, true), motors_(std::move(motors)), ports_(new Port[motors_.size()]) {}
 
 SimulatedMotorBus::~SimulatedMotorBus() { stop(); }
 
 void SimulatedMotorBus::serve_one(const can_frame& f) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  for (SimulatedMotor& m : motors_) {
+  for (size_t i = 0; i < motors_.size(); ++i) {
+    SimulatedMotor& m = motors_[i];
     if (f.can_id == m.id) {
       can_frame reply;
       int64_t delay_us = 0;
-      if (!m.handle(f, reply, delay_us)) return;
+      Port& port = ports_[i];
+      if (m.external) m.p = port.p.load(std::memory_order_relaxed), m.v = port.v.load(std::memory_order_relaxed);
+      const bool answered = m.handle(f, reply, delay_us);
+      if (m.external) {
+        port.active.store(false, std::memory_order_release);
+        port.kp.store(m.command.kp, std::memory_order_relaxed), port.kd.store(m.command.kd, std::memory_order_relaxed);
+        port.p_cmd.store(m.command.p, std::memory_order_relaxed), port.v_cmd.store(m.command.v, std::memory_order_relaxed);
+        port.tau_ff.store(m.command.tau, std::memory_order_relaxed);
+        port.active.store(m.enabled && m.has_command, std::memory_order_release);
+      }
+      if (!answered) return;
       if (delay_us > 0) {
         pending_.emplace_back(std::chrono::steady_clock::now() + std::chrono::microseconds(delay_us), reply);
       } else {

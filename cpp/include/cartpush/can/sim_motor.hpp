@@ -9,7 +9,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
-#include <mutex>
+#include <memory>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -62,7 +62,8 @@ class SimulatedMotorBus {
   // Handles every frame already queued, on the caller's thread (deterministic tests).
   int serve_pending();
   // For external motors: sets positions and velocities (n each) and writes the torques the
-  // motors apply at that state; thread-safe against the serving thread.
+  // motors apply at that state. Lock-free against the serving thread (atomics per motor): a
+  // physics thread descheduled mid-call must not hold up the motors' replies.
   void exchange(const double* q, const double* dq, double* tau, size_t n);
   std::vector<SimulatedMotor>& motors() { return motors_; }
 
@@ -72,7 +73,13 @@ class SimulatedMotorBus {
   CanBus bus_;
   std::vector<std::pair<std::chrono::steady_clock::time_point, can_frame>> pending_;  // late replies
   std::vector<SimulatedMotor> motors_;
-  std::mutex mutex_;  // motors_ between the serving thread and exchange()
+  // What an external motor shares with the physics: its state in, its last command out.
+  struct Port {
+    std::atomic<double> p{0.0}, v{0.0};
+    std::atomic<double> kp{0.0}, kd{0.0}, p_cmd{0.0}, v_cmd{0.0}, tau_ff{0.0};
+    std::atomic<bool> active{false};  // in motor mode with a command
+  };
+  std::unique_ptr<Port[]> ports_;
   std::atomic<bool> running_{false};
   std::thread thread_;
 };
