@@ -21,6 +21,9 @@ from cartpush import __version__, interrupt
 from cartpush.report.staging import check_writable, staged
 
 
+ROS_SIM_CONFIG = Path(__file__).resolve().parent / "data" / "robot_ros_sim.toml"
+
+
 class InputError(Exception):
     """Bad input from the command line: reported as one line, exit status 2."""
 
@@ -212,6 +215,7 @@ def cmd_navigate(args) -> int:
         except NoPathError as err:
             raise InputError(f"goal unreachable: {err}") from None
         if recorder is not None:
+            recorder.close()
             shutil.move(recorder.path, record)
             metrics["recording"] = str(record)
         return _finish(
@@ -249,6 +253,70 @@ def cmd_control(args) -> int:
 
 
 # ---------------------------------------------------------------------- bench
+# ---------------------------------------------------------------------- ros, ros-sim
+def _ros_extra(module: str):
+    import importlib
+
+    try:
+        importlib.import_module("rclpy")
+    except ImportError:
+        raise InputError("needs the ros extra (ROS 2 from PyPI): pip install 'cartpush[ros]'") from None
+    return importlib.import_module(module)
+
+
+def _load_robot_config(path: str):
+    from cartpush.hardware import ConfigError, load_config
+
+    try:
+        return load_config(path)
+    except ConfigError as err:
+        raise InputError(str(err)) from None
+
+
+def cmd_ros(args) -> int:
+    """The ROS 2 node: runs until SIGINT / SIGTERM."""
+    config = _load_robot_config(args.robot)
+    record = _record_path(args.record)
+    node = _ros_extra("cartpush.ros.node")
+    recorder = None
+    if record is not None:
+        from cartpush.recording import Recorder
+
+        recorder = Recorder(record.parent / f".{record.name}.partial")
+    try:
+        rc = node.run_node(config, args.robot, recorder, args.ros_args)
+    except BaseException as err:
+        if recorder is not None:  # no partial recording
+            recorder.close()
+            recorder.path.unlink(missing_ok=True)
+        if isinstance(err, ValueError):  # a parameter that contradicts the configuration
+            raise InputError(str(err)) from None
+        raise
+    if recorder is not None:  # the node ran and stopped: its recording is whole
+        recorder.close()
+        os.replace(recorder.path, record)
+    return rc
+
+
+def cmd_ros_sim(args) -> int:
+    from cartpush.navigation.maps import load_map
+    from cartpush.sim.world import load_world_obstacles
+
+    start = _pose(args.start, "--start")
+    config = _load_robot_config(args.robot)
+    try:
+        occupancy = load_map(args.map)
+        boxes = load_world_obstacles(args.world_obstacles) if args.world_obstacles else ()
+    except ValueError as err:
+        raise InputError(str(err)) from None
+    sim = _ros_extra("cartpush.ros.sim_node")
+    try:
+        sim.unix_path(config)
+    except ValueError as err:
+        raise InputError(str(err)) from None
+    return sim.run_sim(occupancy, start, config, boxes)
+
+
 def cmd_bench(args) -> int:
     from cartpush.experiments.bench import run_bench
 
@@ -321,6 +389,20 @@ def build_parser() -> argparse.ArgumentParser:
     control.add_argument("--can-hz", type=float, default=120.0, help="motor command rate (default 120, the paper's)")
     control.add_argument("--out", required=True, metavar="DIR")
     control.set_defaults(run=cmd_control)
+
+    ros = sub.add_parser("ros", help="the ROS 2 node: the whole stack on a robot (pip install 'cartpush[ros]')")
+    ros.add_argument("--robot", required=True, metavar="CONFIG.toml", help="the robot configuration")
+    ros.add_argument("--record", metavar="FILE.mcap", default=None, help="record what the node sees and does")
+    ros.add_argument("--ros-args", nargs=argparse.REMAINDER, default=None, help="ROS 2 arguments (parameters)")
+    ros.set_defaults(run=cmd_ros)
+
+    ros_sim = sub.add_parser("ros-sim", help="the MuJoCo robot and cart on ROS 2 topics, motors on a Unix socket")
+    ros_sim.add_argument("--map", required=True, metavar="MAP.yaml")
+    ros_sim.add_argument("--start", required=True, metavar="X,Y,TH", help="the cart's pose")
+    ros_sim.add_argument("--world-obstacles", metavar="FILE.yaml", default=None)
+    ros_sim.add_argument("--robot", metavar="CONFIG.toml", default=str(ROS_SIM_CONFIG),
+                         help="whose motors to simulate, and the socket (default: examples/robot_ros_sim.toml)")
+    ros_sim.set_defaults(run=cmd_ros_sim)
 
     bench = sub.add_parser("bench", help="every experiment of the paper: a report with figures")
     bench.add_argument("--out", required=True, metavar="DIR")

@@ -8,6 +8,8 @@ elsewhere ``open_bus(config, simulate=True)`` puts simulated motors on a socketp
 from __future__ import annotations
 
 import math
+import os
+import socket
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,6 +95,18 @@ def _known(table: dict, known, where: str) -> None:
             raise ConfigError(f"{where}: unknown key '{key}'")
 
 
+UNIX_PREFIX = "unix:"  # [can] interface = "unix:PATH": a Unix socket of can_frames (cartpush ros-sim)
+
+
+def _interface_name(v) -> bool:
+    if not isinstance(v, str) or not v:
+        return False
+    if v.startswith(UNIX_PREFIX):  # sun_path holds 107 bytes
+        p = v[len(UNIX_PREFIX):]
+        return p.startswith("/") and len(p.encode()) <= 107 and "\0" not in p
+    return len(v) <= 15 and "/" not in v and not v.isspace()
+
+
 def _models(data: dict, path: Path) -> dict:
     models = _table(data, "models", str(path))
     if not models:
@@ -130,8 +144,9 @@ def load_config(path: str | Path) -> RobotConfig:
         _known(tables[name], known, f"{path}: [{name}]")
     can = tables["can"]
     interface = can.get("interface")
-    if not isinstance(interface, str) or not interface or len(interface) > 15:
-        raise ConfigError(f"{path}: [can] interface must be a network interface name such as 'can0'")
+    if not _interface_name(interface):
+        raise ConfigError(f"{path}: [can] interface must be a network interface name such as 'can0', "
+                          f"or unix:/absolute/path of a socket (cartpush ros-sim), got {interface!r}")
     bitrate = can.get("bitrate")
     if not isinstance(bitrate, int) or isinstance(bitrate, bool) or bitrate not in BITRATES:
         raise ConfigError(f"{path}: [can] bitrate must be one of {', '.join(map(str, BITRATES))}, got {bitrate!r}")
@@ -213,10 +228,22 @@ class ArmMotors:
 
 def open_bus(config: RobotConfig, simulate: bool = False):
     """(bus, simulated motors or None). The real interface must be up at the configured
-    bitrate (``ip link set can0 up type can bitrate 1000000``)."""
+    bitrate (``ip link set can0 up type can bitrate 1000000``); ``unix:PATH`` connects to the
+    simulated motors of ``cartpush ros-sim``."""
     if simulate:  # the same ids, ranges, limits and master id as the real motors
         sim = _core.SimulatedMotors(config.group_config())
         return sim.bus, sim
+    if config.interface.startswith(UNIX_PREFIX):  # the motors of cartpush ros-sim
+        path = config.interface[len(UNIX_PREFIX):]
+        sock = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        try:
+            sock.connect(path)
+        except OSError as err:
+            sock.close()
+            raise ValueError(f"cannot connect to the motors at {config.interface}: {err.strerror}") from None
+        bus = _core.CanBus.from_fd(os.dup(sock.fileno()))
+        sock.close()
+        return bus, None
     return _core.CanBus.open(config.interface), None
 
 

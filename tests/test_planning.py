@@ -234,3 +234,18 @@ def test_assembled_stage_derivatives_equal_casadi_ad(model_name):
     np.testing.assert_allclose(gr1, gr0, atol=1e-12)
     np.testing.assert_allclose(h1, h0, atol=1e-12)
     assert fs["nlp_hess_l"].sparsity_out(1).is_symmetric()
+
+
+def test_a_run_stopped_at_its_first_tick_still_has_metrics():
+    """A robot that fails before its first plan (a stale input, a fault) gives a one-sample run."""
+    from cartpush.planning.mpc import MpcPlanner
+    from cartpush.planning.references import sharp_sine
+    from cartpush.planning.tracking import Stop, run_tracking
+
+    def stop_at_once(*_):
+        raise Stop("stopped")
+
+    run = run_tracking(sharp_sine(), MpcPlanner("lf-mpc"), supervisor=stop_at_once)
+    m = run.metrics()
+    assert len(run.t) == 1 and run.failure == "stopped" and not m["ok"]
+    assert m["cart_slip_max_mps"] == 0.0 and m["cusps"] == 0

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
-from cartpush.report.plots import PLANNER_COLOURS, _capsule_outline, _save, draw_push_pose, draw_run, plt
+from cartpush.planning.geometry import capsule_outline
+from cartpush.report.plots import PLANNER_COLOURS, _save, draw_push_pose, draw_run, plt
 
 GIF_FRAMES = 60
 GIF_FPS = 10
@@ -126,7 +127,7 @@ def animate_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal,
         draw_push_pose(ax, run.base[k], run.arms[k], colour, alpha=1.0)
         if peds is not None and peds.size:
             for p in peds[min(k, len(peds) - 1)]:
-                disc = _capsule_outline(p, 0.0, 0.0, PED_RADIUS)
+                disc = capsule_outline(p, 0.0, 0.0, PED_RADIUS)
                 ax.fill(disc[:, 0], disc[:, 1], color="tab:green", alpha=0.6)
         ax.set_title(f"{_title(metrics)}\nt = {run.t[k]:.1f} s", fontsize=7)
 

@@ -56,13 +56,14 @@ def global_path(occupancy: OccupancyMap, start, goal) -> np.ndarray:
 
 def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
                    seed: int = 0, progress=None, robot=None, path: np.ndarray | None = None, status=None,
-                   truth: OccupancyMap | None = None, record=None):
+                   truth: OccupancyMap | None = None, record=None, observer=None):
     """One navigation run on the robot `robot(start_cart_pose)` makes (a factory with `name`,
     `controller` and `scanner`; the kinematic simulator if None). `path` reuses a global
     path already planned for start and goal; `status(text)` hears when the (slow) global
     search starts, once the poses are accepted; `truth` is the world as it is, when it holds
     more than the map (a simulation's unmapped obstacles): clearance and collisions are
-    measured on it; `record` (a cartpush.recording.Recorder) gets the run as ROS 2 messages.
+    measured on it; `record` (a cartpush.recording.Recorder) gets the run as ROS 2 messages,
+    `observer` sees every planning tick (see run_tracking).
     Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
     robot = robot if robot is not None else KinematicFactory()
     costmap = Costmap.inflate(occupancy, 0.0)
@@ -89,8 +90,14 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         return walkers.surface_points(p)
 
     recorder = NavigationRecorder(record, occupancy, replanner.paths) if record is not None else None
+    watchers = [w for w in (recorder, observer) if w is not None]
+
+    def observe(*tick):
+        for w in watchers:
+            w(*tick)
+
     run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving, plant=robot,
-                       supervisor=replanner, observer=recorder)
+                       supervisor=replanner, observer=observe if watchers else None)
     costmap = Costmap.inflate(truth, 0.0) if truth is not None else costmap
     n = len(run.t)
     clear = np.minimum(capsule_clearance(costmap, run.cart), capsule_clearance(costmap, run.base))

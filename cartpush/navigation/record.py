@@ -54,6 +54,6 @@ class NavigationRecorder:
             self.write("/cartpush/controller", rec.float_array(labels, values), t)
 
     def finish(self, metrics: dict, t: float) -> None:
-        self.write("/cartpush/status", {"data": json.dumps({"state": "reached" if metrics["reached"] else "failed",
+        """The run's outcome; the recorder stays open (its owner closes it)."""
+        self.write("/cartpush/status", {"data": json.dumps({"state": "reached" if metrics["ok"] else "failed",
                                                               **metrics}, default=str)}, t)
-        self.recorder.close()

@@ -57,3 +57,13 @@ def base_from_cart(cart, theta1, theta2, geom: ChainGeometry = GEOMETRY) -> np.n
     x = xc - geom.l1 * np.cos(thc) - geom.radius * np.cos(phi) - geom.r_f * np.cos(th0)
     y = yc - geom.l1 * np.sin(thc) - geom.radius * np.sin(phi) - geom.r_f * np.sin(th0)
     return np.array([x, y, wrap(th0)])
+
+
+def capsule_outline(centre, heading, half_length, radius, n=24) -> np.ndarray:
+    """(2 n + 1, 2) points round a capsule's outline, closed."""
+    a = np.linspace(-np.pi / 2, np.pi / 2, n)
+    right = np.column_stack([half_length + radius * np.cos(a), radius * np.sin(a)])
+    left = np.column_stack([-half_length - radius * np.cos(a), -radius * np.sin(a)])
+    pts = np.vstack([right, left, right[:1]])
+    c, s = np.cos(heading), np.sin(heading)
+    return pts @ np.array([[c, s], [-s, c]]) + np.asarray(centre)[:2]

@@ -81,7 +81,7 @@ class TrackingRun:
         finite = bool(np.all(np.isfinite(self.cart)) and np.all(np.isfinite(self.error)))
         e0 = float(self.error[0]) if finite else float("inf")
         late = self.t > min(5.0, self.t[-1] / 2)
-        diverged = (not finite) or bool(np.max(self.error[late]) > 2.0 * max(e0, 0.5))
+        diverged = (not finite) or bool(np.max(self.error[late], initial=0.0) > 2.0 * max(e0, 0.5))
         failures = sum(a != "solved" for a in self.actions)
         final = float(self.error[-1]) if finite else float("inf")
         return {
@@ -93,7 +93,8 @@ class TrackingRun:
             "max_error": float(np.max(self.error)),
             "final_error": final,
             "cusps": count_cusps(self.t, self.cart),
-            "cart_slip_max_mps": float(np.max(lateral_slip(self.t, self.cart))) if finite else float("inf"),
+            # a run stopped at its first tick has moved nowhere: no slip
+            "cart_slip_max_mps": float(np.max(lateral_slip(self.t, self.cart), initial=0.0)) if finite else float("inf"),
             "diverged": diverged,
             "solve_ms_median": float(np.median(self.solve_ms)),
             "solve_ms_p95": float(np.percentile(self.solve_ms, 95)),

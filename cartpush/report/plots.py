@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cartpush.planning.geometry import GEOMETRY  # noqa: E402
+from cartpush.planning.geometry import GEOMETRY, capsule_outline  # noqa: E402
 
 PLANNER_COLOURS = {"nmpc": "tab:blue", "wb-mpc": "tab:purple", "tt-mpc": "tab:orange", "lf-mpc": "tab:cyan"}
 
@@ -20,15 +20,6 @@ def _save(fig, path: Path, dpi: int) -> Path:
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
-
-
-def _capsule_outline(centre, heading, half_length, radius, n=24):
-    a = np.linspace(-np.pi / 2, np.pi / 2, n)
-    right = np.column_stack([half_length + radius * np.cos(a), radius * np.sin(a)])
-    left = np.column_stack([-half_length - radius * np.cos(a), -radius * np.sin(a)])
-    pts = np.vstack([right, left, right[:1]])
-    c, s = np.cos(heading), np.sin(heading)
-    return pts @ np.array([[c, s], [-s, c]]) + np.asarray(centre)[:2]
 
 
 def _box_outline(centre, heading, length, width):
@@ -47,7 +38,7 @@ def draw_push_pose(ax, base, arms, colour, alpha=0.6, geom=GEOMETRY):
     c = j2 + geom.l1 * np.array([np.cos(thc), np.sin(thc)])
     b = _box_outline(base, th0, 0.7, 0.4)
     ax.plot(b[:, 0], b[:, 1], color="0.35", lw=0.8, alpha=alpha)
-    cap = _capsule_outline(c, thc, geom.cap_half_length, geom.cap_radius)
+    cap = capsule_outline(c, thc, geom.cap_half_length, geom.cap_radius)
     ax.plot(cap[:, 0], cap[:, 1], color=colour, lw=0.9, alpha=alpha)
     ax.plot([j1[0], j2[0], c[0]], [j1[1], j2[1], c[1]], color="k", lw=1.0, alpha=alpha, marker=".", ms=3)
 

@@ -262,6 +262,15 @@ void bind_hardware(py::module_& m) {
             }
           },
           py::arg("ifname"), "Opens a SocketCAN interface (e.g. 'can0'); needs AF_CAN (a robot, not CI).")
+      .def_static(
+          "from_fd",
+          [](int fd) {
+            if (fd < 0) throw py::value_error("fd must be an open file descriptor, got " + std::to_string(fd));
+            return std::make_shared<CanBus>(fd, true);
+          },
+          py::arg("fd"),
+          "A bus over an open descriptor of struct can_frame messages (a SOCK_SEQPACKET socket); it\n"
+          "takes the descriptor over and closes it.")
       .def_property_readonly("counters", [](const CanBus& b) {
         py::dict d;
         d["tx_frames"] = b.counters().tx_frames, d["rx_frames"] = b.counters().rx_frames;
@@ -274,13 +283,14 @@ void bind_hardware(py::module_& m) {
                               "Simulated MIT motors (impedance law on an inertia, own limits) on a socketpair,\n"
                               "served on their own thread; .bus is the host's end. Built from a motor group\n"
                               "configuration: the same ids, ranges, joint limits and master id.")
-      .def(py::init([](const py::handle& config, double step_s, double inertia, int reply_length, bool external) {
+      .def(py::init([](const py::handle& config, double step_s, double inertia, int reply_length, bool external,
+                       int fd) {
              const GroupConfig gc = group_config_from(config);
              if (!(step_s > 0.0 && std::isfinite(step_s))) throw py::value_error("step_s must be positive");
              if (!(inertia > 0.0 && std::isfinite(inertia))) throw py::value_error("inertia must be positive");
              if (reply_length < 6 || reply_length > 8) throw py::value_error("reply_length must be 6, 7 or 8");
-             int fds[2];
-             if (socketpair(AF_UNIX, SOCK_SEQPACKET, 0, fds) != 0) throw py::value_error("socketpair failed");
+             int fds[2] = {-1, fd};  // fd >= 0: serve on it (a connection), the host's end is elsewhere
+             if (fd < 0 && socketpair(AF_UNIX, SOCK_SEQPACKET, 0, fds) != 0) throw py::value_error("socketpair failed");
              std::vector<SimulatedMotor> motors;
              for (const MotorConfig& mc : gc.motors) {
                SimulatedMotor sm;
@@ -295,13 +305,13 @@ void bind_hardware(py::module_& m) {
                sm.external = external;
                motors.push_back(sm);
              }
-             auto h = new SimulatedMotors{std::make_shared<CanBus>(fds[0], true),
+             auto h = new SimulatedMotors{fds[0] >= 0 ? std::make_shared<CanBus>(fds[0], true) : nullptr,
                                           std::make_unique<SimulatedMotorBus>(fds[1], motors)};
              h->sim->start();
              return h;
            }),
            py::arg("config"), py::arg("step_s") = 1.0 / 500.0, py::arg("inertia") = 0.02, py::arg("reply_length") = 8,
-           py::arg("external") = false)
+           py::arg("external") = false, py::arg("fd") = -1)
       .def(
           "exchange",
           [](SimulatedMotors& s, const py::handle& q, const py::handle& dq) {
@@ -545,6 +555,14 @@ void bind_hardware(py::module_& m) {
             return py::make_tuple(to_numpy(q), to_numpy(dq));
           },
           "(q, dq): the arm joints as the motors last reported them.")
+      .def_property_readonly(
+          "controller_state",
+          [](const Runtime& r) {
+            Eigen::Vector3d e, xi;
+            r.controller_state(e, xi);
+            return py::make_tuple(to_numpy(e), to_numpy(xi));
+          },
+          "(z_d - z, xi_hat) of the controller's last tick, in local coordinates (theta1, theta2, R).")
       .def_property_readonly("stats", [](const Runtime& r) {
         const RuntimeStats s = r.stats();
         py::dict d;

@@ -120,9 +120,12 @@ void Runtime::control_loop(double until_s) {
     // The observers see what the motors apply until the next bus cycle: the torque last sent.
     const Vector6d tau = controller_->step(m, ref, dt, false);
     Vector6d applied;
+    const LocalState& local = controller_->local_state();
     {
       std::lock_guard<std::mutex> lock(io_mutex_);
       tau_ = tau;
+      if (local.valid) error_ = ref.z - local.psi.head<3>();
+      disturbance_ = controller_->disturbance_estimate();
       held_ = held;
       applied = sent_tau_;
     }
@@ -224,6 +227,11 @@ void Runtime::start() {
   }
   can_thread_ = std::thread([this] { can_loop(INFINITY); });
   thread_ = std::thread([this] { control_loop(INFINITY); });
+}
+
+void Runtime::controller_state(Eigen::Vector3d& error, Eigen::Vector3d& disturbance) const {
+  std::lock_guard<std::mutex> lock(io_mutex_);
+  error = error_, disturbance = disturbance_;
 }
 
 void Runtime::joint_state(Vector6d& q, Vector6d& dq) const {

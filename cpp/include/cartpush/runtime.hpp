@@ -93,6 +93,9 @@ class Runtime {
   RuntimeStats stats() const;
   // The arm joints as the motors last reported them (the bus thread's latest replies).
   void joint_state(Vector6d& q, Vector6d& dq) const;
+  // The controller at its last tick: z_d - z (the tracking error in local coordinates) and
+  // its disturbance estimate (zeros for controllers without an observer).
+  void controller_state(Eigen::Vector3d& error, Eigen::Vector3d& disturbance) const;
 
  private:
   void control_loop(double until_s);
@@ -108,6 +111,7 @@ class Runtime {
   Plan plan_;
   Vector6d q_ = Vector6d::Zero(), dq_ = Vector6d::Zero(), tau_ = Vector6d::Zero();  // io buffers
   Vector6d sent_tau_ = Vector6d::Zero();  // the torque the motors hold: the last one sent
+  Eigen::Vector3d error_ = Eigen::Vector3d::Zero(), disturbance_ = Eigen::Vector3d::Zero();  // io_mutex_
   bool held_ = false;
   bool base_stopped_ = false;  // bus thread only
   RuntimeStats stats_;

@@ -1,0 +1,125 @@
+"""cartpush on ROS 2: ``cartpush ros-sim`` and ``cartpush ros`` as two processes on the same
+topics, the motors answering over a Unix socket of can_frames. ROS traffic stays on this
+machine: discovery is limited to localhost and both processes run in a private network
+namespace with only loopback (``unshare -n``)."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cartpush.navigation.scenarios import SCENARIOS
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "robot_ros_sim.toml"
+SCENARIO = SCENARIOS["narrow_u_turn"]
+
+
+def _pose(p):
+    return ",".join(f"{v:g}" for v in p)
+
+
+def _ros_config(tmp_path) -> tuple[Path, Path]:
+    """The shipped ros-sim configuration and the socket it names."""
+    from cartpush.hardware import load_config
+
+    return EXAMPLE, Path(load_config(EXAMPLE).interface.removeprefix("unix:"))
+
+
+def _in_private_network(tmp_path, *scenario_args) -> dict:
+    if shutil.which("unshare") is None or os.geteuid() != 0:
+        pytest.fail("the ROS tests need unshare -n (root) to keep ROS traffic off the network")
+    config, sock = _ros_config(tmp_path)
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "MPLBACKEND": "Agg"}
+    script = (f"ip link set lo up && exec {sys.executable} {ROOT / 'tests' / 'ros_scenario.py'} "
+              f"--map {SCENARIO.map_path} --start={_pose(SCENARIO.start)} --goal={_pose(SCENARIO.goal)} "
+              f"--config {config} --socket {sock} " + " ".join(map(str, scenario_args)))
+    res = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, env=env, timeout=240)
+    assert res.returncode == 0, res.stderr[-3000:]
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _without_repeats(states):
+    out = []
+    for s in states:
+        if not out or out[-1] != s:
+            out.append(s)
+    return out
+
+
+def test_a_goal_sent_to_the_node_is_reached_on_the_simulated_robot(tmp_path):
+    record = tmp_path / "run.mcap"
+    out = _in_private_network(tmp_path, "--record", record)
+    assert _without_repeats(out["states"]) == ["idle", "planning", "driving", "reached"], \
+        {k: out["final"].get(k) for k in ("failure", "cusps", "min_clearance_m", "replans", "runtime")}
+    final = out["final"]
+    assert final["collisions"] == 0 and final["reached"] and final["failure"] is None
+    assert final["goal"] == pytest.approx(list(SCENARIO.goal))
+    assert out["cmd_after_end"] and all(v == 0.0 and w == 0.0 for v, w in out["cmd_after_end"])
+    assert out["node_rc"] == 0
+    from mcap_ros2.reader import read_ros2_messages
+
+    from cartpush.navigation.record import TOPICS
+
+    topics = {m.channel.topic for m in read_ros2_messages(str(record))}
+    assert topics == set(TOPICS)  # the controller's errors and disturbance estimate from the runtime too
+
+
+def test_a_dead_simulation_stops_the_base_and_fails_with_a_stale_input(tmp_path):
+    out = _in_private_network(tmp_path, "--kill-sim-after", "3")
+    assert out["killed"]
+    assert _without_repeats(out["states"])[:3] == ["idle", "planning", "driving"]
+    assert out["states"][-1] == "failed", out
+    failure = out["final"]["failure"]
+    assert failure.startswith("stale input: "), failure
+    assert out["final"]["collisions"] == 0  # the last pose it had, not a made-up one
+    assert out["cmd_after_end"] and all(v == 0.0 and w == 0.0 for v, w in out["cmd_after_end"])
+
+
+def test_bad_ros_input_is_one_line(tmp_path, cli):
+    res = cli("ros", "--robot", tmp_path / "none.toml")
+    assert res.returncode == 2 and res.stderr == f"cartpush ros: error: robot configuration not found: {tmp_path / 'none.toml'}\n"
+    res = cli("ros-sim", "--map", SCENARIO.map_path, "--start", "2.2,1.2,0", "--robot", ROOT / "examples" / "robot.toml")
+    assert res.returncode == 2
+    assert res.stderr == ("cartpush ros-sim: error: ros-sim serves the motors on a Unix socket: [can] interface must be "
+                          "'unix:PATH', got 'can0'\n")
+    res = cli("ros-sim", "--map", SCENARIO.map_path, "--start", "2.2,1.2")
+    assert res.returncode == 2
+    assert res.stderr == "cartpush ros-sim: error: --start must be X,Y,THETA (three finite numbers), got '2.2,1.2'\n"
+
+
+@pytest.mark.parametrize("interface", ["unix:relative.sock", "unix:", "can0/x", "a-very-long-interface-name"])
+def test_a_can_interface_is_a_name_or_an_absolute_socket_path(tmp_path, interface):
+    from cartpush.hardware import ConfigError, load_config
+
+    bad = tmp_path / "robot.toml"
+    bad.write_text(EXAMPLE.read_text().replace('"unix:/tmp/cartpush-ros-sim.sock"', f'"{interface}"'))
+    with pytest.raises(ConfigError) as err:
+        load_config(bad)
+    assert str(err.value) == (f"{bad}: [can] interface must be a network interface name such as 'can0', "
+                              f"or unix:/absolute/path of a socket (cartpush ros-sim), got '{interface}'")
+
+
+def test_no_simulation_on_the_socket_is_a_clear_error(tmp_path):
+    from cartpush.hardware import load_config, open_bus
+
+    config = tmp_path / "robot.toml"
+    config.write_text(EXAMPLE.read_text().replace("unix:/tmp/cartpush-ros-sim.sock", f"unix:{tmp_path / 'm.sock'}"))
+    with pytest.raises(ValueError) as err:
+        open_bus(load_config(config))
+    assert str(err.value) == f"cannot connect to the motors at unix:{tmp_path / 'm.sock'}: No such file or directory"
+
+
+def test_a_parameter_contradicting_the_configuration_is_refused(tmp_path):
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    record = tmp_path / "run.mcap"
+    cmd = f"ip link set lo up && exec {sys.executable} -m cartpush ros --robot {EXAMPLE} --record {record} " \
+          f"--ros-args -p controller:=pd"
+    res = subprocess.run(["unshare", "-n", "sh", "-c", cmd], capture_output=True, text=True, env=env, timeout=60)
+    assert res.returncode == 2
+    assert res.stderr == "cartpush ros: error: parameter controller is 'pd' but the robot configuration says 'gob'\n"
+    assert not record.exists() and not any(tmp_path.iterdir())
