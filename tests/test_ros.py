@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -38,7 +39,9 @@ def _in_private_network(tmp_path, *scenario_args) -> dict:
     script = (f"ip link set lo up && exec {sys.executable} {ROOT / 'tests' / 'ros_scenario.py'} "
               f"--map {SCENARIO.map_path} --start={_pose(SCENARIO.start)} --goal={_pose(SCENARIO.goal)} "
               f"--config {config} --socket {sock} " + " ".join(map(str, scenario_args)))
-    res = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, env=env, timeout=240)
+    # run away from the source tree: `python -m cartpush` must find the installed package
+    res = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, env=env, timeout=240,
+                         cwd=tempfile.gettempdir())
     assert res.returncode == 0, res.stderr[-3000:]
     return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -119,7 +122,8 @@ def test_a_parameter_contradicting_the_configuration_is_refused(tmp_path):
     record = tmp_path / "run.mcap"
     cmd = f"ip link set lo up && exec {sys.executable} -m cartpush ros --robot {EXAMPLE} --record {record} " \
           f"--ros-args -p controller:=pd"
-    res = subprocess.run(["unshare", "-n", "sh", "-c", cmd], capture_output=True, text=True, env=env, timeout=60)
+    res = subprocess.run(["unshare", "-n", "sh", "-c", cmd], capture_output=True, text=True, env=env, timeout=60,
+                         cwd=tempfile.gettempdir())
     assert res.returncode == 2
     assert res.stderr == "cartpush ros: error: parameter controller is 'pd' but the robot configuration says 'gob'\n"
     assert not record.exists() and not any(tmp_path.iterdir())
