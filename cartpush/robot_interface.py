@@ -84,4 +84,20 @@ def chain_state(obs: Observation, arm, geom: ChainGeometry = GEOMETRY) -> ChainS
     return ChainState(cart_from_base(base, psi[0], psi[1], measured), base, psi)
 
 
-__all__ = ["ChainState", "LocalPlan", "Observation", "Robot", "chain_state"]
+def scan_points(origin, yaw: float, angles, ranges) -> np.ndarray:
+    """A 2-D scan's returns as (n, 2) points in the map frame: beams at `angles` from the
+    scanner's heading `yaw`, at `origin` (x, y); non-finite ranges are no return."""
+    r, a = np.asarray(ranges, dtype=float), yaw + np.asarray(angles, dtype=float)
+    hit = np.isfinite(r)
+    return np.column_stack([origin[0] + r[hit] * np.cos(a[hit]), origin[1] + r[hit] * np.sin(a[hit])])
+
+
+def controller_readout(error, disturbance) -> tuple[tuple[str, ...], np.ndarray]:
+    """(labels, values) of an arm controller's tracking error z_d - z and disturbance
+    estimate, as recordings carry them."""
+    xi = np.asarray(disturbance, dtype=float)
+    labels = ("e_theta1", "e_theta2", "e_R") + tuple(f"xi_hat_{i}" for i in range(len(xi)))
+    return labels, np.concatenate([np.asarray(error, dtype=float), xi])
+
+
+__all__ = ["ChainState", "LocalPlan", "Observation", "Robot", "chain_state", "controller_readout", "scan_points"]

@@ -16,7 +16,7 @@ from cartpush.hardware import ArmMotors, RobotConfig, make_runtime
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry
 from cartpush.planning.models import THETA1_MAX, THETA2_MAX
 from cartpush.robot import CENTRED_PSI, load_robot
-from cartpush.robot_interface import LocalPlan, Observation, chain_state
+from cartpush.robot_interface import LocalPlan, Observation, chain_state, controller_readout
 
 COMMAND_HZ = 100.0  # the chain commands re-evaluated from the measured state within a tick
 
@@ -165,9 +165,7 @@ class RuntimeRobot:
 
     def controller_state(self) -> tuple[tuple[str, ...], np.ndarray]:
         """(labels, values): the runtime's controller errors z_d - z and disturbance estimate."""
-        err, xi = self.runtime.controller_state
-        labels = ("e_theta1", "e_theta2", "e_R") + tuple(f"xi_hat_{i}" for i in range(len(xi)))
-        return labels, np.concatenate([err, xi])
+        return controller_readout(*self.runtime.controller_state)
 
     @property
     def stats(self) -> dict:

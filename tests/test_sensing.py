@@ -134,3 +134,28 @@ def test_world_obstacles_need_a_robot_that_sees(tmp_path, pgm_map, room, cli):
     assert res.returncode == 2 and not out.exists()
     assert res.stderr == ("cartpush navigate: error: --world-obstacles needs a robot that sees them: "
                           "use --simulation mujoco\n")
+
+
+def test_a_stalled_cart_is_replanned_from_where_it_is(pgm_map, room):
+    """The cart stands still while its reference runs on: after the stall window the global
+    path is planned again from the cart's pose."""
+    from types import SimpleNamespace
+
+    from cartpush.navigation.maps import load_map
+    from cartpush.navigation.navigate import global_path
+    from cartpush.navigation.hybrid_astar import to_reference
+    from cartpush.navigation.replanning import STALL_WINDOW_S, Replanner
+
+    occupancy = load_map(pgm_map(room(40, 80)))
+    start, goal = (2.0, 2.0, 0.0), (7.0, 2.0, 0.0)
+    path = global_path(occupancy, start, goal)
+    replanner = Replanner(occupancy, goal, path)
+    replanner.follow(to_reference(list(path)))
+    state = SimpleNamespace(cart=np.array(start))
+    obs = SimpleNamespace(scan=np.zeros((0, 2)))
+    robot = SimpleNamespace(stop=lambda: None)
+    new = [replanner(t, state, obs, t, robot) for t in np.arange(0.0, STALL_WINDOW_S + 2.0, 0.1)]
+    first = next(i for i, r in enumerate(new) if r is not None)
+    assert STALL_WINDOW_S <= first * 0.1 <= STALL_WINDOW_S + 1.0  # the reference is 0.6 m ahead after 2 s
+    assert replanner.replans[0]["why"] == "no progress" and len(replanner.paths) == 2
+    np.testing.assert_allclose(replanner.paths[1][0][:3], start, atol=1e-9)  # from where the cart stands

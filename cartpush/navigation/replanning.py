@@ -6,6 +6,7 @@ failing). A run that still cannot go on ends with a Stop naming why and where.""
 
 from __future__ import annotations
 
+import collections
 import math
 
 import numpy as np
@@ -70,13 +71,16 @@ class Replanner:
         self.paths = [np.asarray(path)]
         self.max_replans = max_replans
         self.replans: list[dict] = []  # (t, x, y, why) of each re-plan
-        self._history: list[tuple[float, float, float]] = []  # (t, x, y) of the cart
-        self._checked_marks = 0
+        # (t, x, y) of the cart over the last STALL_WINDOW_S and the sample just before it
+        self._history: collections.deque[tuple[float, float, float]] = collections.deque()
+        self._reference = None  # what the loop follows now (see follow)
 
     def __call__(self, t, state, obs, t_in_ref, robot):
         newly = self.layer.mark(obs.scan)
         x, y = float(state.cart[0]), float(state.cart[1])
         self._history.append((t, x, y))
+        while len(self._history) > 1 and self._history[1][0] <= t - STALL_WINDOW_S:
+            self._history.popleft()  # the oldest sample kept is the last one before the window
         why = None
         if newly and self._blocked_ahead(state.cart):
             why = "path blocked by an obstacle the map does not show"
@@ -98,13 +102,14 @@ class Replanner:
         return len(ahead) > 0 and not footprints_clear(self.layer.costmap, ahead)
 
     def _stalled(self, t, cart, t_in_ref) -> bool:
-        ref = self._reference.at(t_in_ref) if hasattr(self, "_reference") else None
-        if ref is None or math.hypot(ref[0] - cart[0], ref[1] - cart[1]) < STALL_LAG_M:
+        if self._reference is None:
             return False
-        past = [h for h in self._history if h[0] <= t - STALL_WINDOW_S]
-        if not past:
+        ref = self._reference.at(t_in_ref)
+        if math.hypot(ref[0] - cart[0], ref[1] - cart[1]) < STALL_LAG_M:
             return False
-        t0, x0, y0 = past[-1]
+        t0, x0, y0 = self._history[0]
+        if t0 > t - STALL_WINDOW_S:  # not watched for a whole window yet
+            return False
         return math.hypot(cart[0] - x0, cart[1] - y0) < STALL_PROGRESS_M
 
     def follow(self, reference) -> None:

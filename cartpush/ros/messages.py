@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from cartpush.navigation.maps import FREE, LETHAL, OCCUPIED, UNKNOWN, OccupancyMap
+from cartpush.robot_interface import scan_points as robot_scan_points
 
 
 def yaw_of(q) -> float:
@@ -42,7 +43,5 @@ def scan_points(msg, sensor_pose) -> np.ndarray:
     """A sensor_msgs/LaserScan's returns as (n, 2) points in the map frame, the scanner at
     sensor_pose (x, y, yaw)."""
     r = np.asarray(msg.ranges, dtype=float)
-    a = msg.angle_min + msg.angle_increment * np.arange(len(r))
-    ok = np.isfinite(r) & (r >= msg.range_min) & (r <= msg.range_max)
-    x, y, th = sensor_pose
-    return np.column_stack([x + r[ok] * np.cos(th + a[ok]), y + r[ok] * np.sin(th + a[ok])])
+    r[(r < msg.range_min) | (r > msg.range_max)] = np.inf  # out of range: no return
+    return robot_scan_points(sensor_pose[:2], sensor_pose[2], msg.angle_min + msg.angle_increment * np.arange(len(r)), r)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from cartpush.robot_interface import scan_points
 from cartpush.sim.world import SENSED_GROUP
 
 
@@ -88,6 +89,4 @@ class Lidar:
         """(n, 2) hit points in the world frame."""
         r = self.ranges()
         origin, yaw = self._origin_and_heading()
-        hit = np.isfinite(r)
-        a = yaw + self.angles[hit]
-        return np.column_stack([origin[0] + r[hit] * np.cos(a), origin[1] + r[hit] * np.sin(a)])
+        return scan_points(origin, yaw, self.angles, r)

@@ -20,7 +20,7 @@ import numpy as np
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart
 from cartpush.planning.models import THETA1_MAX, THETA2_MAX, ReducedModel
 from cartpush.robot import CENTRED_PSI
-from cartpush.robot_interface import LocalPlan, Observation, chain_state
+from cartpush.robot_interface import LocalPlan, Observation, chain_state, controller_readout
 from cartpush.sim.arm_drive import CAN_HZ, CONTROL_HZ, ArmDrive
 from cartpush.sim.lidar import Lidar, LidarConfig
 from cartpush.sim.mujoco_model import (
@@ -138,10 +138,7 @@ class MujocoPushPlant:
     def controller_state(self) -> tuple[tuple[str, ...], np.ndarray]:
         """(labels, values): the arm controller's tracking errors z_d - z and its disturbance
         estimate, for a recording."""
-        err = self.z_ref - self._psi()[:3]
-        xi = np.asarray(self.drive.controller.disturbance_estimate, dtype=float)
-        labels = ("e_theta1", "e_theta2", "e_R") + tuple(f"xi_hat_{i}" for i in range(len(xi)))
-        return labels, np.concatenate([err, xi])
+        return controller_readout(self.z_ref - self._psi()[:3], self.drive.controller.disturbance_estimate)
 
     def close(self) -> None:
         """Nothing to release."""
