@@ -24,17 +24,6 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
 SCENARIO = SCENARIOS["narrow_u_turn"]
 
 
-@pytest.fixture
-def hil_config(tmp_path) -> Path:
-    """The shipped configuration with a generous reply timeout. With the shipped 1.5 ms, the
-    2-core CI machine's scheduling stalls (10-50 ms seen, the runtime alone shows 10 ms)
-    latch the reply-timeout fault in about one HIL run in three: five busy threads (physics,
-    planner, control, bus, motors) on two cores. A robot's motors are hardware."""
-    config = tmp_path / "robot.toml"
-    config.write_text(EXAMPLE.read_text().replace("reply_timeout_us = 1500", "reply_timeout_us = 200000"))
-    return config
-
-
 def _pose(p):
     return ",".join(f"{v:g}" for v in p)
 
@@ -61,10 +50,11 @@ def test_external_motors_apply_their_impedance_law_at_the_state_they_are_given()
         sim.exchange(q[:5], dq)
 
 
-def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli, hil_config):
+def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli):
+    """With the shipped configuration as it is (1.5 ms reply timeout, 3 missed replies latch)."""
     out = tmp_path / "out"
     res = cli("navigate", "--map", SCENARIO.map_path, "--start", _pose(SCENARIO.start), "--goal", _pose(SCENARIO.goal),
-              "--robot", hil_config, "--simulate", "--out", out)
+              "--robot", EXAMPLE, "--simulate", "--out", out)
     m = json.loads((out / "metrics.json").read_text())
     assert res.returncode == 0, (res.stderr, m)
     assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None
@@ -75,9 +65,9 @@ def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli, hil_conf
     assert rt["control_ticks"] / rt["can_cycles"] == pytest.approx(6.0, rel=0.05)
 
 
-def test_a_motor_fault_during_a_hil_run_stops_the_base_and_names_the_motor(hil_config):
+def test_a_motor_fault_during_a_hil_run_stops_the_base_and_names_the_motor():
     occupancy = load_map(SCENARIO.map_path)
-    factory = HilFactory(load_config(hil_config), world=wall_boxes(occupancy))
+    factory = HilFactory(load_config(EXAMPLE), world=wall_boxes(occupancy))
 
     def inject_at_3_s(done, total):
         if done == 30:  # 3 s into the run, the base driving: motor 2 reports error code 5
@@ -93,14 +83,14 @@ def test_a_motor_fault_during_a_hil_run_stops_the_base_and_names_the_motor(hil_c
     assert 3.0 <= run.t[-1] < 3.5  # the run ended at the fault, not at the goal
 
 
-def test_kinematic_mujoco_and_hil_runs_agree(hil_config):
+def test_kinematic_mujoco_and_hil_runs_agree():
     """The same global path for all three robots; local plans that track it alike."""
     occupancy = load_map(SCENARIO.map_path)
     path = global_path(occupancy, SCENARIO.start, SCENARIO.goal)
     runs = {}
     for name, factory in (("kinematic", robot_factory("kinematic", occupancy)),
                           ("mujoco", robot_factory("mujoco", occupancy)),
-                          ("hil", robot_factory("mujoco", occupancy, robot_config=load_config(hil_config)))):
+                          ("hil", robot_factory("mujoco", occupancy, robot_config=load_config(EXAMPLE)))):
         m, run, used, _ = run_navigation(occupancy, SCENARIO.start, SCENARIO.goal, robot=factory)
         assert m["ok"] and m["replans"] == 0, (name, m)
         np.testing.assert_array_equal(used, path)

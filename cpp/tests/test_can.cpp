@@ -5,8 +5,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <chrono>
 #include <cstring>
 #include <stdexcept>
+#include <thread>
 
 #include "cartpush/can/can_bus.hpp"
 #include "cartpush/can/mit_protocol.hpp"
@@ -379,6 +381,37 @@ void test_late_replies_latch() {
   for (const SimulatedMotor& m : rig.sim->motors()) CHECK(is_special(m.last_frame, s) && s == Special::kExitMotorMode);
 }
 
+// A host thread descheduled past the reply deadline (a loaded machine) while the replies were
+// already in the kernel's queue: they are taken, not counted missed, and nothing latches.
+// A motor that really did not answer in that time is still a missed reply.
+void test_replies_queued_before_a_late_look_are_taken() {
+  Rig rig(false, [](GroupConfig& c, std::vector<SimulatedMotor>&) {
+    c.reply_timeout_us = 1500;  // the shipped configuration's
+  });
+  rig.group->set_after_send([&rig] {
+    rig.sim->serve_pending();  // every motor answers at once...
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // ...and the host looks 20 ms later
+  });
+  CHECK(rig.up());
+  double t = 0.0;
+  for (int k = 0; k < 5; ++k, t += 0.002) {
+    rig.group->set_commands(hold(1.0), t);
+    const CycleReport r = rig.group->cycle(t);
+    CHECK(r.received == 6 && r.missed == 0);
+  }
+  CHECK(rig.group->lifecycle() == Lifecycle::kActive);
+  rig.sim->motors()[4].fault = Fault::kNoReply;  // silent: no frame ever queued
+  int cycles = 0;
+  while (rig.group->lifecycle() == Lifecycle::kActive && cycles < 10) {
+    rig.group->set_commands(hold(1.0), t);
+    const CycleReport r = rig.group->cycle(t);
+    if (rig.group->lifecycle() == Lifecycle::kActive) CHECK(r.missed == 1 && r.received == 5);
+    ++cycles, t += 0.002;
+  }
+  CHECK(cycles == rig.group->config().max_missed_replies);
+  CHECK(rig.group->last_error() == "motor 'm5' fault code 129");
+}
+
 // A loaded host that misses enter-motor-mode replies: retried up to activation_attempts.
 void test_activation_retries() {
   for (int dropped : {2, 3}) {
@@ -459,6 +492,7 @@ int main() {
   test_config_validated();
   test_group_at_the_range_tops_keeps_motor_mode();
   test_late_replies_latch();
+  test_replies_queued_before_a_late_look_are_taken();
   test_activation_retries();
   test_replies_only_from_the_master_id();
   test_group_with_each_reply_layout();

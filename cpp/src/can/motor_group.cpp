@@ -95,17 +95,19 @@ bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleRep
   drop_late_replies(report);
   std::fill(got_.begin(), got_.end(), 0);
   for (const can_frame& f : frames) report.sent += bus_.send(f) ? 1 : 0;
-  if (after_send_) after_send_();
   using clock = std::chrono::steady_clock;
   const auto timeout = std::chrono::microseconds(config_.reply_timeout_us);
-  const auto t_end = clock::now() + timeout;
+  const auto t_end = clock::now() + timeout;  // the replies are due from the send on
+  if (after_send_) after_send_();
   const int n = static_cast<int>(frames.size());
   while (report.received < n) {
+    // Past the deadline, what is already queued is still read (a zero timeout): a reply the
+    // kernel holds arrived while this thread was not running, and a descheduled host thread
+    // is not a silent motor. Only an empty queue after the deadline makes a missed reply.
     const auto left = std::chrono::duration_cast<std::chrono::microseconds>(t_end - clock::now());
-    if (left.count() <= 0) break;
     can_frame f;
-    const int r = bus_.receive(f, left.count());
-    if (r == 0) break;
+    const int r = bus_.receive(f, std::max<int64_t>(left.count(), 0));
+    if (r == 0 || (r < 0 && left.count() <= 0)) break;
     if (r < 0) continue;
     const int i = reply_of(f);
     if (i < 0) {

@@ -1,5 +1,8 @@
 #include "cartpush/can/sim_motor.hpp"
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <chrono>
 #include <cmath>
 
@@ -122,6 +125,12 @@ void SimulatedMotorBus::start() {
       flush_due();
     }
   });
+  // The simulated motors stand for microcontrollers of their own, which answer whatever the
+  // host is doing: where allowed (root or CAP_SYS_NICE) their thread preempts the host's
+  // threads. It sleeps in ppoll between frames, so it never starves them. Else: as it is.
+  sched_param param{};
+  param.sched_priority = 20;
+  pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &param);
 }
 
 void SimulatedMotorBus::stop() {
