@@ -157,24 +157,83 @@ def _record_path(path: str | None) -> Path | None:
     return p
 
 
+def _plan_timeout(args) -> float:
+    from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S
+
+    if args.plan_timeout is None:
+        return PLAN_TIMEOUT_S
+    return _bounded("--plan-timeout", args.plan_timeout, 0.01, 3600, " s")
+
+
+def _start_recording(record: Path | None, stage: Path):
+    """The run's recorder, writing into the staging directory (partial until the run ends)."""
+    if record is None:
+        return None
+    from cartpush.recording import Recorder
+
+    return Recorder(stage / ".recording.mcap")
+
+
+def _keep_recording(recorder, record: Path | None, metrics: dict) -> None:
+    """The whole recording to its place once the run has ended; named in the metrics."""
+    if recorder is not None:
+        recorder.close()
+        shutil.move(recorder.path, record)
+        metrics["recording"] = str(record)
+
+
 def _robot_config(args):
-    """The robot configuration of ``--robot FILE --simulate`` (hardware in the loop), or None."""
+    """The robot configuration of ``--robot FILE`` (with ``--simulate``: hardware in the loop;
+    without: the robot itself), or None."""
     if args.robot is None:
         if args.simulate:
             raise InputError("--simulate needs --robot CONFIG.toml (the robot whose motors are simulated)")
         return None
     from cartpush.hardware import ConfigError, load_config
 
-    if not args.simulate:
-        raise InputError("--robot without --simulate drives a real robot, whose base, pose and scan come "
-                         "from its own drivers; navigate runs a robot configuration only with --simulate")
     for option, value in (("--controller", args.controller), ("--simulation", args.simulation)):
         if value is not None:
             raise InputError(f"{option} cannot be combined with --robot: the robot configuration decides")
+    if not args.simulate:  # on the robot: nothing of a simulation applies
+        if args.start is not None:
+            raise InputError("--start is not given on a robot: the run starts where the cart is "
+                             "(its pose from the localiser and the arm joints)")
+        for option, given in (("--world-obstacles", args.world_obstacles), ("--pedestrians", args.pedestrians),
+                              ("--payload", args.payload)):
+            if given:
+                raise InputError(f"{option} is a simulation's: not with --robot on a robot (add --simulate)")
     try:
         return load_config(args.robot)
     except ConfigError as err:
         raise InputError(str(err)) from None
+
+
+def _navigate_on_robot(args, config, out: Path) -> int:
+    """``navigate --robot CONFIG.toml`` without ``--simulate``: the robot itself, over the CAN
+    interface its configuration names, its base pose and scan from ROS 2 topics."""
+    from cartpush.navigation.figures import navigation_figures
+    from cartpush.navigation.maps import load_map
+
+    goal = _pose(args.goal, "--goal")
+    try:
+        occupancy = load_map(args.map)
+    except ValueError as err:
+        raise InputError(str(err)) from None
+    record = _record_path(args.record)
+    node = _ros_extra("cartpush.ros.node")
+    with staged(out) as stage:
+        recorder = _start_recording(record, stage)
+        try:
+            metrics, run, path = node.navigate_once(config, args.robot, occupancy, goal, recorder,
+                                                    plan_timeout_s=_plan_timeout(args))
+        except (ValueError, node.NotStarted) as err:  # the CAN interface, no inputs, no path
+            raise InputError(str(err)) from None
+        _keep_recording(recorder, record, metrics)
+        return _finish(
+            out, stage, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, None, ()),
+            f"navigate (robot): {'reached' if metrics['reached'] else 'did NOT reach'} the goal, "
+            f"{metrics['collisions']} collisions, min clearance {metrics['min_clearance_m']:.3f} m",
+        )
 
 
 def cmd_navigate(args) -> int:
@@ -186,11 +245,15 @@ def cmd_navigate(args) -> int:
     from cartpush.sim.world import load_world_obstacles, with_boxes
 
     out = _out_dir(args.out)
+    config = _robot_config(args)
+    if config is not None and not args.simulate:
+        return _navigate_on_robot(args, config, out)
+    if args.start is None:
+        raise InputError("--start X,Y,THETA is required: the cart's pose in the map frame")
     start, goal = _pose(args.start, "--start"), _pose(args.goal, "--goal")
     _bounded("--pedestrians", args.pedestrians, 0, MAX_PEDESTRIANS)
     _bounded("--seed", args.seed, 0, MAX_SEED)
     _bounded("--payload", args.payload, 0, 100, " kg")
-    config = _robot_config(args)
     try:
         occupancy = load_map(args.map)
         boxes = load_world_obstacles(args.world_obstacles) if args.world_obstacles else ()
@@ -201,23 +264,17 @@ def cmd_navigate(args) -> int:
     truth = with_boxes(occupancy, boxes) if boxes else None
     record = _record_path(args.record)
     with staged(out) as stage:
-        recorder = None
-        if record is not None:
-            from cartpush.recording import Recorder
-
-            recorder = Recorder(stage / ".recording.mcap")  # partial until the run ends
+        recorder = _start_recording(record, stage)
         try:
             metrics, run, path, peds = run_navigation(
                 occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
-                robot=robot, status=_tty_status("navigate"), truth=truth, record=recorder)
+                robot=robot, status=_tty_status("navigate"), truth=truth, record=recorder,
+                plan_timeout_s=_plan_timeout(args))
         except ValueError as err:  # the start or goal in collision, outside the map
             raise InputError(str(err)) from None
         except NoPathError as err:
             raise InputError(f"goal unreachable: {err}") from None
-        if recorder is not None:
-            recorder.close()
-            shutil.move(recorder.path, record)
-            metrics["recording"] = str(record)
+        _keep_recording(recorder, record, metrics)
         return _finish(
             out, stage, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, peds, boxes),
             f"navigate: {'reached' if metrics['reached'] else 'did NOT reach'} the goal, "
@@ -355,7 +412,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     nav = sub.add_parser("navigate", help="Hybrid A* + local MPC with CBF + arm controller on a ROS map (MuJoCo)")
     nav.add_argument("--map", required=True, metavar="MAP.yaml")
-    nav.add_argument("--start", required=True, metavar="X,Y,TH")
+    nav.add_argument("--start", default=None, metavar="X,Y,TH",
+                     help="the cart's start pose in the map frame (not on a robot: it starts where it is)")
     nav.add_argument("--goal", required=True, metavar="X,Y,TH")
     nav.add_argument("--planner", default="lf-mpc", choices=list(PLANNERS))
     nav.add_argument("--controller", default=None, choices=list(CONTROLLER_NAMES), help="arm controller (default gob)")
@@ -363,8 +421,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="mujoco (default): controller + physics + simulated LiDAR; kinematic: the planner's "
                           "commands executed exactly")
     nav.add_argument("--robot", metavar="CONFIG.toml", default=None,
-                     help="with --simulate: the MuJoCo robot behind this robot's real driver path (simulated MIT "
-                          "motors on a can_frame socket, the C++ motor group and runtime in real time)")
+                     help="the robot: its motors over the CAN interface the file names, base pose and scan from "
+                          "ROS 2 topics (pip install 'cartpush[ros]'); with --simulate: the MuJoCo robot behind "
+                          "this robot's real driver path (simulated MIT motors on a can_frame socket, the C++ "
+                          "motor group and runtime in real time)")
     nav.add_argument("--simulate", action="store_true", help="simulate the motors and base of --robot")
     nav.add_argument("--record", metavar="FILE.mcap", default=None,
                      help="record the run as ROS 2 messages in an MCAP file (Foxglove, ros2 bag)")
@@ -372,6 +432,8 @@ def build_parser() -> argparse.ArgumentParser:
     nav.add_argument("--world-obstacles", metavar="FILE.yaml", default=None,
                      help="boxes placed in the simulated world only (boxes: [{x, y, yaw, size_x, size_y, height}]): "
                           "the robot must see them with its scanner (MuJoCo)")
+    nav.add_argument("--plan-timeout", type=float, default=None, metavar="S",
+                     help="the global search's time budget, each search (default 10 s)")
     nav.add_argument("--pedestrians", type=int, default=0)
     nav.add_argument("--seed", type=int, default=0)
     nav.add_argument("--out", required=True, metavar="DIR")

@@ -244,7 +244,10 @@ def open_bus(config: RobotConfig, simulate: bool = False):
         bus = _core.CanBus.from_fd(os.dup(sock.fileno()))
         sock.close()
         return bus, None
-    return _core.CanBus.open(config.interface), None
+    try:
+        return _core.CanBus.open(config.interface), None
+    except ValueError as err:
+        raise ValueError(f"cannot open CAN interface '{config.interface}': {err}") from None
 
 
 def make_runtime(config: RobotConfig, motors: ArmMotors, base=None):

@@ -29,6 +29,8 @@ def main() -> int:
     ap.add_argument("--record", default=None)
     ap.add_argument("--kill-sim-after", type=float, default=None, help="s of driving, then SIGKILL the sim")
     ap.add_argument("--timeout", type=float, default=150.0)
+    ap.add_argument("--navigate", default=None, metavar="OUT",
+                    help="instead of the node and a goal topic: cartpush navigate --robot CONFIG --goal ... --out OUT")
     args = ap.parse_args()
     cartpush = [sys.executable, "-m", "cartpush"]
     if os.path.exists(args.socket):  # a killed simulation leaves its socket behind
@@ -37,8 +39,12 @@ def main() -> int:
     t0 = time.monotonic()
     while not os.path.exists(args.socket) and time.monotonic() - t0 < 30:
         time.sleep(0.1)
-    node_cmd = [*cartpush, "ros", "--robot", args.config] + (["--record", args.record] if args.record else [])
-    node = subprocess.Popen(node_cmd)
+    if args.navigate:  # one run on "the robot": the goal and the map on the command line
+        node_cmd = [*cartpush, "navigate", "--map", args.map, f"--goal={args.goal}", "--robot", args.config,
+                    "--out", args.navigate]
+    else:
+        node_cmd = [*cartpush, "ros", "--robot", args.config]
+    node = subprocess.Popen(node_cmd + (["--record", args.record] if args.record else []))
     rclpy.init()
     client = rclpy.create_node("cartpush_test_client")
     latched = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
@@ -51,13 +57,16 @@ def main() -> int:
     goal.header.frame_id = "map"
     goal.pose.position.x, goal.pose.position.y = gx, gy
     goal.pose.orientation.z, goal.pose.orientation.w = __import__("math").sin(gth / 2), __import__("math").cos(gth / 2)
-    sent_at = killed_at = driving_since = None
+    sent_at = killed_at = driving_since = end = None
     deadline = time.monotonic() + args.timeout
     while time.monotonic() < deadline:
         rclpy.spin_once(client, timeout_sec=0.05)
         states = [s["state"] for s in statuses]
         ready = any(st["state"] == "idle" and st.get("map") for st in statuses)
-        if sent_at is None and ready:
+        if args.navigate:
+            if node.poll() is not None:
+                break
+        elif sent_at is None and ready:
             goal_pub.publish(goal)  # once the node is up and has the map
             sent_at = time.monotonic()
         elif sent_at is not None and "planning" not in states and time.monotonic() - sent_at > 2.0:
@@ -69,12 +78,15 @@ def main() -> int:
                 and time.monotonic() - driving_since > args.kill_sim_after):
             sim.send_signal(signal.SIGKILL)
             killed_at = time.monotonic()
-        if states and states[-1] in ("reached", "failed"):
-            break
-    end = time.monotonic()
+        if states and states[-1] in ("reached", "failed") and end is None:
+            end = time.monotonic()
+            if not args.navigate:  # navigate ends by itself, after its figures
+                break
+    end = end if end is not None else time.monotonic()
     while time.monotonic() - end < 1.0:  # what the node sends the base after it stopped
         rclpy.spin_once(client, timeout_sec=0.05)
-    node.send_signal(signal.SIGINT)
+    if node.poll() is None:
+        node.send_signal(signal.SIGINT)
     try:
         node_rc = node.wait(timeout=20)
     except subprocess.TimeoutExpired:

@@ -52,8 +52,11 @@ def test_navigate_kinematic_simulation(tmp_path, pgm_map, room, cli):
         (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--simulate"],
          "--simulate needs --robot CONFIG.toml (the robot whose motors are simulated)"),
         (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--robot", str(EXAMPLE)],
-         "--robot without --simulate drives a real robot, whose base, pose and scan come from its own drivers; "
-         "navigate runs a robot configuration only with --simulate"),
+         "--start is not given on a robot: the run starts where the cart is (its pose from the localiser and the "
+         "arm joints)"),
+        (["--goal", "5.2,2.8,0", "--robot", str(EXAMPLE), "--pedestrians", "3"],
+         "--pedestrians is a simulation's: not with --robot on a robot (add --simulate)"),
+        (["--goal", "5.2,2.8,0"], "--start X,Y,THETA is required: the cart's pose in the map frame"),
         (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--robot", str(EXAMPLE), "--simulate", "--controller", "pd"],
          "--controller cannot be combined with --robot: the robot configuration decides"),
         (["--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--robot", "none.toml", "--simulate"],

@@ -11,6 +11,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cartpush.navigation.scenarios import SCENARIOS
@@ -81,6 +82,66 @@ def test_a_dead_simulation_stops_the_base_and_fails_with_a_stale_input(tmp_path)
     assert failure.startswith("stale input: "), failure
     assert out["final"]["collisions"] == 0  # the last pose it had, not a made-up one
     assert out["cmd_after_end"] and all(v == 0.0 and w == 0.0 for v, w in out["cmd_after_end"])
+
+
+def test_navigate_on_the_robot_opens_the_configured_interface_and_reaches_the_goal(tmp_path):
+    """``cartpush navigate --robot CONFIG.toml`` without --simulate, as on a robot: the motors
+    over the interface the file names (here the ros-sim's socket), pose and scan from topics,
+    no --start (the cart is where it is), the figures and metrics.json of any navigate run."""
+    out_dir = tmp_path / "nav"
+    out = _in_private_network(tmp_path, "--navigate", out_dir)
+    assert out["node_rc"] == 0
+    m = json.loads((out_dir / "metrics.json").read_text())
+    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None
+    assert not m["runtime"]["stopped_for_fault"] and m["runtime"]["fault_code"] == 0
+    assert m["global_plan_ms"] > 0
+    assert sorted(m["figures"]) == ["navigation.gif", "navigation.png"]
+    assert all((out_dir / f).stat().st_size > 0 for f in m["figures"])
+    assert _without_repeats(out["states"])[:3] == ["idle", "planning", "driving"] and "reached" in out["states"]
+    assert out["cmd_after_end"] and all(v == 0.0 and w == 0.0 for v, w in out["cmd_after_end"])
+
+
+def test_navigate_on_a_robot_whose_interface_cannot_be_opened_is_one_line(tmp_path, cli):
+    out = tmp_path / "out"
+    res = cli("navigate", "--map", SCENARIO.map_path, "--goal", _pose(SCENARIO.goal), "--robot",
+              ROOT / "examples" / "robot.toml", "--out", out)
+    assert res.returncode == 2
+    # this machine has no AF_CAN; a robot without can0 up says "No such device"
+    prefix = f"cartpush navigate: error: {ROOT / 'examples' / 'robot.toml'}: cannot open CAN interface 'can0': "
+    assert res.stderr.startswith(prefix) and res.stderr.count("\n") == 1, res.stderr
+    assert not out.exists()
+
+
+def test_a_scan_is_placed_with_the_pose_at_its_own_stamp():
+    """The base turns at 1 rad/s; a scan stamped 0.5 s, read after the pose of 1.0 s came,
+    is placed with the pose of 0.5 s: a wall's returns land on the wall."""
+    import math
+    from types import SimpleNamespace as NS
+
+    from cartpush.ros.node import RosInputs
+
+    def stamp(t):
+        return NS(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
+
+    def pose(x, yaw):
+        return NS(position=NS(x=x, y=0.0, z=0.0), orientation=NS(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)))
+
+    inputs = RosInputs()
+    for k in range(11):  # 0 .. 1 s at 10 Hz, moving 0.2 m/s and turning 1 rad/s
+        inputs.on_pose(pose(0.2 * 0.1 * k, 0.1 * k), stamp(0.1 * k))
+    np.testing.assert_allclose(inputs.pose_at(0.55), [0.11, 0.0, 0.55], atol=1e-12)  # between two poses
+    np.testing.assert_allclose(inputs.pose_at(7.0), [0.2, 0.0, 1.0], atol=1e-12)  # never extrapolated
+    # the wall x = 3 seen from (0.1, 0) with yaw 0.5: beams at -0.5 .. 0.3 rad from the heading
+    yaw, x0 = 0.5, 0.1
+    angles = np.linspace(-0.5, 0.3, 9)
+    ranges = (3.0 - x0) / np.cos(yaw + angles)
+    inputs.on_scan(NS(header=NS(stamp=stamp(0.5)), ranges=list(ranges), range_min=0.1, range_max=12.0,
+                      angle_min=float(angles[0]), angle_increment=float(angles[1] - angles[0])))
+    points, age = inputs.scan()
+    assert age < 1.0 and points.shape == (9, 2)
+    np.testing.assert_allclose(points[:, 0], 3.0, atol=1e-9)
+    latest = inputs.base_pose()[0]  # the latest pose would have put them up to 0.9 m off the wall
+    assert latest[2] == pytest.approx(1.0)
 
 
 def test_bad_ros_input_is_one_line(tmp_path, cli):

@@ -23,10 +23,12 @@ import math
 import queue
 import threading
 import time
+from collections import deque
 
 import numpy as np
 
 from cartpush.hardware import JOINTS, RobotConfig, open_bus
+from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S
 from cartpush.planning.geometry import GEOMETRY, capsule_outline
 from cartpush.ros.messages import fill_pose, occupancy_from_grid, planar, scan_points
 from cartpush.runtime_robot import RuntimeRobot
@@ -36,21 +38,58 @@ MAP_WAIT_S = 5.0  # a goal that comes before the map waits this long for it
 STATES = ("idle", "planning", "driving", "reached", "failed")
 
 
+POSE_HISTORY_S = 2.0  # how far back a scan's pose is looked up
+
+
+def stamp_s(stamp) -> float:
+    """A builtin_interfaces/Time in seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
 class RosInputs:
-    """The latest base pose and scan from their topics, each with its age."""
+    """The latest base pose and scan from their topics, each with its age. A scan is placed in
+    the map with the base pose at the scan's own stamp (interpolated in the poses received, as
+    tf would): the latest pose is up to a scan period and the topics' latency newer, and a base
+    turning at 0.5 rad/s in 0.2 s moves a return 3 m away by 0.3 m, which the obstacle layer
+    would take for an obstacle the map does not show."""
 
     def __init__(self):
         self._lock = threading.Lock()
         self._pose, self._pose_t = None, -math.inf
         self._scan, self._scan_t = None, -math.inf
+        self._history: deque = deque()  # (stamp s, pose) in the order received
+        self._scan_points: np.ndarray | None = None  # the last scan in the map frame, once placed
 
-    def on_pose(self, pose_msg) -> None:
+    def on_pose(self, pose_msg, stamp=None) -> None:
+        pose = planar(pose_msg)
         with self._lock:
-            self._pose, self._pose_t = planar(pose_msg), time.monotonic()
+            self._pose, self._pose_t = pose, time.monotonic()
+            if stamp is not None:
+                t = stamp_s(stamp)
+                self._history.append((t, pose))
+                while self._history and self._history[0][0] < t - POSE_HISTORY_S:
+                    self._history.popleft()
 
     def on_scan(self, msg) -> None:
         with self._lock:
             self._scan, self._scan_t = msg, time.monotonic()
+            self._scan_points = None
+
+    def pose_at(self, t: float) -> np.ndarray | None:
+        """The base pose at stamp t: interpolated between the poses around it, the nearest one
+        outside them (never extrapolated); None before any stamped pose."""
+        with self._lock:
+            history = sorted(self._history, key=lambda h: h[0])  # as stamped, whatever the arrival order
+        if not history:
+            return None
+        times = np.array([h[0] for h in history])
+        i = int(np.searchsorted(times, t))
+        if i == 0 or i == len(history):
+            return history[min(i, len(history) - 1)][1].copy()
+        (t0, p0), (t1, p1) = history[i - 1], history[i]
+        a = (t - t0) / (t1 - t0) if t1 > t0 else 1.0
+        dyaw = math.atan2(math.sin(p1[2] - p0[2]), math.cos(p1[2] - p0[2]))
+        return np.array([p0[0] + a * (p1[0] - p0[0]), p0[1] + a * (p1[1] - p0[1]), p0[2] + a * dyaw])
 
     def base_pose(self):
         with self._lock:
@@ -58,9 +97,17 @@ class RosInputs:
 
     def scan(self):
         with self._lock:
-            if self._scan is None or self._pose is None:
-                return np.zeros((0, 2)), math.inf
-            return scan_points(self._scan, self._pose), time.monotonic() - self._scan_t
+            scan, pose, age = self._scan, self._pose, time.monotonic() - self._scan_t
+            points = self._scan_points
+        if scan is None or pose is None:
+            return np.zeros((0, 2)), math.inf
+        if points is None:
+            at = self.pose_at(stamp_s(scan.header.stamp))
+            points = scan_points(scan, at if at is not None else pose)
+            with self._lock:
+                if self._scan is scan:
+                    self._scan_points = points
+        return points, age
 
     def truth(self):
         return None  # a robot knows only its estimate
@@ -81,7 +128,8 @@ class RobotOnce:
 
 
 class CartpushNode:
-    def __init__(self, config: RobotConfig, config_path: str, record=None):
+    def __init__(self, config: RobotConfig, config_path: str, record=None, occupancy=None):
+        """`occupancy`: the map, given (then /map and /goal_pose are not subscribed: one run)."""
         import rclpy
         from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
         from nav_msgs.msg import OccupancyGrid, Odometry, Path
@@ -100,6 +148,7 @@ class CartpushNode:
         pose_topic = p("pose_topic", "/odom").value
         pose_type = p("pose_type", "odometry").value
         self.max_input_age_s = float(p("max_input_age_s", 0.5).value)
+        self.plan_timeout_s = float(p("plan_timeout_s", PLAN_TIMEOUT_S).value)
         if pose_type not in ("odometry", "pose"):
             raise ValueError(f"pose_type must be 'odometry' or 'pose', got '{pose_type}'")
         # the robot configuration is the source of truth: a parameter may only agree with it
@@ -111,16 +160,19 @@ class CartpushNode:
         self.inputs = RosInputs()
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
-        self.occupancy = None
+        self.occupancy = occupancy
         self.goals: queue.Queue = queue.Queue()
+        self.last_run = None  # (metrics, tracking run, global path) of the last goal reached or not
         n = self.node
-        n.create_subscription(OccupancyGrid, "/map", self._on_map, latched)
+        if occupancy is None:
+            n.create_subscription(OccupancyGrid, "/map", self._on_map, latched)
+            n.create_subscription(PoseStamped, "/goal_pose", lambda m: self.goals.put(planar(m.pose)), 10)
         n.create_subscription(LaserScan, "/scan", self.inputs.on_scan, qos_profile_sensor_data)
         if pose_type == "odometry":
-            n.create_subscription(Odometry, pose_topic, lambda m: self.inputs.on_pose(m.pose.pose), 10)
+            n.create_subscription(Odometry, pose_topic, lambda m: self.inputs.on_pose(m.pose.pose, m.header.stamp), 10)
         else:
-            n.create_subscription(PoseWithCovarianceStamped, pose_topic, lambda m: self.inputs.on_pose(m.pose.pose), 10)
-        n.create_subscription(PoseStamped, "/goal_pose", lambda m: self.goals.put(planar(m.pose)), 10)
+            n.create_subscription(PoseWithCovarianceStamped, pose_topic,
+                                  lambda m: self.inputs.on_pose(m.pose.pose, m.header.stamp), 10)
         self.pub = {
             "cmd_vel": n.create_publisher(Twist, "/cmd_vel", 10),
             "plan": n.create_publisher(Path, "/plan", latched),
@@ -133,7 +185,7 @@ class CartpushNode:
         self.robot: RuntimeRobot | None = None
         self.state = None
         n.create_timer(1.0 / CMD_HZ, self._publish_cmd)
-        self.status("idle", map=False)
+        self.status("idle", map=occupancy is not None)
 
     # ------------------------------------------------------------------ topics
     def _on_map(self, msg) -> None:
@@ -146,6 +198,7 @@ class CartpushNode:
         self.state = state
         text = self.msg["String"]()
         text.data = json.dumps({"state": state, **extra}, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v))
+        self.last_status = text.data
         self.pub["status"].publish(text)
 
     def _publish_cmd(self) -> None:
@@ -204,7 +257,10 @@ class CartpushNode:
         return markers
 
     # ------------------------------------------------------------------ one goal
-    def drive_to(self, goal) -> dict:
+    def drive_to(self, goal, bus=None) -> dict:
+        """One goal: plans from where the cart is and drives there. `bus`: the motors' CAN bus,
+        already open (else the configuration's interface is opened). Returns the metrics ({} if
+        the run could not start: the status says why); `last_run` keeps the run."""
         from cartpush.navigation.hybrid_astar import NoPathError
         from cartpush.navigation.navigate import global_path, run_navigation
         from cartpush.robot_interface import chain_state
@@ -217,8 +273,9 @@ class CartpushNode:
         if self.occupancy is None:
             self.status("failed", goal=self._goal, failure="no map received on /map")
             return {}
+        self.last_run = None
         try:
-            bus, _ = open_bus(self.config)
+            bus = bus if bus is not None else open_bus(self.config)[0]
             self.robot = RuntimeRobot("robot", self.config, bus, self.inputs, self.max_input_age_s,
                                       on_event=lambda text: self.status("driving", goal=self._goal, warning=text))
             obs = self.robot.observe()
@@ -226,13 +283,14 @@ class CartpushNode:
                 raise RuntimeError(self.robot.failure)
             start = chain_state(obs, self.robot.arm).cart
             t0 = time.perf_counter()
-            path = global_path(self.occupancy, tuple(start), goal)  # the robot waits, at rest
+            path = global_path(self.occupancy, tuple(start), goal, self.plan_timeout_s)  # the robot waits, at rest
             plan_ms = (time.perf_counter() - t0) * 1e3
             self.pub["plan"].publish(self._path(path))
             metrics, run, path, _ = run_navigation(
                 self.occupancy, tuple(start), goal, self.planner, robot=RobotOnce(self.robot, self.config.controller),
-                path=path, observer=self._observe_tick, record=self.record)
+                path=path, observer=self._observe_tick, record=self.record, plan_timeout_s=self.plan_timeout_s)
             metrics["global_plan_ms"] = plan_ms
+            self.last_run = (metrics, run, path)
         except (ValueError, NoPathError, RuntimeError) as err:
             if self.robot is not None:
                 self.robot.stop()
@@ -252,31 +310,106 @@ class CartpushNode:
         self.status("failed" if self.state in ("planning", "driving") else "idle", failure="shutdown")
 
 
-def run_node(config: RobotConfig, config_path: str, record=None, ros_args=None) -> int:
-    """Runs until SIGINT / SIGTERM, driving to each goal received on /goal_pose. `ros_args`:
-    ROS 2 arguments (``-p planner:=nmpc``, remappings)."""
-    import signal
-
+def _ros_context(ros_args):
     import rclpy
     import rclpy.signals
-    from rclpy.executors import MultiThreadedExecutor
 
     rclpy.init(args=["cartpush", "--ros-args", *ros_args] if ros_args else None,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node = CartpushNode(config, config_path, record)
+
+
+def _spin(node: CartpushNode):
+    from rclpy.executors import MultiThreadedExecutor
+
+    executor = MultiThreadedExecutor(num_threads=2)
+    executor.add_node(node.node)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    return executor
+
+
+def _close(node: CartpushNode, executor) -> None:
+    import rclpy
+
+    node.shutdown()
+    time.sleep(0.2)  # the last status and zero twist go out
+    executor.shutdown()
+    node.node.destroy_node()
+    rclpy.shutdown()
+
+
+def _stop_on_signals(node: CartpushNode) -> threading.Event:
+    """SIGINT / SIGTERM: set the returned event; a run in progress ends at its next tick, the
+    base stopped."""
+    import signal
+
     stop = threading.Event()
 
     def on_signal(*_):
         stop.set()
-        if node.robot is not None:  # a run in progress ends at its next tick, the base stopped
+        if node.robot is not None:
             node.robot._safe_stop("shutdown")
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
-    executor = MultiThreadedExecutor(num_threads=2)
-    executor.add_node(node.node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    return stop
+
+
+INPUT_WAIT_S = 10.0  # navigate on a robot: the base pose and a scan must come within this
+
+
+class NotStarted(RuntimeError):
+    """A run on the robot that could not start (no inputs, no path, a fault): why, in one line."""
+
+
+def _wait_for_inputs(node: CartpushNode, stopped: threading.Event) -> None:
+    t0 = time.monotonic()
+    while True:
+        if stopped.is_set():
+            raise NotStarted("shutdown before the run started")
+        missing = [what for what, age in (("base pose", node.inputs.base_pose()[1]), ("scan", node.inputs.scan()[1]))
+                   if age >= node.max_input_age_s]
+        if not missing:
+            return
+        if time.monotonic() - t0 > INPUT_WAIT_S:
+            raise NotStarted(f"no {' and no '.join(missing)} within {INPUT_WAIT_S:g} s: are the robot's "
+                             "localiser (or odometry) and scanner publishing?")
+        time.sleep(0.05)
+
+
+def navigate_once(config: RobotConfig, config_path: str, occupancy, goal, record=None, ros_args=None,
+                  plan_timeout_s: float | None = None):
+    """``cartpush navigate --robot CONFIG.toml`` on a robot: one goal on a map from its file.
+    Opens the CAN interface the configuration names (ValueError naming it if it cannot), waits
+    for the base pose and a scan on their topics, drives the cart to `goal` and returns
+    (metrics, tracking run, global path); the start is where the robot is. SIGINT / SIGTERM
+    end the run at its next tick with the base stopped."""
+    try:
+        bus, _ = open_bus(config)
+    except ValueError as err:
+        raise ValueError(f"{config_path}: {err}") from None
+    _ros_context(ros_args)
+    node = CartpushNode(config, config_path, record, occupancy=occupancy)
+    if plan_timeout_s is not None:
+        node.plan_timeout_s = plan_timeout_s
+    executor = _spin(node)
+    stopped = _stop_on_signals(node)
+    try:
+        _wait_for_inputs(node, stopped)
+        node.drive_to(goal, bus=bus)
+        if node.last_run is None:
+            raise NotStarted(json.loads(node.last_status).get("failure") or "the run did not start")
+        return node.last_run
+    finally:
+        _close(node, executor)
+
+
+def run_node(config: RobotConfig, config_path: str, record=None, ros_args=None) -> int:
+    """Runs until SIGINT / SIGTERM, driving to each goal received on /goal_pose. `ros_args`:
+    ROS 2 arguments (``-p planner:=nmpc``, remappings)."""
+    _ros_context(ros_args)
+    node = CartpushNode(config, config_path, record)
+    executor = _spin(node)
+    stop = _stop_on_signals(node)
     try:
         while not stop.is_set():
             try:
@@ -285,9 +418,5 @@ def run_node(config: RobotConfig, config_path: str, record=None, ros_args=None) 
                 continue
             node.drive_to(goal)
     finally:
-        node.shutdown()
-        time.sleep(0.2)  # the last status and zero twist go out
-        executor.shutdown()
-        node.node.destroy_node()
-        rclpy.shutdown()
+        _close(node, executor)
     return 0
