@@ -1,7 +1,10 @@
-"""LF-MPC solve time, the paper's configuration (CasADi + IPOPT) against ours (FATROP on
-compiled functions), on the same closed-loop run, one row per number of CBF points per
-capsule: N = 50; with 5 per capsule (the paper's setting) 10 posts beside the path, with 10
-per capsule (what a scan gives: many points) 40 posts. Prints one JSON object.
+"""LF-MPC solve time, the paper's configuration (CasADi + IPOPT, CBF rows on every stage)
+against ours (FATROP on compiled functions, CBF rows on the first `cbf_horizon` stages, the
+default), on the same closed-loop run, one row per number of CBF points per capsule: N = 50;
+with 5 per capsule (the paper's setting) 10 posts beside the path, with 10 per capsule (what
+a scan gives: many points) 40 posts. Beside them, ours on the paper's problem (FATROP, CBF on
+every stage): what the solver gives and what the shorter CBF horizon gives, apart. Prints
+one JSON object.
 
     python benchmarks/planner_speed.py [--reference sharp_sine] [--n-obs 5,10]
 """
@@ -37,12 +40,14 @@ def obstacles_along(ref, count=10, offset=1.1, seed=3) -> ObstacleSet:
 POSTS = {5: 10, 10: 40}  # CBF points per capsule -> posts beside the path
 
 
-def measure(solver: str, ref, obstacles, horizon: int, n_obs: int) -> dict:
-    planner = MpcPlanner("lf-mpc", solver, config=OcpConfig(horizon=horizon, n_obs=n_obs))
+def measure(solver: str, ref, obstacles, horizon: int, n_obs: int, cbf_horizon) -> dict:
+    config = OcpConfig(horizon=horizon, n_obs=n_obs, cbf_horizon=cbf_horizon)
+    planner = MpcPlanner("lf-mpc", solver, config=config)
     run = run_tracking(ref, planner, obstacles)
     m = run.metrics()
     return {
         "solver": solver,
+        "cbf_stages": planner.ocp.cbf_stages,
         "median_ms": round(float(np.median(run.solve_ms)), 3),
         "p95_ms": round(float(np.percentile(run.solve_ms, 95)), 3),
         "mean_error": m["mean_error"],
@@ -61,12 +66,14 @@ def main() -> None:
     rows = []
     for n_obs in (int(v) for v in args.n_obs.split(",")):
         obstacles = obstacles_along(ref, count=POSTS.get(n_obs, 4 * n_obs))
-        ours = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs)
-        paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon, n_obs)
+        ours = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, OcpConfig.cbf_horizon)
+        ours_every_stage = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, None)
+        paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon, n_obs, None)
         rows.append({
             "cbf_points_per_capsule": n_obs,
             "obstacle_points": len(obstacles),
             "ours": ours,
+            "ours_every_stage": ours_every_stage,
             "paper": paper,
             "speedup": round(paper["median_ms"] / ours["median_ms"], 2),
             "error_ratio": round(ours["mean_error"] / paper["mean_error"], 4),

@@ -18,6 +18,9 @@ from cartpush.planning.cbf import GAMMA, capsule_sdf
 from cartpush.planning.models import HEADING_MAX, V_MAX, W_BASE_MAX, ReducedModel
 
 FAR = 1.0e3  # where unused obstacle slots are parked (h is large there)
+# The stage functions merge common subexpressions: every obstacle point's SDF shares the
+# capsule's sin and cos (LF-MPC, 10 points: the stage Jacobian 3946 -> 2901 operations).
+CSE = {"cse": True}
 
 
 @dataclass(frozen=True)
@@ -25,6 +28,13 @@ class OcpConfig:
     horizon: int = 50
     dt: float = 0.1
     n_obs: int = 5  # obstacle points per capsule
+    # CBF rows on stages 0 .. cbf_horizon - 1 only (None: every stage, the paper's problem).
+    # The n_obs points are the ones nearest the capsules now: held as constraints 5 s ahead
+    # they stand for obstacles the cart will not be near and over-constrain the plan (the
+    # crowded hall: 15 failed solves and 2 cusps with every stage, none with 10), while the
+    # first stage's row alone keeps each executed step inside the safe set. 1 s ahead (0.3-
+    # 0.5 m of travel) is what the points describe. Measured: benchmarks/planner_speed.py.
+    cbf_horizon: int | None = 10
     gamma: float = GAMMA
     q_pose: tuple[float, float, float] = (2.0, 2.0, 0.5)
     q_arm: float = 0.1
@@ -46,7 +56,14 @@ class Ocp:
     heading_rows: np.ndarray  # row of theta1 + theta2 in g for stages 0..N (empty if none)
     curvature_rows: np.ndarray | None = None  # bool per row of g: False for the CBF rows, whose
     # second derivatives the fast solver leaves out of the Lagrangian Hessian
-    stage_derivatives: dict | None = None  # SX functions of one stage (see stage_jacobian_hessian)
+    # SX functions of one stage (see _stage_derivatives), keyed by whether it has CBF rows
+    stage_derivatives: dict | None = None
+
+    @property
+    def cbf_stages(self) -> int:
+        """How many stages (from the first) carry the CBF rows."""
+        h = self.config.cbf_horizon
+        return self.config.horizon if h is None else min(h, self.config.horizon)
 
     def bounds_from(self, x0: np.ndarray, recovery: float) -> tuple[np.ndarray, ...]:
         """(lbw, ubw, lbg, ubg) for a solve from x0. An arm state outside its bounds (a
@@ -118,7 +135,10 @@ def _capsules(model: ReducedModel, x):
 
 
 def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
+    if config.cbf_horizon is not None and config.cbf_horizon < 1:
+        raise ValueError(f"cbf_horizon must be at least 1 stage (None: all), got {config.cbf_horizon}")
     nx, nu, n, dt = model.nx, model.nu, config.horizon, config.dt
+    n_cbf = n if config.cbf_horizon is None else min(config.cbf_horizon, n)
     g = model.geom
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u", nu)
@@ -160,8 +180,7 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
         path_lo += [-V_MAX, -W_BASE_MAX]
         path_hi += [V_MAX, W_BASE_MAX]
         stage_cost += config.r_input * ca.sumsqr(base_vel)
-    path_lo += [0.0] * (2 * config.n_obs)  # the CBF rows close every stage's path block
-    path_hi += [np.inf] * (2 * config.n_obs)
+    cbf_lo, cbf_hi = [0.0] * (2 * config.n_obs), [np.inf] * (2 * config.n_obs)  # close a stage's path block
     L = ca.Function("stage_cost", [x, u, xref], [stage_cost])
     P = ca.Function("stage_path", [x, u], [ca.vertcat(*path) if path else ca.SX(0, 1)])
     terminal = ca.Function("terminal_cost", [x, xref], [ca.mtimes([err.T, q, err])])
@@ -203,7 +222,11 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
             add(xs[0] - x_init, [0.0] * nx, [0.0] * nx)
         if model.arm_inequality.size1_out(0):
             heading_rows.append(len(lbg))  # stage k's path block starts with theta1 + theta2
-        add(ca.vertcat(P(xs[k], us[k]), cbf(xs[k], us[k], pc_m, pb_m)), path_lo, path_hi, 2 * config.n_obs)
+        if k < n_cbf:
+            add(ca.vertcat(P(xs[k], us[k]), cbf(xs[k], us[k], pc_m, pb_m)), path_lo + cbf_lo, path_hi + cbf_hi,
+                2 * config.n_obs)
+        elif path:
+            add(P(xs[k], us[k]), path_lo, path_hi)
     w.append(xs[n])
     lbw += list(x_lo)
     ubw += list(x_hi)
@@ -218,8 +241,12 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
         "f": cost,
         "g": ca.vertcat(*gs),
     }
-    derivs = _stage_derivatives(x, u, xref, pc, pb, F, L, P, cbf, terminal, arm_ineq,
-                                _cbf_jacobian(model, config, x, u, F, pc, pb))
+    no_cbf = ca.Function("no_cbf", [x, u, pc, pb], [ca.SX(0, 1)])
+    derivs = {
+        True: _stage_derivatives(x, u, xref, pc, pb, F, L, P, cbf, terminal, arm_ineq,
+                                 _cbf_jacobian(model, config, x, u, F, pc, pb)),
+        False: _stage_derivatives(x, u, xref, pc, pb, F, L, P, no_cbf, terminal, arm_ineq, ca.SX(0, nx + nu)),
+    }
     return Ocp(model, config, nlp, np.array(lbw), np.array(ubw), np.array(lbg), np.array(ubg), eq,
                np.array(heading_rows, dtype=int), np.array(curved), derivs)
 
@@ -273,16 +300,16 @@ def _stage_derivatives(x, u, xref, pc, pb, F, L, P, cbf, terminal, arm_ineq, cbf
     return {
         # the gradient of the whole stage Lagrangian by reverse mode: cheaper than J^T lambda
         "grad": ca.Function("stage_grad", [x, u, xref, pc, pb, sigma, lam_gap, lam_all],
-                            [ca.gradient(full_lagrangian, xu)]),
+                            [ca.gradient(full_lagrangian, xu)], CSE),
         "terminal_grad": ca.Function("terminal_grad", [x, xref, sigma, lam_head],
-                                     [ca.gradient(terminal_lagrangian, x)]),
+                                     [ca.gradient(terminal_lagrangian, x)], CSE),
         # the stage's values with their Jacobians (they share most of the work)
         "jac": ca.Function("stage_jac", [x, u, pc, pb],
                            [F(x, u), path, ca.jacobian(F(x, u), xu),
-                            ca.densify(ca.vertcat(ca.jacobian(P(x, u), xu), cbf_jac))]),
+                            ca.densify(ca.vertcat(ca.jacobian(P(x, u), xu), cbf_jac))], CSE),
         "hess": ca.Function("stage_hess", [x, u, xref, sigma, lam_gap, lam_path],
-                            [ca.densify(ca.hessian(lagrangian, xu)[0])]),
-        "terminal_jac": ca.Function("terminal_jac", [x], [ca.densify(ca.jacobian(arm_ineq(x), x))]),
+                            [ca.densify(ca.hessian(lagrangian, xu)[0])], CSE),
+        "terminal_jac": ca.Function("terminal_jac", [x], [ca.densify(ca.jacobian(arm_ineq(x), x))], CSE),
         "terminal_hess": ca.Function("terminal_hess", [x, xref, sigma, lam_head],
-                                     [ca.densify(ca.hessian(terminal_lagrangian, x)[0])]),
+                                     [ca.densify(ca.hessian(terminal_lagrangian, x)[0])], CSE),
     }

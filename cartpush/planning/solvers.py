@@ -76,7 +76,7 @@ def nlp_functions(ocp: Ocp) -> list[ca.Function]:
     Hessian are assembled from N calls of the stage derivatives (`Ocp.stage_derivatives`):
     for LF-MPC with N = 50 that is jac_g ~190 -> ~40 us and hess_l ~120 -> ~15 us per call.
     The Hessian leaves the CBF rows' curvature out."""
-    nlp, cfg, model, d = ocp.nlp, ocp.config, ocp.model, ocp.stage_derivatives
+    nlp, cfg, model, derivs = ocp.nlp, ocp.config, ocp.model, ocp.stage_derivatives
     nx, nu, n = model.nx, model.nu, cfg.horizon
     w, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
     ng, nw = g.shape[0], w.shape[0]
@@ -89,12 +89,13 @@ def nlp_functions(ocp: Ocp) -> list[ca.Function]:
     off = nx + 3 * (n + 1)
     pc = ca.reshape(p[off : off + 2 * cfg.n_obs], 2, cfg.n_obs).T
     pb = ca.reshape(p[off + 2 * cfg.n_obs : off + 4 * cfg.n_obs], 2, cfg.n_obs).T
-    n_path = d["hess"].size1_in(5)
-    n_rows = n_path + 2 * cfg.n_obs  # path block of a stage
+    n_path = derivs[True]["hess"].size1_in(5)  # a stage's path rows before its CBF rows
     # Jacobian: per stage [gap rows; (x0 - x_init) at k = 0; path rows], then the terminal row
     blocks, values, hess_blocks, grads, row = [], [], [], [], 0
     eye = ca.MX(ca.DM.eye(nx))
     for k in range(n):
+        d = derivs[k < ocp.cbf_stages]
+        n_rows = n_path + (2 * cfg.n_obs if k < ocp.cbf_stages else 0)  # path block of stage k
         fk, path_k, a, c = d["jac"](xs[k], us[k], pc, pb)
         values += [xs[k + 1] - fk] + ([xs[0] - p[:nx]] if k == 0 else []) + [path_k]
         left, right = k * stride, nw - (k + 1) * stride - nx
@@ -114,6 +115,7 @@ def nlp_functions(ocp: Ocp) -> list[ca.Function]:
         lam_path = lam_g[row : row + n_path]
         row += n_rows
         hess_blocks.append(d["hess"](xs[k], us[k], refs[k], lam_f, lam_gap, lam_path))
+    d = derivs[True]  # the terminal stage's functions are the same in both sets
     n_head = d["terminal_hess"].size1_in(3)
     if n_head:
         blocks.append(ca.horzcat(ca.MX(n_head, n * stride), d["terminal_jac"](xs[n])))
@@ -214,7 +216,7 @@ def make_solver(ocp: Ocp, name: str = DEFAULT_SOLVER, max_iter: int = 100, warm:
         }
         return BufferedSolver(ca.nlpsol("mpc_ipopt", "ipopt", ocp.nlp, opts))
     if name == "fatrop":
-        tag = f"cartpush_{ocp.model.name}_N{ocp.config.horizon}_obs{ocp.config.n_obs}"
+        tag = f"cartpush_{ocp.model.name}_N{ocp.config.horizon}_obs{ocp.config.n_obs}_cbf{ocp.cbf_stages}"
         lib = str(compiled_library(ocp, tag))
         return BufferedSolver(ca.nlpsol("mpc_fatrop", "fatrop", lib, _fatrop_options(ocp, max_iter, warm)))
     raise ValueError(f"unknown solver '{name}' (choose from {', '.join(SOLVER_NAMES)})")
