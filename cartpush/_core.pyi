@@ -170,3 +170,38 @@ class Runtime:
     def controller_state(self) -> tuple[F64, F64]: ...
     @property
     def stats(self) -> dict[str, object]: ...
+
+# ---------------------------------------------------------------- global planner (planning.cpp)
+class ChainShape:
+    l1: float
+    radius: float
+    r_f: float
+    cap_half_length: float
+    cap_radius: float
+    theta1_max: float
+    def __init__(self) -> None: ...
+
+class SearchParams:
+    step: float
+    primitive: float
+    alphas: list[float]
+    xy_res: float
+    th_res: float
+    hitch_res: float
+    reverse_cost: float
+    gear_change_cost: float
+    steer_cost: float
+    cost_weight: float
+    shot_every: int
+    margin: float
+    goal_tol_xy: float
+    goal_tol_th: float
+    max_expansions: int
+    time_budget_s: float
+    def __init__(self) -> None: ...
+
+def hybrid_astar(
+    distance: ArrayLike, resolution: float, origin: ArrayLike, start: ArrayLike, goal: ArrayLike,
+    shape: ChainShape, params: SearchParams, cost: ArrayLike | None = None,
+) -> dict[str, object]: ...
+def tt_primitive(state: ArrayLike, direction: float, alpha: float, shape: ChainShape, params: SearchParams) -> F64: ...

@@ -88,3 +88,97 @@ def test_tabulated_primitives_equal_integrated_ones():
                 err = traj[m, k + 1] - s
                 err[2] = wrap(err[2])
                 assert np.max(np.abs(err[:3])) < 1e-8 and abs(err[3]) < 1e-4, (m, k, err)
+
+
+# ---------------------------------------------------------------------- the C++ search
+def test_cpp_primitives_equal_rk4_of_the_python_tt_model():
+    """Every C++ primitive (closed-form arc, RK4 hitch) against tt_step, RK4 of the whole
+    truck-trailer state in Python, step by step; and the end against solve_ivp."""
+    from cartpush import _core
+    from cartpush.navigation.hybrid_astar import ALPHAS, PRIMITIVE, STEP, chain_shape, search_params
+    from cartpush.planning.models import THETA1_MAX
+
+    shape, params = chain_shape(), search_params()
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        s0 = np.array([rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-np.pi, np.pi), rng.uniform(-0.55, 0.55)])
+        for d in (1, -1):
+            for a in ALPHAS:
+                traj = _core.tt_primitive(s0, d, a, shape, params)
+                assert traj.shape == (int(round(PRIMITIVE / STEP)) + 1, 4)
+                s = s0.copy()
+                for k in range(traj.shape[0] - 1):
+                    s = tt_step(s, d, a, STEP)
+                    err = traj[k + 1] - s
+                    err[2] = wrap(err[2])
+                    assert np.max(np.abs(err)) < 1e-9, (d, a, k, err)
+                ref = solve_ivp(lambda t, y: tt_derivative(y, float(d), a), (0.0, PRIMITIVE), s0, rtol=1e-11, atol=1e-12)
+                end = ref.y[:, -1]
+                assert np.max(np.abs(traj[-1, :2] - end[:2])) < 1e-7 and abs(wrap(traj[-1, 2] - end[2])) < 1e-7
+                # RK4 at 2 cm against the exact flow, on the primitives the search keeps: backing
+                # up, the unstable hitch magnifies the integrator's own error (1.3e-6 rad seen)
+                if np.all(np.abs(traj[:, 3]) <= THETA1_MAX):
+                    assert abs(traj[-1, 3] - end[3]) < 5e-6, (d, a, traj[-1, 3], end[3])
+
+
+def test_cpp_and_python_searches_find_the_same_path():
+    """The same search: on the room with a heading-reversal goal both return the same states."""
+    from cartpush.navigation.hybrid_astar import plan_python
+
+    cost = room()
+    goal = (5.5, 4.0, math.pi / 2)
+    a = np.array(plan(cost, (2.0, 1.5, 0.0), goal))
+    b = np.array(plan_python(cost, (2.0, 1.5, 0.0), goal, max_expansions=4000))
+    assert a.shape == b.shape
+    np.testing.assert_allclose(a, b, atol=1e-4)  # the Python hitch is tabulated (~1e-6 rad)
+
+
+def test_a_goal_facing_the_other_way_in_an_open_room_is_found():
+    cost = room(14.0, 10.0)
+    goal = (4.0, 5.0, math.pi)  # the start faces +x: the cart must turn round
+    path = np.array(plan(cost, (4.0, 5.0, 0.0), goal))
+    assert math.hypot(*(path[-1, :2] - goal[:2])) < 0.25 and abs(wrap(path[-1, 2] - math.pi)) < 0.25
+    assert all(footprint_clear(cost, s) for s in path[::5])
+
+
+def test_a_goal_in_a_closed_pocket_is_refused_at_once():
+    """The 2-D distance does not reach the start: refused before any search (well under a
+    second; the search's own clock says how long)."""
+    from cartpush import _core
+    from cartpush.navigation.hybrid_astar import chain_shape, search_params
+
+    cost = room(wall_col=50)
+    start, goal = (2.5, 3.0, 0.0), (8.0, 3.0, 0.0)
+    out = _core.hybrid_astar(cost.distance, cost.map.resolution, cost.map.origin, [*start, 0.0], goal,
+                             chain_shape(), search_params())
+    assert not out["found"] and out["expansions"] == 0 and out["elapsed_ms"] < 1000.0
+    assert out["message"].startswith("no path: the goal is not connected to the start")
+    with pytest.raises(NoPathError, match="^no path: the goal is not connected to the start"):
+        plan(cost, start, goal)
+
+
+def test_the_search_stops_at_its_time_budget():
+    cost = room(14.0, 10.0)
+    with pytest.raises(NoPathError, match=r"^no path found within the 0\.001 s budget \(\d+ expansions\)$"):
+        plan(cost, (2.0, 2.0, 0.0), (12.0, 8.0, math.pi), time_budget_s=0.001, margin=0.0)
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"distance": np.zeros(5)}, "distance must be a 2-D grid"),
+    ({"distance": np.full((4, 4), np.nan)}, "distance must be non-negative (inf: no obstacle)"),
+    ({"resolution": 0.0}, "resolution must be positive"),
+    ({"origin": [0.0, 0.0]}, "origin must have 3 values"),
+    ({"start": [1.0, 1.0, 0.0]}, "start must have 4 values"),
+    ({"goal": [1.0, np.inf, 0.0]}, "goal must be finite"),
+    ({"cost": np.zeros((3, 3))}, "cost must have the distance grid's shape"),
+    ({"cost": np.full((4, 4), 2.0)}, "cost must be within [0, 1]"),
+])
+def test_cpp_search_inputs_are_checked(kwargs, message):
+    from cartpush import _core
+    from cartpush.navigation.hybrid_astar import chain_shape, search_params
+
+    args = {"distance": np.ones((4, 4)), "resolution": 0.1, "origin": [0.0, 0.0, 0.0], "start": [0.1, 0.1, 0.0, 0.0],
+            "goal": [0.2, 0.2, 0.0], "shape": chain_shape(), "params": search_params(), **kwargs}
+    with pytest.raises(ValueError) as err:
+        _core.hybrid_astar(**args)
+    assert str(err.value) == message

@@ -8,8 +8,13 @@ L1 + R = 0.8 m); 0.45 rad turns sharper for as long as the hitch stays inside it
 base's) are clear of the inflated map and |theta1| stays within its limit. The heuristic is
 the larger of the straight-line distance and an obstacle-aware 2D Dijkstra distance to the
 goal; every few expansions a goal shot (a closed-loop steering rollout toward the goal pose,
-checked like a primitive) stands in for the Reeds-Shepp analytic expansion. An expansion
-limit ends the search with NoPathError("no path ...").
+checked like a primitive) stands in for the Reeds-Shepp analytic expansion. A time budget
+(or an expansion limit) ends the search with NoPathError("no path ..."); a goal the 2-D
+distance does not connect to the start is refused before any search.
+
+`plan` runs the search in C++ (``_core.hybrid_astar``, cpp/src/hybrid_astar.cpp, without the
+GIL); `plan_python` is the same search in Python, kept as the reference the C++ one is
+tested and benchmarked against (benchmarks/global_planner.py).
 """
 
 from __future__ import annotations
@@ -17,9 +22,11 @@ from __future__ import annotations
 import functools
 import heapq
 import math
+import time
 
 import numpy as np
 
+from cartpush import _core
 from cartpush.navigation.maps import Costmap
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart, wrap
 from cartpush.planning.models import THETA1_MAX
@@ -182,8 +189,46 @@ def check_endpoints(costmap: Costmap, start, goal) -> None:
         raise ValueError("goal pose is in collision")
 
 
-def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0.25, 0.25),
-         margin: float = 0.0) -> list[np.ndarray]:
+PLAN_TIMEOUT_S = 10.0  # the default search budget
+MAX_EXPANSIONS = 2_000_000  # beyond any budget on a map of a few million cells
+
+
+def search_params(margin: float = 0.0, goal_tol=(0.25, 0.25), max_expansions: int = MAX_EXPANSIONS,
+                  time_budget_s: float = PLAN_TIMEOUT_S) -> "_core.SearchParams":
+    """This module's search constants as the C++ search takes them."""
+    p = _core.SearchParams()
+    p.step, p.primitive, p.alphas = STEP, PRIMITIVE, list(ALPHAS)
+    p.xy_res, p.th_res, p.hitch_res = XY_RES, TH_RES, HITCH_RES
+    p.reverse_cost, p.gear_change_cost, p.steer_cost = REVERSE_COST, GEAR_CHANGE_COST, STEER_COST
+    p.shot_every, p.margin = SHOT_EVERY, float(margin)
+    p.goal_tol_xy, p.goal_tol_th = float(goal_tol[0]), float(goal_tol[1])
+    p.max_expansions, p.time_budget_s = int(max_expansions), float(time_budget_s)
+    return p
+
+
+def chain_shape(geom: ChainGeometry = GEOMETRY) -> "_core.ChainShape":
+    c = _core.ChainShape()
+    c.l1, c.radius, c.r_f = geom.l1, geom.radius, geom.r_f
+    c.cap_half_length, c.cap_radius, c.theta1_max = geom.cap_half_length, geom.cap_radius, THETA1_MAX
+    return c
+
+
+def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, goal_tol=(0.25, 0.25),
+         margin: float = 0.0, time_budget_s: float = PLAN_TIMEOUT_S) -> list[np.ndarray]:
+    """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
+    at the start, both bodies `margin` clear of the obstacles beyond their capsules (the start
+    and goal only need to be clear), searched in C++ for at most `time_budget_s`. Raises
+    ValueError for a start or goal in collision, NoPathError otherwise."""
+    check_endpoints(costmap, start, goal)
+    out = _core.hybrid_astar(costmap.distance, costmap.map.resolution, costmap.map.origin, [*start, 0.0], goal,
+                             chain_shape(), search_params(margin, goal_tol, max_expansions, time_budget_s))
+    if not out["found"]:
+        raise NoPathError(out["message"])
+    return list(out["path"])
+
+
+def plan_python(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0.25, 0.25),
+                margin: float = 0.0) -> list[np.ndarray]:
     """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
     at the start, both bodies `margin` clear of the obstacles beyond their capsules (the start
     and goal only need to be clear). Raises ValueError for a start or goal in collision,
@@ -280,14 +325,18 @@ def plan(costmap: Costmap, start, goal, max_expansions: int = 20000, goal_tol=(0
     raise NoPathError("no path: every reachable state was searched")
 
 
-def plan_clear(costmap: Costmap, start, goal) -> list[np.ndarray]:
+def plan_clear(costmap: Costmap, start, goal, time_budget_s: float = PLAN_TIMEOUT_S) -> list[np.ndarray]:
     """`plan` keeping the local planner's safety distance (the CBF's d_safe) where the map has
     room for it, so that the local planner can follow the path without leaving it; squeezing
-    through with no margin only where it must."""
+    through with no margin only where it must. The budget is shared: the search with the
+    margin has half of it, the one without what is left."""
+    t0 = time.monotonic()
     try:
-        return plan(costmap, start, goal, margin=GEOMETRY.d_safe)
-    except NoPathError:
-        return plan(costmap, start, goal)
+        return plan(costmap, start, goal, margin=GEOMETRY.d_safe, time_budget_s=0.5 * time_budget_s)
+    except NoPathError as err:
+        if "not connected" in str(err):
+            raise
+    return plan(costmap, start, goal, time_budget_s=max(time_budget_s - (time.monotonic() - t0), 0.0))
 
 
 def to_reference(path: list[np.ndarray], spacing: float = 0.25, speed: float = 0.3) -> Reference:

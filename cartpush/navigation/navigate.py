@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cartpush.navigation.hybrid_astar import check_endpoints, plan_clear, to_reference
+from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, check_endpoints, plan_clear, to_reference
 from cartpush.navigation.maps import Costmap, OccupancyMap
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
 from cartpush.navigation.pedestrians import Pedestrians
@@ -49,21 +49,23 @@ def capsule_clearance(costmap: Costmap, centres_headings) -> np.ndarray:
     return d.min(axis=1) - GEOMETRY.cap_radius
 
 
-def global_path(occupancy: OccupancyMap, start, goal) -> np.ndarray:
+def global_path(occupancy: OccupancyMap, start, goal, plan_timeout_s: float = PLAN_TIMEOUT_S) -> np.ndarray:
     """Hybrid A* (TT) states from start to goal; ValueError (in collision) or NoPathError."""
-    return np.array(plan_clear(Costmap.inflate(occupancy, 0.0), start, goal))
+    return np.array(plan_clear(Costmap.inflate(occupancy, 0.0), start, goal, plan_timeout_s))
 
 
 def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
                    seed: int = 0, progress=None, robot=None, path: np.ndarray | None = None, status=None,
-                   truth: OccupancyMap | None = None, record=None, observer=None):
+                   truth: OccupancyMap | None = None, record=None, observer=None,
+                   plan_timeout_s: float = PLAN_TIMEOUT_S):
     """One navigation run on the robot `robot(start_cart_pose)` makes (a factory with `name`,
     `controller` and `scanner`; the kinematic simulator if None). `path` reuses a global
     path already planned for start and goal; `status(text)` hears when the (slow) global
     search starts, once the poses are accepted; `truth` is the world as it is, when it holds
     more than the map (a simulation's unmapped obstacles): clearance and collisions are
     measured on it; `record` (a cartpush.recording.Recorder) gets the run as ROS 2 messages,
-    `observer` sees every planning tick (see run_tracking).
+    `observer` sees every planning tick (see run_tracking); each global search (the first and
+    every re-plan) has `plan_timeout_s`.
     Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
     robot = robot if robot is not None else KinematicFactory()
     costmap = Costmap.inflate(occupancy, 0.0)
@@ -73,14 +75,14 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         if status is not None:
             status("global path (Hybrid A* on the truck-trailer model) ...")
         t0 = time.perf_counter()
-        path = np.array(plan_clear(costmap, start, goal))
+        path = np.array(plan_clear(costmap, start, goal, plan_timeout_s))
         global_plan_ms = (time.perf_counter() - t0) * 1e3
     reference = to_reference(list(path))
     # a robot that sees takes its CBF points from its scan; one that does not, from the map
     obstacles = None if robot.scanner else ObstacleSet(points=occupancy.obstacle_points(unknown=True))
     mpc = MpcPlanner(planner)
     walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
-    replanner = Replanner(occupancy, goal, path)
+    replanner = Replanner(occupancy, goal, path, plan_timeout_s=plan_timeout_s)
     replanner.follow(reference)
     log = []
 

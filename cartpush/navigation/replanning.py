@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from cartpush.navigation.hybrid_astar import NoPathError, footprints_clear, plan_clear, to_reference
+from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, NoPathError, footprints_clear, plan_clear, to_reference
 from cartpush.navigation.maps import OCCUPIED, Costmap, OccupancyMap
 from cartpush.planning.tracking import Stop
 
@@ -65,11 +65,13 @@ class Replanner:
     """The navigation loop's supervisor (see ``run_tracking``): re-plans on a blocked path or
     a stall, at most MAX_REPLANS times. `paths` holds every global path followed."""
 
-    def __init__(self, occupancy: OccupancyMap, goal, path, max_replans: int = MAX_REPLANS):
+    def __init__(self, occupancy: OccupancyMap, goal, path, max_replans: int = MAX_REPLANS,
+                 plan_timeout_s: float = PLAN_TIMEOUT_S):
         self.layer = ObstacleLayer(occupancy)
         self.goal = np.asarray(goal, dtype=float)
         self.paths = [np.asarray(path)]
         self.max_replans = max_replans
+        self.plan_timeout_s = plan_timeout_s
         self.replans: list[dict] = []  # (t, x, y, why) of each re-plan
         # (t, x, y) of the cart over the last STALL_WINDOW_S and the sample just before it
         self._history: collections.deque[tuple[float, float, float]] = collections.deque()
@@ -122,7 +124,7 @@ class Replanner:
             raise Stop(f"{why} at ({x:.2f}, {y:.2f}) after {len(self.replans)} re-plans")
         robot.stop()  # the base waits while the global search runs
         try:
-            path = np.array(plan_clear(self.layer.costmap, state.cart, self.goal))
+            path = np.array(plan_clear(self.layer.costmap, state.cart, self.goal, self.plan_timeout_s))
         except (NoPathError, ValueError) as err:
             raise Stop(f"{why} at ({x:.2f}, {y:.2f}); re-planning failed: {err}") from None
         self.replans.append({"t": float(t), "x": x, "y": y, "why": why})

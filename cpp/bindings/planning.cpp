@@ -1,0 +1,144 @@
+// The global planner: Hybrid A* on the truck-trailer model (cartpush.navigation.hybrid_astar
+// wraps it). Arrays are checked where they enter; the search runs without the GIL.
+#include <cmath>
+#include <string>
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "cartpush/hybrid_astar.hpp"
+
+namespace py = pybind11;
+
+namespace cartpush::bind {
+
+namespace {
+
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using planning::ChainShape;
+using planning::DistanceGrid;
+using planning::SearchParams;
+using planning::SearchResult;
+using planning::TtState;
+
+Array checked(const py::handle& obj, const char* name) {
+  Array a = Array::ensure(obj);
+  if (!a) {
+    PyErr_Clear();
+    throw py::value_error(std::string(name) + " must be an array of numbers");
+  }
+  return a;
+}
+
+template <size_t N>
+std::array<double, N> vector_of(const py::handle& obj, const char* name) {
+  Array a = checked(obj, name);
+  if (a.ndim() != 1 || a.shape(0) != static_cast<py::ssize_t>(N))
+    throw py::value_error(std::string(name) + " must have " + std::to_string(N) + " values");
+  std::array<double, N> out;
+  for (size_t i = 0; i < N; ++i) {
+    out[i] = a.at(i);
+    if (!std::isfinite(out[i])) throw py::value_error(std::string(name) + " must be finite");
+  }
+  return out;
+}
+
+DistanceGrid grid_of(const py::handle& distance, double resolution, const py::handle& origin, const py::handle& cost) {
+  Array d = checked(distance, "distance");
+  if (d.ndim() != 2 || d.shape(0) < 1 || d.shape(1) < 1) throw py::value_error("distance must be a 2-D grid");
+  if (!(std::isfinite(resolution) && resolution > 0)) throw py::value_error("resolution must be positive");
+  DistanceGrid g;
+  g.rows = static_cast<int>(d.shape(0)), g.cols = static_cast<int>(d.shape(1));
+  g.resolution = resolution;
+  const auto o = vector_of<3>(origin, "origin");
+  g.set_origin(o[0], o[1], o[2]);
+  g.distance.assign(d.data(), d.data() + d.size());
+  for (double v : g.distance)
+    if (std::isnan(v) || v < 0) throw py::value_error("distance must be non-negative (inf: no obstacle)");
+  if (!cost.is_none()) {
+    Array c = checked(cost, "cost");
+    if (c.ndim() != 2 || c.shape(0) != d.shape(0) || c.shape(1) != d.shape(1))
+      throw py::value_error("cost must have the distance grid's shape");
+    g.cost.assign(c.data(), c.data() + c.size());
+    for (double v : g.cost)
+      if (!(v >= 0.0 && v <= 1.0)) throw py::value_error("cost must be within [0, 1]");
+  }
+  return g;
+}
+
+py::array_t<double> states_array(const std::vector<TtState>& states) {
+  py::array_t<double> out({static_cast<py::ssize_t>(states.size()), static_cast<py::ssize_t>(4)});
+  auto m = out.mutable_unchecked<2>();
+  for (size_t i = 0; i < states.size(); ++i)
+    for (int j = 0; j < 4; ++j) m(static_cast<py::ssize_t>(i), j) = states[i][static_cast<size_t>(j)];
+  return out;
+}
+
+}  // namespace
+
+void bind_planning(py::module_& m) {
+  py::class_<ChainShape>(m, "ChainShape", "The pushing chain as the global search sees it (theta2 = 0).")
+      .def(py::init<>())
+      .def_readwrite("l1", &ChainShape::l1)
+      .def_readwrite("radius", &ChainShape::radius)
+      .def_readwrite("r_f", &ChainShape::r_f)
+      .def_readwrite("cap_half_length", &ChainShape::cap_half_length)
+      .def_readwrite("cap_radius", &ChainShape::cap_radius)
+      .def_readwrite("theta1_max", &ChainShape::theta1_max);
+
+  py::class_<SearchParams>(m, "SearchParams", "Hybrid A* parameters (see cartpush.navigation.hybrid_astar).")
+      .def(py::init<>())
+      .def_readwrite("step", &SearchParams::step)
+      .def_readwrite("primitive", &SearchParams::primitive)
+      .def_readwrite("alphas", &SearchParams::alphas)
+      .def_readwrite("xy_res", &SearchParams::xy_res)
+      .def_readwrite("th_res", &SearchParams::th_res)
+      .def_readwrite("hitch_res", &SearchParams::hitch_res)
+      .def_readwrite("reverse_cost", &SearchParams::reverse_cost)
+      .def_readwrite("gear_change_cost", &SearchParams::gear_change_cost)
+      .def_readwrite("steer_cost", &SearchParams::steer_cost)
+      .def_readwrite("cost_weight", &SearchParams::cost_weight)
+      .def_readwrite("shot_every", &SearchParams::shot_every)
+      .def_readwrite("margin", &SearchParams::margin)
+      .def_readwrite("goal_tol_xy", &SearchParams::goal_tol_xy)
+      .def_readwrite("goal_tol_th", &SearchParams::goal_tol_th)
+      .def_readwrite("max_expansions", &SearchParams::max_expansions)
+      .def_readwrite("time_budget_s", &SearchParams::time_budget_s);
+
+  m.def(
+      "hybrid_astar",
+      [](const py::handle& distance, double resolution, const py::handle& origin, const py::handle& start,
+         const py::handle& goal, const ChainShape& shape, const SearchParams& params, const py::handle& cost) {
+        const DistanceGrid grid = grid_of(distance, resolution, origin, cost);
+        const TtState s = vector_of<4>(start, "start");
+        const auto g = vector_of<3>(goal, "goal");
+        if (params.alphas.empty()) throw py::value_error("alphas must not be empty");
+        SearchResult r;
+        {
+          py::gil_scoped_release release;
+          r = planning::plan(grid, shape, params, s, g);
+        }
+        py::dict out;
+        out["found"] = r.found;
+        out["path"] = states_array(r.path);
+        out["message"] = r.message;
+        out["expansions"] = r.expansions;
+        out["elapsed_ms"] = r.elapsed_ms;
+        return out;
+      },
+      py::arg("distance"), py::arg("resolution"), py::arg("origin"), py::arg("start"), py::arg("goal"),
+      py::arg("shape"), py::arg("params"), py::arg("cost") = py::none(),
+      "Hybrid A* from start (x_c, y_c, theta_c, theta1) to the goal cart pose over a grid of "
+      "obstacle distances (m). {found, path (n, 4), message, expansions, elapsed_ms}.");
+
+  m.def(
+      "tt_primitive",
+      [](const py::handle& state, double direction, double alpha, const ChainShape& shape, const SearchParams& params) {
+        return states_array(planning::primitive(vector_of<4>(state, "state"), direction, alpha, params, shape));
+      },
+      py::arg("state"), py::arg("direction"), py::arg("alpha"), py::arg("shape"), py::arg("params"),
+      "The states of one search primitive from state: (steps + 1, 4).");
+}
+
+}  // namespace cartpush::bind

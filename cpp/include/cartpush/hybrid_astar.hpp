@@ -1,0 +1,90 @@
+// Hybrid A* on the truck-trailer model (the paper's global planner), over a grid of
+// obstacle distances: the search of cartpush.navigation.hybrid_astar, in C++.
+//
+// The state is the cart pose and the hitch angle theta1 (theta2 = 0). Primitives drive the
+// cart forward or backward along arcs of a few virtual steering angles (the cart's arc in
+// closed form, the hitch by RK4 of its own ODE); a primitive is kept if |theta1| stays within
+// its limit and both capsules (the cart's and the base's) stay clear of the obstacles. The
+// heuristic is the larger of the straight-line and an obstacle-aware 2-D Dijkstra distance
+// (computed once per goal: a start it does not reach is refused before any search), plus the
+// turn still to make. Every few expansions a goal shot (pure pursuit toward the goal pose,
+// checked like a primitive) stands for the analytic expansion. An optional traversal cost per
+// cell (0 free ... 1 at the inscribed radius) makes paths keep their distance where there is
+// room. The search ends at a time budget or an expansion limit.
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+namespace cartpush::planning {
+
+using TtState = std::array<double, 4>;  // x_c, y_c, theta_c, theta1
+
+// The grid the search reads: distance (m) from each cell's centre to the nearest obstacle
+// cell's centre, row-major, row = floor(v / resolution), col = floor(u / resolution) in the
+// map frame rotated by origin_yaw (map_server's convention); optional traversal cost per cell.
+struct DistanceGrid {
+  int rows = 0, cols = 0;
+  double resolution = 0.05;
+  double origin_x = 0.0, origin_y = 0.0, origin_yaw = 0.0;
+  std::vector<double> distance;
+  std::vector<double> cost;  // empty, or rows * cols values in [0, 1]
+  double cos_yaw = 1.0, sin_yaw = 0.0;  // of origin_yaw (set_origin): every look-up uses them
+
+  void set_origin(double x, double y, double yaw);
+
+  bool cell(double x, double y, int& r, int& c) const;
+  double clearance(double x, double y) const;  // 0 outside the grid
+  double cost_at(double x, double y) const;    // 0 without a cost grid, 1 outside it
+};
+
+struct ChainShape {
+  double l1 = 0.5;               // cart axle C to link-1 joint
+  double radius = 0.3;           // R: link 1 (theta2 = 0)
+  double r_f = 0.3;              // Joint1 to the base axle
+  double cap_half_length = 0.3;  // capsules
+  double cap_radius = 0.25;
+  double theta1_max = 1.0;
+};
+
+struct SearchParams {
+  double step = 0.02;       // m of cart travel per integration step
+  double primitive = 0.4;   // m per primitive
+  std::vector<double> alphas{-0.45, -0.2, 0.0, 0.2, 0.45};  // rad of virtual steering
+  double xy_res = 0.15, th_res = 0.17453292519943295, hitch_res = 0.15;
+  double reverse_cost = 2.0, gear_change_cost = 0.5, steer_cost = 0.2;
+  double cost_weight = 0.0;  // x the mean traversal cost along a primitive, per metre
+  int shot_every = 20;
+  double margin = 0.0;       // m both bodies keep beyond their capsules
+  double goal_tol_xy = 0.25, goal_tol_th = 0.25;
+  int max_expansions = 1000000;
+  double time_budget_s = 5.0;
+};
+
+struct SearchResult {
+  bool found = false;
+  std::vector<TtState> path;
+  std::string message;  // why not, when not found
+  int expansions = 0;
+  double elapsed_ms = 0.0;
+};
+
+// d/ds of (x_c, y_c, theta_c, theta1) per metre of cart travel in `direction` (+1 / -1).
+TtState tt_rate(const TtState& s, double direction, double alpha, const ChainShape& g);
+// RK4 over cart travel ds: cartpush.navigation.hybrid_astar.tt_step.
+TtState tt_step(const TtState& s, double direction, double alpha, double ds, const ChainShape& g);
+// The states of one primitive from s (steps + 1 of them, s first).
+std::vector<TtState> primitive(const TtState& s, double direction, double alpha, const SearchParams& p,
+                               const ChainShape& g);
+// Both capsules of every state clear by more than cap_radius + margin + half a cell.
+bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n,
+                      double margin);
+// Obstacle-aware distance (m) to the goal's cell over cells farther than cap_radius from an
+// obstacle, 8-connected; infinity where it does not reach.
+std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy);
+
+SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchParams& p, const TtState& start,
+                  const std::array<double, 3>& goal);
+
+}  // namespace cartpush::planning

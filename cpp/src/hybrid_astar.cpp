@@ -1,0 +1,310 @@
+#include "cartpush/hybrid_astar.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <queue>
+#include <tuple>
+#include <unordered_set>
+
+namespace cartpush::planning {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// (-pi, pi], as cartpush.planning.geometry.wrap
+double wrap(double a) {
+  double m = std::fmod(kPi - a, 2.0 * kPi);
+  if (m < 0.0) m += 2.0 * kPi;
+  return kPi - m;
+}
+
+double hitch_rate(double th1, double v, double alpha, const ChainShape& g) {
+  const double w_c = v * std::tan(alpha) / g.l1;
+  const double w0 = (v * std::sin(th1) - (g.l1 + g.radius) * w_c * std::cos(th1)) / g.r_f;
+  return w_c - w0;
+}
+
+double hitch_step(double th1, double direction, double alpha, double ds, const ChainShape& g) {
+  const double k1 = hitch_rate(th1, direction, alpha, g);
+  const double k2 = hitch_rate(th1 + ds / 2 * k1, direction, alpha, g);
+  const double k3 = hitch_rate(th1 + ds / 2 * k2, direction, alpha, g);
+  const double k4 = hitch_rate(th1 + ds * k3, direction, alpha, g);
+  return th1 + ds / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+}
+
+// The search's grid key of a state (Python's round: half to even, as nearbyint).
+struct Key {
+  long x, y, th, h;
+  bool operator==(const Key& o) const { return x == o.x && y == o.y && th == o.th && h == o.h; }
+};
+struct KeyHash {
+  size_t operator()(const Key& k) const {
+    size_t h = static_cast<size_t>(k.x) * 73856093u;
+    h ^= static_cast<size_t>(k.y) * 19349663u + (h << 6) + (h >> 2);
+    h ^= static_cast<size_t>(k.th) * 83492791u + (h << 6) + (h >> 2);
+    h ^= static_cast<size_t>(k.h) * 2654435761u + (h << 6) + (h >> 2);
+    return h;
+  }
+};
+
+Key key_of(const TtState& s, const SearchParams& p) {
+  return {std::lround(std::nearbyint(s[0] / p.xy_res)), std::lround(std::nearbyint(s[1] / p.xy_res)),
+          std::lround(std::nearbyint(wrap(s[2]) / p.th_res)), std::lround(std::nearbyint(s[3] / p.hitch_res))};
+}
+
+struct Node {
+  double g;
+  TtState state;
+  int parent;
+  int direction;
+  std::vector<TtState> segment;  // from the parent's state to this one (the start: itself)
+};
+
+}  // namespace
+
+void DistanceGrid::set_origin(double x, double y, double yaw) {
+  origin_x = x, origin_y = y, origin_yaw = yaw;
+  cos_yaw = std::cos(yaw), sin_yaw = std::sin(yaw);
+}
+
+bool DistanceGrid::cell(double x, double y, int& r, int& c) const {
+  const double dx = x - origin_x, dy = y - origin_y;
+  const double u = cos_yaw * dx + sin_yaw * dy, v = -sin_yaw * dx + cos_yaw * dy;
+  const double rf = std::floor(v / resolution), cf = std::floor(u / resolution);
+  if (!(rf >= 0 && rf < rows && cf >= 0 && cf < cols)) return false;
+  r = static_cast<int>(rf), c = static_cast<int>(cf);
+  return true;
+}
+
+double DistanceGrid::clearance(double x, double y) const {
+  int r, c;
+  return cell(x, y, r, c) ? distance[static_cast<size_t>(r) * cols + c] : 0.0;
+}
+
+double DistanceGrid::cost_at(double x, double y) const {
+  if (cost.empty()) return 0.0;
+  int r, c;
+  return cell(x, y, r, c) ? cost[static_cast<size_t>(r) * cols + c] : 1.0;
+}
+
+TtState tt_rate(const TtState& s, double direction, double alpha, const ChainShape& g) {
+  const double w_c = direction * std::tan(alpha) / g.l1;
+  return {direction * std::cos(s[2]), direction * std::sin(s[2]), w_c, hitch_rate(s[3], direction, alpha, g)};
+}
+
+TtState tt_step(const TtState& s, double direction, double alpha, double ds, const ChainShape& g) {
+  auto add = [](const TtState& a, double h, const TtState& k) {
+    return TtState{a[0] + h * k[0], a[1] + h * k[1], a[2] + h * k[2], a[3] + h * k[3]};
+  };
+  const TtState k1 = tt_rate(s, direction, alpha, g);
+  const TtState k2 = tt_rate(add(s, ds / 2, k1), direction, alpha, g);
+  const TtState k3 = tt_rate(add(s, ds / 2, k2), direction, alpha, g);
+  const TtState k4 = tt_rate(add(s, ds, k3), direction, alpha, g);
+  TtState out;
+  for (int i = 0; i < 4; ++i) out[i] = s[i] + ds / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+  out[2] = wrap(out[2]);
+  return out;
+}
+
+std::vector<TtState> primitive(const TtState& s, double direction, double alpha, const SearchParams& p,
+                               const ChainShape& g) {
+  // The cart's yaw rate v tan(alpha) / L1 does not depend on the hitch: its path is an exact
+  // arc; the hitch obeys a scalar ODE of itself alone (RK4 per step).
+  const int steps = static_cast<int>(std::lround(p.primitive / p.step));
+  const double kappa = std::tan(alpha) / g.l1;
+  std::vector<TtState> out(static_cast<size_t>(steps) + 1);
+  out[0] = s;
+  double h = s[3];
+  for (int k = 1; k <= steps; ++k) {
+    const double ds = direction * k * p.step;
+    const double yaw = s[2] + kappa * ds;
+    h = hitch_step(h, direction, alpha, p.step, g);
+    double x, y;
+    if (std::abs(kappa) < 1e-12) {
+      x = s[0] + ds * std::cos(s[2]), y = s[1] + ds * std::sin(s[2]);
+    } else {
+      x = s[0] + (std::sin(yaw) - std::sin(s[2])) / kappa, y = s[1] - (std::cos(yaw) - std::cos(s[2])) / kappa;
+    }
+    out[static_cast<size_t>(k)] = {x, y, wrap(yaw), h};
+  }
+  return out;
+}
+
+bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n, double margin) {
+  const double need = g.cap_radius + margin + 0.5 * grid.resolution;
+  for (size_t i = 0; i < n; ++i) {
+    const TtState& s = states[i];
+    const double thc = s[2], th0 = thc - s[3];  // theta2 = 0: link 1 along the cart
+    const double bx = s[0] - g.l1 * std::cos(thc) - g.radius * std::cos(thc) - g.r_f * std::cos(th0);
+    const double by = s[1] - g.l1 * std::sin(thc) - g.radius * std::sin(thc) - g.r_f * std::sin(th0);
+    for (int j = 0; j < 5; ++j) {  // five points along each capsule's axis
+      const double a = -g.cap_half_length + j * (2.0 * g.cap_half_length / 4.0);
+      if (grid.clearance(s[0] + a * std::cos(thc), s[1] + a * std::sin(thc)) <= need) return false;
+      if (grid.clearance(bx + a * std::cos(th0), by + a * std::sin(th0)) <= need) return false;
+    }
+  }
+  return true;
+}
+
+std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy) {
+  const size_t n = static_cast<size_t>(grid.rows) * grid.cols;
+  std::vector<double> dist(n, kInf);
+  int r0, c0;
+  if (!grid.cell(gx, gy, r0, c0)) return dist;
+  using Item = std::pair<double, size_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap;
+  const size_t i0 = static_cast<size_t>(r0) * grid.cols + c0;
+  dist[i0] = 0.0;
+  heap.push({0.0, i0});
+  const double diag = grid.resolution * std::sqrt(2.0);
+  while (!heap.empty()) {
+    const auto [d, i] = heap.top();
+    heap.pop();
+    if (d > dist[i]) continue;
+    const int r = static_cast<int>(i / grid.cols), c = static_cast<int>(i % grid.cols);
+    for (int dr = -1; dr <= 1; ++dr) {
+      for (int dc = -1; dc <= 1; ++dc) {
+        if (!dr && !dc) continue;
+        const int rr = r + dr, cc = c + dc;
+        if (rr < 0 || rr >= grid.rows || cc < 0 || cc >= grid.cols) continue;
+        const size_t j = static_cast<size_t>(rr) * grid.cols + cc;
+        if (grid.distance[j] <= g.cap_radius) continue;  // blocked for the capsule's centre line
+        const double nd = d + (dr && dc ? diag : grid.resolution);
+        if (nd < dist[j]) dist[j] = nd, heap.push({nd, j});
+      }
+    }
+  }
+  return dist;
+}
+
+SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchParams& p, const TtState& start,
+                  const std::array<double, 3>& goal) {
+  using clock = std::chrono::steady_clock;
+  const auto t0 = clock::now();
+  SearchResult result;
+  auto elapsed_s = [&] { return std::chrono::duration<double>(clock::now() - t0).count(); };
+  auto finish = [&](std::string why) {
+    result.message = std::move(why);
+    result.elapsed_ms = 1e3 * elapsed_s();
+    return result;
+  };
+  const std::vector<double> h2d = distance_to_goal(grid, g, goal[0], goal[1]);
+  const double min_turn_radius = g.l1 / std::tan(p.alphas.back());
+  auto h2d_at = [&](double x, double y) {
+    int r, c;
+    return grid.cell(x, y, r, c) ? h2d[static_cast<size_t>(r) * grid.cols + c] : kInf;
+  };
+  if (!std::isfinite(h2d_at(start[0], start[1])))
+    return finish("no path: the goal is not connected to the start (every cell the cart's centre can reach was searched)");
+  auto heuristic = [&](const TtState& s) {
+    const double turn = min_turn_radius * std::abs(wrap(goal[2] - s[2]));
+    return std::max(std::hypot(s[0] - goal[0], s[1] - goal[1]), h2d_at(s[0], s[1])) + 0.5 * turn;
+  };
+  auto at_goal = [&](const TtState& s) {
+    return std::hypot(s[0] - goal[0], s[1] - goal[1]) < p.goal_tol_xy && std::abs(wrap(s[2] - goal[2])) < p.goal_tol_th;
+  };
+  const double theta1_max = g.theta1_max;
+  auto jackknifed = [&](const std::vector<TtState>& seg) {
+    for (const TtState& s : seg)
+      if (std::abs(s[3]) > theta1_max) return true;
+    return false;
+  };
+  // A goal shot: pure pursuit of a point behind the goal along its heading, forward only.
+  auto shot = [&](const TtState& from, std::vector<TtState>& out) {
+    out.assign(1, from);
+    TtState s = from;
+    const double ds = 2.5 * p.step;
+    const double gc = std::cos(goal[2]), gs = std::sin(goal[2]);
+    const int n = static_cast<int>(8.0 / ds);
+    for (int k = 0; k < n; ++k) {
+      const double d_goal = std::hypot(goal[0] - s[0], goal[1] - s[1]);
+      double lx = goal[0] - std::min(0.8, d_goal) * gc, ly = goal[1] - std::min(0.8, d_goal) * gs;
+      if (d_goal < 0.5) lx = goal[0], ly = goal[1];
+      const double ang = wrap(std::atan2(ly - s[1], lx - s[0]) - s[2]);
+      if (std::abs(ang) > kPi / 2) return false;
+      const double dist = std::max(std::hypot(lx - s[0], ly - s[1]), 0.05);
+      const double alpha = std::min(p.alphas.back(), std::max(p.alphas.front(), std::atan(2 * g.l1 * std::sin(ang) / dist)));
+      s = tt_step(s, 1.0, alpha, ds, g);
+      if (std::abs(s[3]) > theta1_max) return false;
+      out.push_back(s);
+      if (at_goal(s)) return footprints_clear(grid, g, out.data() + 1, out.size() - 1, p.margin);
+    }
+    return false;
+  };
+  auto primitive_cost = [&](const std::vector<TtState>& seg) {
+    if (p.cost_weight <= 0.0 || grid.cost.empty()) return 0.0;
+    double sum = 0.0;
+    for (size_t k = 1; k < seg.size(); ++k) sum += grid.cost_at(seg[k][0], seg[k][1]);
+    return p.cost_weight * p.primitive * sum / static_cast<double>(seg.size() - 1);
+  };
+
+  std::vector<Node> nodes;
+  nodes.push_back({0.0, start, -1, 1, {start}});
+  using Entry = std::tuple<double, int>;  // (f, node): ties by insertion order, as heapq
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
+  heap.push({heuristic(start), 0});
+  std::unordered_set<Key, KeyHash> closed;
+  std::vector<TtState> tail;
+  auto reconstruct = [&](int i, const std::vector<TtState>& after) {
+    std::vector<std::vector<TtState>*> chain;
+    for (int j = i; j >= 0; j = nodes[static_cast<size_t>(j)].parent) chain.push_back(&nodes[static_cast<size_t>(j)].segment);
+    std::vector<TtState> path;
+    for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
+      const auto& seg = **it;
+      path.insert(path.end(), it == chain.rbegin() ? seg.begin() : seg.begin() + 1, seg.end());
+    }
+    path.insert(path.end(), after.begin(), after.end());
+    return path;
+  };
+  while (!heap.empty()) {
+    if (result.expansions >= p.max_expansions)
+      return finish("no path found within " + std::to_string(p.max_expansions) + " expansions");
+    if ((result.expansions & 63) == 0 && elapsed_s() > p.time_budget_s) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "no path found within the %.3g s budget (%d expansions)", p.time_budget_s,
+                    result.expansions);
+      return finish(buf);
+    }
+    const int i = std::get<1>(heap.top());
+    heap.pop();
+    const TtState s = nodes[static_cast<size_t>(i)].state;
+    const Key k = key_of(s, p);
+    if (!closed.insert(k).second) continue;
+    ++result.expansions;
+    if (at_goal(s)) {
+      result.path = reconstruct(i, {});
+      result.found = true;
+      return finish("");
+    }
+    if (result.expansions % p.shot_every == 1 && shot(s, tail)) {
+      result.path = reconstruct(i, std::vector<TtState>(tail.begin() + 1, tail.end()));
+      result.found = true;
+      return finish("");
+    }
+    const double g_here = nodes[static_cast<size_t>(i)].g;
+    const int dir_in = nodes[static_cast<size_t>(i)].direction;
+    for (int direction : {1, -1}) {
+      for (double alpha : p.alphas) {
+        std::vector<TtState> seg = primitive(s, direction, alpha, p, g);
+        if (jackknifed(seg)) continue;
+        // both bodies every 2 steps of cart travel (the map's cells are coarser)
+        std::vector<TtState> checked;
+        for (size_t m = 2; m < seg.size(); m += 2) checked.push_back(seg[m]);
+        if (!footprints_clear(grid, g, checked.data(), checked.size(), p.margin)) continue;
+        if (closed.count(key_of(seg.back(), p))) continue;
+        double g2 = g_here + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(alpha);
+        if (direction != dir_in) g2 += p.gear_change_cost;
+        g2 += primitive_cost(seg);
+        const TtState end = seg.back();
+        nodes.push_back({g2, end, i, direction, std::move(seg)});
+        heap.push({g2 + heuristic(end), static_cast<int>(nodes.size()) - 1});
+      }
+    }
+  }
+  return finish("no path: every reachable state was searched");
+}
+
+}  // namespace cartpush::planning
