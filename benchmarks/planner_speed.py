@@ -1,10 +1,10 @@
-"""LF-MPC solve time, the paper's configuration (CasADi + IPOPT, CBF rows on every stage)
-against ours (FATROP on compiled functions, CBF rows on the first `cbf_horizon` stages, the
-default), on the same closed-loop run, one row per number of CBF points per capsule: N = 50;
-with 5 per capsule (the paper's setting) 10 posts beside the path, with 10 per capsule (what
-a scan gives: many points) 40 posts. Beside them, ours on the paper's problem (FATROP, CBF on
-every stage): what the solver gives and what the shorter CBF horizon gives, apart. Prints
-one JSON object.
+"""LF-MPC solve time, the paper's configuration (CasADi + IPOPT) against ours (FATROP on
+compiled functions), on the same closed-loop run and the same problem (CBF rows on every
+stage), one row per number of CBF points per capsule: N = 50; with 5 per capsule (the
+paper's setting) 10 posts beside the path, with 10 per capsule (what a scan gives: many
+points) 40 posts. Beside them, ours with the CBF rows on the first 10 stages only (the
+`cbf_horizon` option: faster, but it cannot plan round an obstacle on the reference, see
+ocp.OcpConfig). Prints one JSON object.
 
     python benchmarks/planner_speed.py [--reference sharp_sine] [--n-obs 5,10]
 """
@@ -38,6 +38,7 @@ def obstacles_along(ref, count=10, offset=1.1, seed=3) -> ObstacleSet:
 
 
 POSTS = {5: 10, 10: 40}  # CBF points per capsule -> posts beside the path
+SHORT_CBF_HORIZON = 10  # stages
 
 
 def measure(solver: str, ref, obstacles, horizon: int, n_obs: int, cbf_horizon) -> dict:
@@ -67,13 +68,13 @@ def main() -> None:
     for n_obs in (int(v) for v in args.n_obs.split(",")):
         obstacles = obstacles_along(ref, count=POSTS.get(n_obs, 4 * n_obs))
         ours = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, OcpConfig.cbf_horizon)
-        ours_every_stage = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, None)
+        ours_short = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, SHORT_CBF_HORIZON)
         paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon, n_obs, None)
         rows.append({
             "cbf_points_per_capsule": n_obs,
             "obstacle_points": len(obstacles),
             "ours": ours,
-            "ours_every_stage": ours_every_stage,
+            f"ours_cbf_horizon_{SHORT_CBF_HORIZON}": ours_short,
             "paper": paper,
             "speedup": round(paper["median_ms"] / ours["median_ms"], 2),
             "error_ratio": round(ours["mean_error"] / paper["mean_error"], 4),

@@ -28,13 +28,13 @@ class OcpConfig:
     horizon: int = 50
     dt: float = 0.1
     n_obs: int = 5  # obstacle points per capsule
-    # CBF rows on stages 0 .. cbf_horizon - 1 only (None: every stage, the paper's problem).
-    # The n_obs points are the ones nearest the capsules now: held as constraints 5 s ahead
-    # they stand for obstacles the cart will not be near and over-constrain the plan (the
-    # crowded hall: 15 failed solves and 2 cusps with every stage, none with 10), while the
-    # first stage's row alone keeps each executed step inside the safe set. 1 s ahead (0.3-
-    # 0.5 m of travel) is what the points describe. Measured: benchmarks/planner_speed.py.
-    cbf_horizon: int | None = 10
+    # CBF rows on stages 0 .. cbf_horizon - 1 only (None: every stage, the paper's problem and
+    # the default). A short CBF horizon is faster (10 points per capsule: 2.9 against 5.5 ms)
+    # and fails fewer solves among moving points (the crowded hall: 15 -> 0), but beyond it the
+    # plan runs straight through an obstacle on the reference and the cart stops in front of
+    # it: a post on a straight line is passed with every stage (N = 30) and not with 10, 15 or
+    # 20 (tests/test_planning.py). Measured: benchmarks/planner_speed.py.
+    cbf_horizon: int | None = None
     gamma: float = GAMMA
     q_pose: tuple[float, float, float] = (2.0, 2.0, 0.5)
     q_arm: float = 0.1
