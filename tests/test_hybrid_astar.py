@@ -92,8 +92,9 @@ def test_tabulated_primitives_equal_integrated_ones():
 
 # ---------------------------------------------------------------------- the C++ search
 def test_cpp_primitives_equal_rk4_of_the_python_tt_model():
-    """Every C++ primitive (closed-form arc, RK4 hitch) against tt_step, RK4 of the whole
-    truck-trailer state in Python, step by step; and the end against solve_ivp."""
+    """Every C++ primitive (the arc in closed form, the hitch tabulated over its initial value
+    from RK4) against tt_step, RK4 of the whole truck-trailer state in Python, step by step;
+    and the end against solve_ivp."""
     from cartpush import _core
     from cartpush.navigation.hybrid_astar import ALPHAS, PRIMITIVE, STEP, chain_shape, search_params
     from cartpush.planning.models import THETA1_MAX
@@ -106,19 +107,20 @@ def test_cpp_primitives_equal_rk4_of_the_python_tt_model():
             for a in ALPHAS:
                 traj = _core.tt_primitive(s0, d, a, shape, params)
                 assert traj.shape == (int(round(PRIMITIVE / STEP)) + 1, 4)
+                kept = np.all(np.abs(traj[:, 3]) <= THETA1_MAX)  # a primitive the search keeps
                 s = s0.copy()
                 for k in range(traj.shape[0] - 1):
                     s = tt_step(s, d, a, STEP)
                     err = traj[k + 1] - s
                     err[2] = wrap(err[2])
-                    assert np.max(np.abs(err)) < 1e-9, (d, a, k, err)
+                    assert np.max(np.abs(err[:3])) < 1e-9, (d, a, k, err)
+                    # the table's interpolation, magnified by the unstable hitch backing up (4.5e-6 seen)
+                    assert not kept or abs(err[3]) < 1e-5, (d, a, k, err)
                 ref = solve_ivp(lambda t, y: tt_derivative(y, float(d), a), (0.0, PRIMITIVE), s0, rtol=1e-11, atol=1e-12)
                 end = ref.y[:, -1]
                 assert np.max(np.abs(traj[-1, :2] - end[:2])) < 1e-7 and abs(wrap(traj[-1, 2] - end[2])) < 1e-7
-                # RK4 at 2 cm against the exact flow, on the primitives the search keeps: backing
-                # up, the unstable hitch magnifies the integrator's own error (1.3e-6 rad seen)
-                if np.all(np.abs(traj[:, 3]) <= THETA1_MAX):
-                    assert abs(traj[-1, 3] - end[3]) < 5e-6, (d, a, traj[-1, 3], end[3])
+                # and RK4's own error at 2 cm (1.3e-6 seen)
+                assert not kept or abs(traj[-1, 3] - end[3]) < 1e-5, (d, a, traj[-1, 3], end[3])
 
 
 def test_cpp_and_python_searches_find_the_same_path():

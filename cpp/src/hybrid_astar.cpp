@@ -1,5 +1,6 @@
 #include "cartpush/hybrid_astar.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -21,17 +22,18 @@ double wrap(double a) {
   return kPi - m;
 }
 
-double hitch_rate(double th1, double v, double alpha, const ChainShape& g) {
-  const double w_c = v * std::tan(alpha) / g.l1;
+// d theta1 / ds of the TT model at cart speed v (+-1) and cart yaw rate w_c = v tan(alpha) / L1
+// (the cart's yaw rate minus the base's).
+double hitch_rate(double th1, double v, double w_c, const ChainShape& g) {
   const double w0 = (v * std::sin(th1) - (g.l1 + g.radius) * w_c * std::cos(th1)) / g.r_f;
   return w_c - w0;
 }
 
-double hitch_step(double th1, double direction, double alpha, double ds, const ChainShape& g) {
-  const double k1 = hitch_rate(th1, direction, alpha, g);
-  const double k2 = hitch_rate(th1 + ds / 2 * k1, direction, alpha, g);
-  const double k3 = hitch_rate(th1 + ds / 2 * k2, direction, alpha, g);
-  const double k4 = hitch_rate(th1 + ds * k3, direction, alpha, g);
+double hitch_step(double th1, double direction, double w_c, double ds, const ChainShape& g) {
+  const double k1 = hitch_rate(th1, direction, w_c, g);
+  const double k2 = hitch_rate(th1 + ds / 2 * k1, direction, w_c, g);
+  const double k3 = hitch_rate(th1 + ds / 2 * k2, direction, w_c, g);
+  const double k4 = hitch_rate(th1 + ds * k3, direction, w_c, g);
   return th1 + ds / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
 }
 
@@ -92,7 +94,67 @@ double DistanceGrid::cost_at(double x, double y) const {
 
 TtState tt_rate(const TtState& s, double direction, double alpha, const ChainShape& g) {
   const double w_c = direction * std::tan(alpha) / g.l1;
-  return {direction * std::cos(s[2]), direction * std::sin(s[2]), w_c, hitch_rate(s[3], direction, alpha, g)};
+  return {direction * std::cos(s[2]), direction * std::sin(s[2]), w_c, hitch_rate(s[3], direction, w_c, g)};
+}
+
+Motion::Motion(double direction_, double alpha_, const SearchParams& p, const ChainShape& g)
+    : direction(direction_), alpha(alpha_), w_c(direction_ * std::tan(alpha_) / g.l1) {
+  // The cart's yaw rate v tan(alpha) / L1 does not depend on the hitch: its path is an exact
+  // arc, the same in the start's frame from every state: tabulated once per motion.
+  const int steps = static_cast<int>(std::lround(p.primitive / p.step));
+  const double kappa = std::tan(alpha) / g.l1;
+  for (int k = 0; k <= steps; ++k) {
+    const double ds = direction * k * p.step;
+    const double dyaw_k = kappa * ds;
+    dyaw.push_back(dyaw_k);
+    if (std::abs(kappa) < 1e-12) {
+      dx.push_back(ds), dy.push_back(0.0);
+    } else {
+      dx.push_back(std::sin(dyaw_k) / kappa), dy.push_back((1.0 - std::cos(dyaw_k)) / kappa);
+    }
+  }
+  h_lo = -g.theta1_max - 0.1;
+  n_grid = static_cast<int>(std::lround(2.0 * (g.theta1_max + 0.1) / kHitchGrid)) + 1;
+  const size_t stride = dx.size();
+  hitch.resize(static_cast<size_t>(n_grid) * stride);
+  for (int i = 0; i < n_grid; ++i) {
+    double h = h_lo + i * kHitchGrid;
+    hitch[static_cast<size_t>(i) * stride] = h;
+    for (size_t k = 1; k < stride; ++k) hitch[static_cast<size_t>(i) * stride + k] = h = hitch_step(h, direction, w_c, p.step, g);
+  }
+}
+
+void Motion::roll(const TtState& s, const SearchParams& p, const ChainShape& g, std::vector<TtState>& out) const {
+  const double c = std::cos(s[2]), sn = std::sin(s[2]);
+  const size_t stride = dx.size();
+  out.resize(stride);
+  out[0] = s;
+  const double pos = (s[3] - h_lo) / kHitchGrid;
+  const bool tabulated = pos >= 0.0 && pos <= n_grid - 1;
+  const size_t i = tabulated ? std::min(static_cast<size_t>(pos), static_cast<size_t>(n_grid - 2)) : 0;
+  const double f = pos - static_cast<double>(i);
+  const double* lo = hitch.data() + i * stride;
+  double h = s[3];
+  for (size_t k = 1; k < stride; ++k) {
+    h = tabulated ? (1.0 - f) * lo[k] + f * lo[k + stride] : hitch_step(h, direction, w_c, p.step, g);
+    out[k] = {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap(s[2] + dyaw[k]), h};
+  }
+}
+
+const std::vector<Motion>& motions_for(const SearchParams& p, const ChainShape& g) {
+  // Tabulating costs ~10 ms per motion: kept for the parameters last used (one search at a
+  // time per thread).
+  thread_local std::vector<double> key;
+  thread_local std::vector<Motion> motions;
+  std::vector<double> now{p.step, p.primitive, g.l1, g.radius, g.r_f, g.theta1_max};
+  now.insert(now.end(), p.alphas.begin(), p.alphas.end());
+  if (now != key) {
+    motions.clear();
+    for (double direction : {1.0, -1.0})  // forward, then backward, each over the steering angles
+      for (double alpha : p.alphas) motions.emplace_back(direction, alpha, p, g);
+    key = std::move(now);
+  }
+  return motions;
 }
 
 TtState tt_step(const TtState& s, double direction, double alpha, double ds, const ChainShape& g) {
@@ -111,25 +173,10 @@ TtState tt_step(const TtState& s, double direction, double alpha, double ds, con
 
 std::vector<TtState> primitive(const TtState& s, double direction, double alpha, const SearchParams& p,
                                const ChainShape& g) {
-  // The cart's yaw rate v tan(alpha) / L1 does not depend on the hitch: its path is an exact
-  // arc; the hitch obeys a scalar ODE of itself alone (RK4 per step).
-  const int steps = static_cast<int>(std::lround(p.primitive / p.step));
-  const double kappa = std::tan(alpha) / g.l1;
-  std::vector<TtState> out(static_cast<size_t>(steps) + 1);
-  out[0] = s;
-  double h = s[3];
-  for (int k = 1; k <= steps; ++k) {
-    const double ds = direction * k * p.step;
-    const double yaw = s[2] + kappa * ds;
-    h = hitch_step(h, direction, alpha, p.step, g);
-    double x, y;
-    if (std::abs(kappa) < 1e-12) {
-      x = s[0] + ds * std::cos(s[2]), y = s[1] + ds * std::sin(s[2]);
-    } else {
-      x = s[0] + (std::sin(yaw) - std::sin(s[2])) / kappa, y = s[1] - (std::cos(yaw) - std::cos(s[2])) / kappa;
-    }
-    out[static_cast<size_t>(k)] = {x, y, wrap(yaw), h};
-  }
+  std::vector<TtState> out;
+  for (const Motion& m : motions_for(p, g))
+    if (m.direction == direction && m.alpha == alpha) return m.roll(s, p, g, out), out;
+  Motion(direction, alpha, p, g).roll(s, p, g, out);
   return out;
 }
 
@@ -247,7 +294,8 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
   heap.push({heuristic(start), 0});
   std::unordered_set<Key, KeyHash> closed;
-  std::vector<TtState> tail;
+  std::vector<TtState> tail, checked;
+  const std::vector<Motion>& motions = motions_for(p, g);
   auto reconstruct = [&](int i, const std::vector<TtState>& after) {
     std::vector<std::vector<TtState>*> chain;
     for (int j = i; j >= 0; j = nodes[static_cast<size_t>(j)].parent) chain.push_back(&nodes[static_cast<size_t>(j)].segment);
@@ -286,22 +334,22 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     }
     const double g_here = nodes[static_cast<size_t>(i)].g;
     const int dir_in = nodes[static_cast<size_t>(i)].direction;
-    for (int direction : {1, -1}) {
-      for (double alpha : p.alphas) {
-        std::vector<TtState> seg = primitive(s, direction, alpha, p, g);
-        if (jackknifed(seg)) continue;
-        // both bodies every 2 steps of cart travel (the map's cells are coarser)
-        std::vector<TtState> checked;
-        for (size_t m = 2; m < seg.size(); m += 2) checked.push_back(seg[m]);
-        if (!footprints_clear(grid, g, checked.data(), checked.size(), p.margin)) continue;
-        if (closed.count(key_of(seg.back(), p))) continue;
-        double g2 = g_here + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(alpha);
-        if (direction != dir_in) g2 += p.gear_change_cost;
-        g2 += primitive_cost(seg);
-        const TtState end = seg.back();
-        nodes.push_back({g2, end, i, direction, std::move(seg)});
-        heap.push({g2 + heuristic(end), static_cast<int>(nodes.size()) - 1});
-      }
+    for (const Motion& motion : motions) {
+      std::vector<TtState> seg;
+      motion.roll(s, p, g, seg);
+      if (jackknifed(seg)) continue;
+      // both bodies every 2 steps of cart travel (the map's cells are coarser)
+      checked.clear();
+      for (size_t m = 2; m < seg.size(); m += 2) checked.push_back(seg[m]);
+      if (!footprints_clear(grid, g, checked.data(), checked.size(), p.margin)) continue;
+      if (closed.count(key_of(seg.back(), p))) continue;
+      const int direction = motion.direction > 0 ? 1 : -1;
+      double g2 = g_here + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(motion.alpha);
+      if (direction != dir_in) g2 += p.gear_change_cost;
+      g2 += primitive_cost(seg);
+      const TtState end = seg.back();
+      nodes.push_back({g2, end, i, direction, std::move(seg)});
+      heap.push({g2 + heuristic(end), static_cast<int>(nodes.size()) - 1});
     }
   }
   return finish("no path: every reachable state was searched");

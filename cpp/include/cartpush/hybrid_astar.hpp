@@ -3,7 +3,7 @@
 //
 // The state is the cart pose and the hitch angle theta1 (theta2 = 0). Primitives drive the
 // cart forward or backward along arcs of a few virtual steering angles (the cart's arc in
-// closed form, the hitch by RK4 of its own ODE); a primitive is kept if |theta1| stays within
+// closed form, the hitch tabulated from RK4 of its own ODE); a primitive is kept if |theta1| stays within
 // its limit and both capsules (the cart's and the base's) stay clear of the obstacles. The
 // heuristic is the larger of the straight-line and an obstacle-aware 2-D Dijkstra distance
 // (computed once per goal: a start it does not reach is refused before any search), plus the
@@ -69,6 +69,26 @@ struct SearchResult {
   int expansions = 0;
   double elapsed_ms = 0.0;
 };
+
+// One search motion (a direction and a steering angle): the cart's arc in the start's frame
+// per integration step, tabulated once; `roll` gives its states from a start state.
+// The hitch angle obeys a scalar ODE of itself alone: its trajectory over a primitive is
+// tabulated too, over its initial value (kHitchGrid rad apart, linear interpolation; RK4 per
+// step as tt_step does), for initial values within theta1_max + 0.1 (else integrated).
+constexpr double kHitchGrid = 2.5e-4;
+
+struct Motion {
+  double direction, alpha, w_c;
+  std::vector<double> dx, dy, dyaw;
+  double h_lo = 0.0;
+  int n_grid = 0;
+  std::vector<double> hitch;  // [grid point][step]
+  Motion(double direction, double alpha, const SearchParams& p, const ChainShape& g);
+  void roll(const TtState& s, const SearchParams& p, const ChainShape& g, std::vector<TtState>& out) const;
+};
+
+// The search's motions for these parameters (tabulated once, reused while they stay the same).
+const std::vector<Motion>& motions_for(const SearchParams& p, const ChainShape& g);
 
 // d/ds of (x_c, y_c, theta_c, theta1) per metre of cart travel in `direction` (+1 / -1).
 TtState tt_rate(const TtState& s, double direction, double alpha, const ChainShape& g);
