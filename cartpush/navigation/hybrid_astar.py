@@ -47,6 +47,10 @@ class NoPathError(RuntimeError):
     """The search ended without a path."""
 
 
+class GoalNotConnected(NoPathError):
+    """Refused before any search: no margin or budget would find a path."""
+
+
 def tt_derivative(state, v, alpha, geom: ChainGeometry = GEOMETRY) -> np.ndarray:
     """d/dt of (x_c, y_c, theta_c, theta1) for cart speed v and steering alpha (the TT model);
     state (..., 4) with v and alpha broadcasting against its leading axes."""
@@ -223,7 +227,7 @@ def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, go
     out = _core.hybrid_astar(costmap.distance, costmap.map.resolution, costmap.map.origin, [*start, 0.0], goal,
                              chain_shape(), search_params(margin, goal_tol, max_expansions, time_budget_s))
     if not out["found"]:
-        raise NoPathError(out["message"])
+        raise (GoalNotConnected if out["disconnected"] else NoPathError)(out["message"])
     return list(out["path"])
 
 
@@ -333,9 +337,10 @@ def plan_clear(costmap: Costmap, start, goal, time_budget_s: float = PLAN_TIMEOU
     t0 = time.monotonic()
     try:
         return plan(costmap, start, goal, margin=GEOMETRY.d_safe, time_budget_s=0.5 * time_budget_s)
-    except NoPathError as err:
-        if "not connected" in str(err):
-            raise
+    except GoalNotConnected:
+        raise
+    except NoPathError:
+        pass
     return plan(costmap, start, goal, time_budget_s=max(time_budget_s - (time.monotonic() - t0), 0.0))
 
 

@@ -121,6 +121,7 @@ void bind_planning(py::module_& m) {
         }
         py::dict out;
         out["found"] = r.found;
+        out["disconnected"] = r.disconnected;
         out["path"] = states_array(r.path);
         out["message"] = r.message;
         out["expansions"] = r.expansions;
@@ -130,7 +131,7 @@ void bind_planning(py::module_& m) {
       py::arg("distance"), py::arg("resolution"), py::arg("origin"), py::arg("start"), py::arg("goal"),
       py::arg("shape"), py::arg("params"), py::arg("cost") = py::none(),
       "Hybrid A* from start (x_c, y_c, theta_c, theta1) to the goal cart pose over a grid of "
-      "obstacle distances (m). {found, path (n, 4), message, expansions, elapsed_ms}.");
+      "obstacle distances (m). {found, disconnected, path (n, 4), message, expansions, elapsed_ms}.");
 
   m.def(
       "tt_primitive",

@@ -244,8 +244,10 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     int r, c;
     return grid.cell(x, y, r, c) ? h2d[static_cast<size_t>(r) * grid.cols + c] : kInf;
   };
-  if (!std::isfinite(h2d_at(start[0], start[1])))
+  if (!std::isfinite(h2d_at(start[0], start[1]))) {
+    result.disconnected = true;
     return finish("no path: the goal is not connected to the start (every cell the cart's centre can reach was searched)");
+  }
   auto heuristic = [&](const TtState& s) {
     const double turn = min_turn_radius * std::abs(wrap(goal[2] - s[2]));
     return std::max(std::hypot(s[0] - goal[0], s[1] - goal[1]), h2d_at(s[0], s[1])) + 0.5 * turn;

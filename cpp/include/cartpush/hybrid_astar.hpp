@@ -64,6 +64,7 @@ struct SearchParams {
 
 struct SearchResult {
   bool found = false;
+  bool disconnected = false;  // refused before any search: the 2-D distance does not reach the start
   std::vector<TtState> path;
   std::string message;  // why not, when not found
   int expansions = 0;
