@@ -36,6 +36,7 @@ from cartpush.runtime_robot import RuntimeRobot
 CMD_HZ = 50.0
 MAP_WAIT_S = 5.0  # a goal that comes before the map waits this long for it
 STATES = ("idle", "planning", "driving", "reached", "failed")
+STATUS_HISTORY = 10  # status messages kept for late subscribers
 
 
 POSE_HISTORY_S = 2.0  # how far back a scan's pose is looked up
@@ -180,7 +181,10 @@ class CartpushNode:
             "cart_pose": n.create_publisher(PoseStamped, "/cart_pose", 10),
             "joint_states": n.create_publisher(JointState, "/joint_states", 10),
             "footprints": n.create_publisher(MarkerArray, "/cartpush/footprints", 10),
-            "status": n.create_publisher(String, "/cartpush/status", latched),
+            # the last few changes, latched: a client that joins late (a planning that took 0.3 s)
+            # still sees how the run got where it is
+            "status": n.create_publisher(String, "/cartpush/status", QoSProfile(
+                depth=STATUS_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)),
         }
         self.robot: RuntimeRobot | None = None
         self.state = None
