@@ -1,9 +1,10 @@
-"""Global planning time: Hybrid A* on the truck-trailer model in C++ (ours, the default) and
-the same search in Python (what the package ran before), on the same queries: the shipped
+"""Global planning time: Hybrid A* on the truck-trailer model in C++ with the costmap's
+traversal cost (ours, the default), the same C++ search without it (the paper's search), and
+the paper's search in Python (what the package ran before), on the same queries: the shipped
 scenarios' routes and routes on a drawn warehouse (48 x 28 m at 0.05 m: shelves 1 m deep in
 rows, 3 m aisles). Each query as navigate plans it (d_safe kept where there is room, else
 none). Prints one JSON object: global_plan_ms median and max per side, per query the time,
-the path length and whether a path was found.
+the path length, its smallest clearance (capsules to obstacles) and whether a path was found.
 
     python benchmarks/global_planner.py [--python-expansions 20000]
 """
@@ -17,8 +18,10 @@ import time
 
 import numpy as np
 
+from cartpush.navigation.costmap import Costmap, Inflation
 from cartpush.navigation.hybrid_astar import NoPathError, plan_clear, plan_python
-from cartpush.navigation.maps import FREE, OCCUPIED, Costmap, OccupancyMap, load_map
+from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap, load_map
+from cartpush.navigation.navigate import capsule_clearance
 from cartpush.navigation.scenarios import SCENARIOS
 from cartpush.planning.geometry import GEOMETRY
 
@@ -64,14 +67,17 @@ def plan_clear_python(costmap, start, goal, max_expansions):
         return plan_python(costmap, start, goal, max_expansions=max_expansions)
 
 
-def timed(fn) -> dict:
+def timed(fn, costmap) -> dict:
     t0 = time.perf_counter()
+    clearance = None
     try:
         path = np.array(fn())
         found, length, why = True, float(np.hypot(*np.diff(path[:, :2], axis=0).T).sum()), None
+        clearance = round(float(capsule_clearance(costmap, path[:, :3]).min()), 3)
     except NoPathError as err:
         found, length, why = False, None, str(err)
-    return {"ms": round((time.perf_counter() - t0) * 1e3, 1), "found": found, "length_m": length, "why": why}
+    return {"ms": round((time.perf_counter() - t0) * 1e3, 1), "found": found, "length_m": length,
+            "min_clearance_m": clearance, "why": why}
 
 
 def summary(rows, side) -> dict:
@@ -85,19 +91,22 @@ def main() -> None:
     parser.add_argument("--python-expansions", type=int, default=20000, help="the Python search's limit (its old default)")
     args = parser.parse_args()
     rows = []
+    sides = ("ours_cpp", "cpp_no_cost", "python")
     for name, occupancy, start, goal in queries():
         costmap = Costmap.inflate(occupancy, 0.0)
+        no_cost = Costmap.inflate(occupancy, 0.0, Inflation(weight=0.0))
         rows.append({
             "query": name,
             "map_cells": int(occupancy.cells.size),
-            "ours_cpp": timed(lambda: plan_clear(costmap, start, goal)),
-            "python": timed(lambda: plan_clear_python(costmap, start, goal, args.python_expansions)),
+            "ours_cpp": timed(lambda: plan_clear(costmap, start, goal), costmap),
+            "cpp_no_cost": timed(lambda: plan_clear(no_cost, start, goal), costmap),
+            "python": timed(lambda: plan_clear_python(no_cost, start, goal, args.python_expansions), costmap),
         })
     scen = [r for r in rows if r["query"].startswith("scenario:")]
     hall = [r for r in rows if r["query"].startswith("warehouse:")]
     print(json.dumps({
-        "shipped_scenarios": {"ours_cpp": summary(scen, "ours_cpp"), "python": summary(scen, "python")},
-        "warehouse_48x28m": {"ours_cpp": summary(hall, "ours_cpp"), "python": summary(hall, "python")},
+        "shipped_scenarios": {side: summary(scen, side) for side in sides},
+        "warehouse_48x28m": {side: summary(hall, side) for side in sides},
         "queries": rows,
     }, indent=2))
 

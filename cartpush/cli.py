@@ -208,6 +208,13 @@ def _robot_config(args):
         raise InputError(str(err)) from None
 
 
+def _inflation(args):
+    """The costmap's inflation layer: the defaults, unknown space lethal unless --allow-unknown."""
+    from cartpush.navigation.costmap import Inflation
+
+    return Inflation(unknown_is_lethal=not args.allow_unknown)
+
+
 def _navigate_on_robot(args, config, out: Path) -> int:
     """``navigate --robot CONFIG.toml`` without ``--simulate``: the robot itself, over the CAN
     interface its configuration names, its base pose and scan from ROS 2 topics."""
@@ -225,7 +232,7 @@ def _navigate_on_robot(args, config, out: Path) -> int:
         recorder = _start_recording(record, stage)
         try:
             metrics, run, path = node.navigate_once(config, args.robot, occupancy, goal, recorder,
-                                                    plan_timeout_s=_plan_timeout(args))
+                                                    plan_timeout_s=_plan_timeout(args), inflation=_inflation(args))
         except (ValueError, node.NotStarted) as err:  # the CAN interface, no inputs, no path
             raise InputError(str(err)) from None
         _keep_recording(recorder, record, metrics)
@@ -269,7 +276,7 @@ def cmd_navigate(args) -> int:
             metrics, run, path, peds = run_navigation(
                 occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
                 robot=robot, status=_tty_status("navigate"), truth=truth, record=recorder,
-                plan_timeout_s=_plan_timeout(args))
+                plan_timeout_s=_plan_timeout(args), inflation=_inflation(args))
         except ValueError as err:  # the start or goal in collision, outside the map
             raise InputError(str(err)) from None
         except NoPathError as err:
@@ -434,6 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "the robot must see them with its scanner (MuJoCo)")
     nav.add_argument("--plan-timeout", type=float, default=None, metavar="S",
                      help="the global search's time budget, each search (default 10 s)")
+    nav.add_argument("--allow-unknown", action="store_true",
+                     help="plan and drive through the map's unknown cells (as Nav2's allow_unknown; default: lethal)")
     nav.add_argument("--pedestrians", type=int, default=0)
     nav.add_argument("--seed", type=int, default=0)
     nav.add_argument("--out", required=True, metavar="DIR")

@@ -14,18 +14,19 @@ from cartpush.navigation.hybrid_astar import (
     tt_derivative,
     tt_step,
 )
-from cartpush.navigation.maps import FREE, OCCUPIED, Costmap, OccupancyMap
+from cartpush.navigation.costmap import INFLATION, Costmap, Inflation
+from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap
 from cartpush.planning.geometry import wrap
 from cartpush.planning.models import make_model
 
 
-def room(width_m=10.0, height_m=6.0, wall_col=None):
+def room(width_m=10.0, height_m=6.0, wall_col=None, inflation=INFLATION):
     cells = np.full((int(height_m / 0.1), int(width_m / 0.1)), FREE, dtype=np.int8)
     cells[0, :] = cells[-1, :] = OCCUPIED
     cells[:, 0] = cells[:, -1] = OCCUPIED
     if wall_col is not None:
         cells[:, wall_col] = OCCUPIED
-    return Costmap.inflate(OccupancyMap(cells, 0.1, (0.0, 0.0, 0.0)), 0.0)
+    return Costmap.inflate(OccupancyMap(cells, 0.1, (0.0, 0.0, 0.0)), 0.0, inflation)
 
 
 def test_primitive_matches_solve_ivp_and_the_tt_model():
@@ -124,10 +125,11 @@ def test_cpp_primitives_equal_rk4_of_the_python_tt_model():
 
 
 def test_cpp_and_python_searches_find_the_same_path():
-    """The same search: on the room with a heading-reversal goal both return the same states."""
+    """The same search (the C++ one without the traversal cost, as the paper's): on the room
+    with a heading-reversal goal both return the same states."""
     from cartpush.navigation.hybrid_astar import plan_python
 
-    cost = room()
+    cost = room(inflation=Inflation(weight=0.0))
     goal = (5.5, 4.0, math.pi / 2)
     a = np.array(plan(cost, (2.0, 1.5, 0.0), goal))
     b = np.array(plan_python(cost, (2.0, 1.5, 0.0), goal, max_expansions=4000))

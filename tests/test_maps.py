@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from cartpush.navigation.maps import FREE, OCCUPIED, UNKNOWN, Costmap, MapError, load_map
+from cartpush.navigation.costmap import Costmap
+from cartpush.navigation.maps import FREE, OCCUPIED, UNKNOWN, MapError, load_map
 
 
 def write_map(tmp_path, pixels, yaml_extra="", origin="[-1.0, -2.0, 0.0]", resolution=0.1, binary=True):

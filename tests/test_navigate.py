@@ -71,6 +71,21 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, message, pgm_m
     assert not out.exists()
 
 
+def test_unknown_space_is_lethal_unless_allowed(tmp_path, pgm_map, room, cli):
+    cells = room(40, 70)
+    cells[15:40, 35] = 0
+    unexplored = cells[1:-1, 45:69]
+    unexplored[unexplored == 254] = 128  # x from 4.5 m on: unknown in the map (trinary)
+    yaml_path = pgm_map(cells, "unexplored")
+    args = ["navigate", "--map", str(yaml_path), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
+            "--simulation", "kinematic"]
+    res = cli(*args, "--out", str(tmp_path / "a"))
+    assert (res.returncode, res.stderr) == (2, "cartpush navigate: error: goal pose is in collision\n")
+    res = cli(*args, "--allow-unknown", "--out", str(tmp_path / "b"))
+    assert res.returncode == 0, res.stderr
+    assert json.loads((tmp_path / "b" / "metrics.json").read_text())["reached"]
+
+
 def test_unreachable_goal_and_bad_map(tmp_path, pgm_map, room, cli):
     out = tmp_path / "out"
     res = cli("navigate", "--map", str(nav_map(pgm_map, room, full_wall=True)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
@@ -83,7 +98,8 @@ def test_unreachable_goal_and_bad_map(tmp_path, pgm_map, room, cli):
 
 
 def test_pedestrians_are_seeded_and_cross_the_path(tmp_path, pgm_map, room, cli):
-    from cartpush.navigation.maps import Costmap, load_map
+    from cartpush.navigation.costmap import Costmap
+    from cartpush.navigation.maps import load_map
     from cartpush.navigation.pedestrians import Pedestrians
 
     cost = Costmap.inflate(load_map(nav_map(pgm_map, room)), 0.0)
@@ -100,7 +116,8 @@ def test_pedestrians_are_seeded_and_cross_the_path(tmp_path, pgm_map, room, cli)
 
 
 def test_pedestrians_make_way_for_the_robot(tmp_path, pgm_map, room, cli):
-    from cartpush.navigation.maps import Costmap, load_map
+    from cartpush.navigation.costmap import Costmap
+    from cartpush.navigation.maps import load_map
     from cartpush.navigation.pedestrians import RADIUS, YIELD_M, Pedestrians
     from cartpush.planning.cbf import capsule_sdf_batch
     from cartpush.planning.geometry import GEOMETRY as G

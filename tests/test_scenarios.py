@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from cartpush.navigation.hybrid_astar import footprint_clear, plan
-from cartpush.navigation.maps import Costmap, load_map
+from cartpush.navigation.costmap import Costmap
+from cartpush.navigation.maps import load_map
 from cartpush.navigation.scenarios import SCENARIOS, write_scenario_maps
 
 

@@ -13,8 +13,11 @@ checked like a primitive) stands in for the Reeds-Shepp analytic expansion. A ti
 distance does not connect to the start is refused before any search.
 
 `plan` runs the search in C++ (``_core.hybrid_astar``, cpp/src/hybrid_astar.cpp, without the
-GIL); `plan_python` is the same search in Python, kept as the reference the C++ one is
-tested and benchmarked against (benchmarks/global_planner.py).
+GIL) and pays the costmap's traversal cost (``cartpush.navigation.costmap``: the inflation
+layer's weight x cost per metre of cart travel, the 2-D heuristic weighted alike), so that
+paths keep their distance where there is room; `plan_python` is the paper's search in Python
+(no traversal cost), kept as the reference the C++ one is tested (with the weight 0) and
+benchmarked against (benchmarks/global_planner.py).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import time
 import numpy as np
 
 from cartpush import _core
-from cartpush.navigation.maps import Costmap
+from cartpush.navigation.costmap import Costmap
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart, wrap
 from cartpush.planning.models import THETA1_MAX
 from cartpush.planning.references import Reference
@@ -221,11 +224,14 @@ def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, go
          margin: float = 0.0, time_budget_s: float = PLAN_TIMEOUT_S) -> list[np.ndarray]:
     """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
     at the start, both bodies `margin` clear of the obstacles beyond their capsules (the start
-    and goal only need to be clear), searched in C++ for at most `time_budget_s`. Raises
+    and goal only need to be clear), searched in C++ for at most `time_budget_s`, paying the
+    costmap's traversal cost (its inflation layer's weight x cost per metre). Raises
     ValueError for a start or goal in collision, NoPathError otherwise."""
     check_endpoints(costmap, start, goal)
+    params = search_params(margin, goal_tol, max_expansions, time_budget_s)
+    params.cost_weight = costmap.inflation.weight
     out = _core.hybrid_astar(costmap.distance, costmap.map.resolution, costmap.map.origin, [*start, 0.0], goal,
-                             chain_shape(), search_params(margin, goal_tol, max_expansions, time_budget_s))
+                             chain_shape(), params, costmap.cost if params.cost_weight > 0 else None)
     if not out["found"]:
         raise (GoalNotConnected if out["disconnected"] else NoPathError)(out["message"])
     return list(out["path"])
@@ -333,7 +339,8 @@ def plan_clear(costmap: Costmap, start, goal, time_budget_s: float = PLAN_TIMEOU
     """`plan` keeping the local planner's safety distance (the CBF's d_safe) where the map has
     room for it, so that the local planner can follow the path without leaving it; squeezing
     through with no margin only where it must. The budget is shared: the search with the
-    margin has half of it, the one without what is left."""
+    margin has half of it, the one without what is left. (Run at once on two threads, the two
+    searches took as long as one after the other here: they are bound by memory, not by a core.)"""
     t0 = time.monotonic()
     try:
         return plan(costmap, start, goal, margin=GEOMETRY.d_safe, time_budget_s=0.5 * time_budget_s)

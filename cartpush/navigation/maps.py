@@ -1,5 +1,5 @@
-"""Maps in the ROS map_server format (a YAML file naming an image) and the inflated
-costmap the global planner searches.
+"""Maps in the ROS map_server format (a YAML file naming an image); the costmap built on
+them is ``cartpush.navigation.costmap``.
 
 The image is read as Nav2's map_server reads it (``nav2_map_server/src/map_io.cpp``, the
 Kilted-era version): PGM (8/16-bit, binary or ASCII) by our own reader, PNG and the other
@@ -180,7 +180,13 @@ class OccupancyMap:
         blocked = self.cells == OCCUPIED
         if unknown:
             blocked |= self.cells == UNKNOWN
-        border = blocked & ndimage.binary_dilation(~blocked, structure=np.ones((3, 3), bool))
+        return self.border_points(blocked)
+
+    def border_points(self, cells: np.ndarray, next_to: np.ndarray | None = None) -> np.ndarray:
+        """Centres of the cells of the mask `cells` that border a cell of `next_to` (8-connected;
+        by default, any cell outside the mask)."""
+        next_to = ~cells if next_to is None else next_to
+        border = cells & ndimage.binary_dilation(next_to, structure=np.ones((3, 3), bool))
         rows, cols = np.nonzero(border)
         return self.cell_centres(rows, cols)
 
@@ -231,41 +237,3 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
     cells[values < 0] = UNKNOWN
     cells[values >= LETHAL] = OCCUPIED
     return OccupancyMap(cells, float(res), tuple(float(v) for v in origin), path.stem, values)
-
-
-@dataclass
-class Costmap:
-    """The map with its obstacles inflated by a radius: a cell is lethal when the nearest
-    occupied (or unknown, if `unknown_is_lethal`) cell is within `radius`."""
-
-    map: OccupancyMap
-    distance: np.ndarray  # m from each cell's centre to the nearest obstacle cell's centre
-    radius: float
-
-    @classmethod
-    def inflate(cls, occupancy: OccupancyMap, radius: float, unknown_is_lethal: bool = True) -> "Costmap":
-        if not (math.isfinite(radius) and radius >= 0):
-            raise ValueError(f"inflation radius must be a non-negative number, got {radius}")
-        blocked = occupancy.cells == OCCUPIED
-        if unknown_is_lethal:
-            blocked |= occupancy.cells == UNKNOWN
-        if blocked.any():
-            dist = ndimage.distance_transform_edt(~blocked) * occupancy.resolution
-        else:
-            dist = np.full(blocked.shape, np.inf)
-        return cls(occupancy, dist, float(radius))
-
-    @property
-    def lethal(self) -> np.ndarray:
-        return self.distance <= self.radius
-
-    def clearance(self, x, y) -> np.ndarray:
-        """Distance (m) to the nearest obstacle at world points; 0 outside the map."""
-        r, c = self.map.world_to_cell(x, y)
-        inside = self.map.inside(x, y)
-        out = np.zeros(np.shape(r))
-        out[inside] = self.distance[r[inside], c[inside]]
-        return out
-
-    def is_free(self, x, y) -> np.ndarray:
-        return self.clearance(x, y) > self.radius

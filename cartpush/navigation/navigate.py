@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, check_endpoints, plan_clear, to_reference
-from cartpush.navigation.maps import Costmap, OccupancyMap
+from cartpush.navigation.costmap import INFLATION, Costmap, Inflation
+from cartpush.navigation.maps import OccupancyMap
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
 from cartpush.navigation.pedestrians import Pedestrians
 from cartpush.navigation.record import NavigationRecorder
@@ -49,15 +50,23 @@ def capsule_clearance(costmap: Costmap, centres_headings) -> np.ndarray:
     return d.min(axis=1) - GEOMETRY.cap_radius
 
 
-def global_path(occupancy: OccupancyMap, start, goal, plan_timeout_s: float = PLAN_TIMEOUT_S) -> np.ndarray:
+def global_path(occupancy: OccupancyMap, start, goal, plan_timeout_s: float = PLAN_TIMEOUT_S,
+                inflation: Inflation = INFLATION) -> np.ndarray:
     """Hybrid A* (TT) states from start to goal; ValueError (in collision) or NoPathError."""
-    return np.array(plan_clear(Costmap.inflate(occupancy, 0.0), start, goal, plan_timeout_s))
+    return np.array(plan_clear(Costmap.inflate(occupancy, 0.0, inflation), start, goal, plan_timeout_s))
+
+
+def map_obstacle_points(costmap: Costmap, scanner: bool) -> np.ndarray:
+    """The local planner's obstacle points from the map: a robot without a scanner sees the
+    border of the costmap's lethal space; one with a scanner sees the obstacles itself, but no
+    scanner sees unknown space: where that is lethal, its border is added to the scan."""
+    return costmap.unknown_points() if scanner else costmap.obstacle_points()
 
 
 def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
                    seed: int = 0, progress=None, robot=None, path: np.ndarray | None = None, status=None,
                    truth: OccupancyMap | None = None, record=None, observer=None,
-                   plan_timeout_s: float = PLAN_TIMEOUT_S):
+                   plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation = INFLATION):
     """One navigation run on the robot `robot(start_cart_pose)` makes (a factory with `name`,
     `controller` and `scanner`; the kinematic simulator if None). `path` reuses a global
     path already planned for start and goal; `status(text)` hears when the (slow) global
@@ -65,10 +74,11 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
     more than the map (a simulation's unmapped obstacles): clearance and collisions are
     measured on it; `record` (a cartpush.recording.Recorder) gets the run as ROS 2 messages,
     `observer` sees every planning tick (see run_tracking); each global search (the first and
-    every re-plan) has `plan_timeout_s`.
+    every re-plan) has `plan_timeout_s`; `inflation` is the costmap's inflation layer (one
+    costmap for the global search, the local planner's map points and the metrics).
     Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
     robot = robot if robot is not None else KinematicFactory()
-    costmap = Costmap.inflate(occupancy, 0.0)
+    costmap = Costmap.inflate(occupancy, 0.0, inflation)
     global_plan_ms = None  # a path handed in was planned elsewhere
     if path is None:
         check_endpoints(costmap, start, goal)  # ValueError before anything is said
@@ -78,11 +88,11 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
         path = np.array(plan_clear(costmap, start, goal, plan_timeout_s))
         global_plan_ms = (time.perf_counter() - t0) * 1e3
     reference = to_reference(list(path))
-    # a robot that sees takes its CBF points from its scan; one that does not, from the map
-    obstacles = None if robot.scanner else ObstacleSet(points=occupancy.obstacle_points(unknown=True))
+    points = map_obstacle_points(costmap, robot.scanner)
+    obstacles = ObstacleSet(points=points) if len(points) else None
     mpc = MpcPlanner(planner)
     walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
-    replanner = Replanner(occupancy, goal, path, plan_timeout_s=plan_timeout_s)
+    replanner = Replanner(occupancy, goal, path, plan_timeout_s=plan_timeout_s, inflation=inflation)
     replanner.follow(reference)
     log = []
 
@@ -100,7 +110,7 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
 
     run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving, plant=robot,
                        supervisor=replanner, observer=observe if watchers else None)
-    costmap = Costmap.inflate(truth, 0.0) if truth is not None else costmap
+    costmap = Costmap.inflate(truth, 0.0, inflation) if truth is not None else costmap
     n = len(run.t)
     clear = np.minimum(capsule_clearance(costmap, run.cart), capsule_clearance(costmap, run.base))
     while len(log) < n:  # the last logged step has no planning tick after it: walkers as they are

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from cartpush.navigation.maps import Costmap
+from cartpush.navigation.costmap import Costmap
 from cartpush.planning.cbf import capsule_sdf_batch
 from cartpush.planning.geometry import GEOMETRY as G
 

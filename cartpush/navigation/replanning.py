@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, NoPathError, footprints_clear, plan_clear, to_reference
-from cartpush.navigation.maps import OCCUPIED, Costmap, OccupancyMap
+from cartpush.navigation.costmap import INFLATION, Costmap, Inflation
+from cartpush.navigation.maps import OCCUPIED, OccupancyMap
 from cartpush.planning.tracking import Stop
 
 STALL_WINDOW_S = 4.0  # progress is judged over this long
@@ -31,9 +32,10 @@ class ObstacleLayer:
 
     MAP_TOLERANCE = 2  # cells
 
-    def __init__(self, occupancy: OccupancyMap):
+    def __init__(self, occupancy: OccupancyMap, inflation: Inflation = INFLATION):
         self.map = OccupancyMap(occupancy.cells.copy(), occupancy.resolution, occupancy.origin, occupancy.name)
-        self._mapped = Costmap.inflate(occupancy, 0.0)
+        self.inflation = inflation
+        self._mapped = Costmap.inflate(occupancy, 0.0, inflation)
         self.marked = 0  # cells marked that the map had free
         self._costmap: Costmap | None = None
 
@@ -57,7 +59,7 @@ class ObstacleLayer:
     @property
     def costmap(self) -> Costmap:
         if self._costmap is None:
-            self._costmap = Costmap.inflate(self.map, 0.0)
+            self._costmap = Costmap.inflate(self.map, 0.0, self.inflation)
         return self._costmap
 
 
@@ -66,8 +68,8 @@ class Replanner:
     a stall, at most MAX_REPLANS times. `paths` holds every global path followed."""
 
     def __init__(self, occupancy: OccupancyMap, goal, path, max_replans: int = MAX_REPLANS,
-                 plan_timeout_s: float = PLAN_TIMEOUT_S):
-        self.layer = ObstacleLayer(occupancy)
+                 plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation = INFLATION):
+        self.layer = ObstacleLayer(occupancy, inflation)
         self.goal = np.asarray(goal, dtype=float)
         self.paths = [np.asarray(path)]
         self.max_replans = max_replans

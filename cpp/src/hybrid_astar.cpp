@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <queue>
 #include <tuple>
 #include <unordered_set>
@@ -20,6 +22,13 @@ double wrap(double a) {
   double m = std::fmod(kPi - a, 2.0 * kPi);
   if (m < 0.0) m += 2.0 * kPi;
   return kPi - m;
+}
+
+// wrap for an angle within (-3 pi, 3 pi] (a wrapped heading plus less than a turn): no fmod
+double wrap_near(double a) {
+  if (a > kPi) return a - 2.0 * kPi;
+  if (a <= -kPi) return a + 2.0 * kPi;
+  return a;
 }
 
 // d theta1 / ds of the TT model at cart speed v (+-1) and cart yaw rate w_c = v tan(alpha) / L1
@@ -72,20 +81,6 @@ void DistanceGrid::set_origin(double x, double y, double yaw) {
   cos_yaw = std::cos(yaw), sin_yaw = std::sin(yaw);
 }
 
-bool DistanceGrid::cell(double x, double y, int& r, int& c) const {
-  const double dx = x - origin_x, dy = y - origin_y;
-  const double u = cos_yaw * dx + sin_yaw * dy, v = -sin_yaw * dx + cos_yaw * dy;
-  const double rf = std::floor(v / resolution), cf = std::floor(u / resolution);
-  if (!(rf >= 0 && rf < rows && cf >= 0 && cf < cols)) return false;
-  r = static_cast<int>(rf), c = static_cast<int>(cf);
-  return true;
-}
-
-double DistanceGrid::clearance(double x, double y) const {
-  int r, c;
-  return cell(x, y, r, c) ? distance[static_cast<size_t>(r) * cols + c] : 0.0;
-}
-
 double DistanceGrid::cost_at(double x, double y) const {
   if (cost.empty()) return 0.0;
   int r, c;
@@ -117,11 +112,22 @@ Motion::Motion(double direction_, double alpha_, const SearchParams& p, const Ch
   n_grid = static_cast<int>(std::lround(2.0 * (g.theta1_max + 0.1) / kHitchGrid)) + 1;
   const size_t stride = dx.size();
   hitch.resize(static_cast<size_t>(n_grid) * stride);
-  for (int i = 0; i < n_grid; ++i) {
-    double h = h_lo + i * kHitchGrid;
-    hitch[static_cast<size_t>(i) * stride] = h;
-    for (size_t k = 1; k < stride; ++k) hitch[static_cast<size_t>(i) * stride + k] = h = hitch_step(h, direction, w_c, p.step, g);
-  }
+  row_ready = std::make_unique<std::once_flag[]>(static_cast<size_t>(n_grid));
+  step = p.step;
+  shape = g;
+}
+
+const double* Motion::row(size_t i) const {
+  // A search visits a few hundred of the grid's initial values: each row is integrated the
+  // first time it is needed (once, whichever thread asks first), not all of them up front.
+  const size_t stride = dx.size();
+  double* out = hitch.data() + i * stride;
+  std::call_once(row_ready[i], [&] {
+    double h = h_lo + static_cast<double>(i) * kHitchGrid;
+    out[0] = h;
+    for (size_t k = 1; k < stride; ++k) out[k] = h = hitch_step(h, direction, w_c, step, shape);
+  });
+  return out;
 }
 
 void Motion::roll(const TtState& s, const SearchParams& p, const ChainShape& g, std::vector<TtState>& out) const {
@@ -133,25 +139,29 @@ void Motion::roll(const TtState& s, const SearchParams& p, const ChainShape& g, 
   const bool tabulated = pos >= 0.0 && pos <= n_grid - 1;
   const size_t i = tabulated ? std::min(static_cast<size_t>(pos), static_cast<size_t>(n_grid - 2)) : 0;
   const double f = pos - static_cast<double>(i);
-  const double* lo = hitch.data() + i * stride;
+  const double* lo = tabulated ? row(i) : nullptr;
+  const double* hi = tabulated ? row(i + 1) : nullptr;
   double h = s[3];
   for (size_t k = 1; k < stride; ++k) {
-    h = tabulated ? (1.0 - f) * lo[k] + f * lo[k + stride] : hitch_step(h, direction, w_c, p.step, g);
-    out[k] = {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap(s[2] + dyaw[k]), h};
+    h = tabulated ? (1.0 - f) * lo[k] + f * hi[k] : hitch_step(h, direction, w_c, p.step, g);
+    out[k] = {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap_near(s[2] + dyaw[k]), h};
   }
 }
 
-const std::vector<Motion>& motions_for(const SearchParams& p, const ChainShape& g) {
-  // Tabulating costs ~10 ms per motion: kept for the parameters last used (one search at a
-  // time per thread).
-  thread_local std::vector<double> key;
-  thread_local std::vector<Motion> motions;
+std::shared_ptr<const std::vector<Motion>> motions_for(const SearchParams& p, const ChainShape& g) {
+  // Kept for the parameters last used, shared by the threads that search at once (each
+  // tabulated row is written once, under its once_flag).
+  static std::mutex mutex;
+  static std::vector<double> key;
+  static std::shared_ptr<const std::vector<Motion>> motions;
   std::vector<double> now{p.step, p.primitive, g.l1, g.radius, g.r_f, g.theta1_max};
   now.insert(now.end(), p.alphas.begin(), p.alphas.end());
-  if (now != key) {
-    motions.clear();
+  const std::lock_guard<std::mutex> lock(mutex);
+  if (!motions || now != key) {
+    auto built = std::make_shared<std::vector<Motion>>();
     for (double direction : {1.0, -1.0})  // forward, then backward, each over the steering angles
-      for (double alpha : p.alphas) motions.emplace_back(direction, alpha, p, g);
+      for (double alpha : p.alphas) built->emplace_back(direction, alpha, p, g);
+    motions = std::move(built);
     key = std::move(now);
   }
   return motions;
@@ -174,7 +184,7 @@ TtState tt_step(const TtState& s, double direction, double alpha, double ds, con
 std::vector<TtState> primitive(const TtState& s, double direction, double alpha, const SearchParams& p,
                                const ChainShape& g) {
   std::vector<TtState> out;
-  for (const Motion& m : motions_for(p, g))
+  for (const Motion& m : *motions_for(p, g))
     if (m.direction == direction && m.alpha == alpha) return m.roll(s, p, g, out), out;
   Motion(direction, alpha, p, g).roll(s, p, g, out);
   return out;
@@ -182,21 +192,31 @@ std::vector<TtState> primitive(const TtState& s, double direction, double alpha,
 
 bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n, double margin) {
   const double need = g.cap_radius + margin + 0.5 * grid.resolution;
+  // The distances run between cell centres (1-Lipschitz there) and a point is looked up at its
+  // cell's centre, within res / sqrt(2) of it: a body whose centre's cell is farther than this
+  // from every obstacle has all five of its points clear (one look-up instead of five).
+  const double whole = need + g.cap_half_length + std::sqrt(2.0) * grid.resolution;
+  auto capsule_clear = [&](double x, double y, double c, double s) {
+    if (grid.clearance(x, y) > whole) return true;
+    for (int j = 0; j < 5; ++j) {  // five points along the capsule's axis
+      const double a = -g.cap_half_length + j * (2.0 * g.cap_half_length / 4.0);
+      if (grid.clearance(x + a * c, y + a * s) <= need) return false;
+    }
+    return true;
+  };
   for (size_t i = 0; i < n; ++i) {
     const TtState& s = states[i];
     const double thc = s[2], th0 = thc - s[3];  // theta2 = 0: link 1 along the cart
-    const double bx = s[0] - g.l1 * std::cos(thc) - g.radius * std::cos(thc) - g.r_f * std::cos(th0);
-    const double by = s[1] - g.l1 * std::sin(thc) - g.radius * std::sin(thc) - g.r_f * std::sin(th0);
-    for (int j = 0; j < 5; ++j) {  // five points along each capsule's axis
-      const double a = -g.cap_half_length + j * (2.0 * g.cap_half_length / 4.0);
-      if (grid.clearance(s[0] + a * std::cos(thc), s[1] + a * std::sin(thc)) <= need) return false;
-      if (grid.clearance(bx + a * std::cos(th0), by + a * std::sin(th0)) <= need) return false;
-    }
+    const double cc = std::cos(thc), sc = std::sin(thc), c0 = std::cos(th0), s0 = std::sin(th0);
+    if (!capsule_clear(s[0], s[1], cc, sc)) return false;
+    const double bx = s[0] - (g.l1 + g.radius) * cc - g.r_f * c0, by = s[1] - (g.l1 + g.radius) * sc - g.r_f * s0;
+    if (!capsule_clear(bx, by, c0, s0)) return false;
   }
   return true;
 }
 
-std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy) {
+std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy,
+                                     double cost_weight) {
   const size_t n = static_cast<size_t>(grid.rows) * grid.cols;
   std::vector<double> dist(n, kInf);
   int r0, c0;
@@ -219,7 +239,12 @@ std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape&
         if (rr < 0 || rr >= grid.rows || cc < 0 || cc >= grid.cols) continue;
         const size_t j = static_cast<size_t>(rr) * grid.cols + cc;
         if (grid.distance[j] <= g.cap_radius) continue;  // blocked for the capsule's centre line
-        const double nd = d + (dr && dc ? diag : grid.resolution);
+        double step = dr && dc ? diag : grid.resolution;
+        // the traversal cost the search pays, averaged over the two cells: a lower bound of what
+        // the cart's centre pays along any path through them (the search also pays for
+        // reversing and steering), so the heuristic stays admissible and knows the cost
+        if (cost_weight > 0.0 && !grid.cost.empty()) step *= 1.0 + cost_weight * 0.5 * (grid.cost[i] + grid.cost[j]);
+        const double nd = d + step;
         if (nd < dist[j]) dist[j] = nd, heap.push({nd, j});
       }
     }
@@ -238,7 +263,7 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     result.elapsed_ms = 1e3 * elapsed_s();
     return result;
   };
-  const std::vector<double> h2d = distance_to_goal(grid, g, goal[0], goal[1]);
+  const std::vector<double> h2d = distance_to_goal(grid, g, goal[0], goal[1], p.cost_weight);
   const double min_turn_radius = g.l1 / std::tan(p.alphas.back());
   auto h2d_at = [&](double x, double y) {
     int r, c;
@@ -297,7 +322,8 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
   heap.push({heuristic(start), 0});
   std::unordered_set<Key, KeyHash> closed;
   std::vector<TtState> tail, checked;
-  const std::vector<Motion>& motions = motions_for(p, g);
+  const auto tables = motions_for(p, g);  // held for the search: another thread may replace them
+  const std::vector<Motion>& motions = *tables;
   auto reconstruct = [&](int i, const std::vector<TtState>& after) {
     std::vector<std::vector<TtState>*> chain;
     for (int j = i; j >= 0; j = nodes[static_cast<size_t>(j)].parent) chain.push_back(&nodes[static_cast<size_t>(j)].segment);

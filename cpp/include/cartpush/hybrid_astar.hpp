@@ -14,6 +14,8 @@
 #pragma once
 
 #include <array>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -34,8 +36,19 @@ struct DistanceGrid {
 
   void set_origin(double x, double y, double yaw);
 
-  bool cell(double x, double y, int& r, int& c) const;
-  double clearance(double x, double y) const;  // 0 outside the grid
+  // The cell of a world point; false outside the grid. Inline: the search's inner loop.
+  bool cell(double x, double y, int& r, int& c) const {
+    const double dx = x - origin_x, dy = y - origin_y;
+    const double u = (cos_yaw * dx + sin_yaw * dy) / resolution, v = (-sin_yaw * dx + cos_yaw * dy) / resolution;
+    // floor is truncation for non-negative values (and a library call without SSE4.1)
+    if (!(u >= 0.0 && v >= 0.0 && u < cols && v < rows)) return false;
+    r = static_cast<int>(v), c = static_cast<int>(u);
+    return true;
+  }
+  double clearance(double x, double y) const {  // 0 outside the grid
+    int r, c;
+    return cell(x, y, r, c) ? distance[static_cast<size_t>(r) * cols + c] : 0.0;
+  }
   double cost_at(double x, double y) const;    // 0 without a cost grid, 1 outside it
 };
 
@@ -75,7 +88,8 @@ struct SearchResult {
 // per integration step, tabulated once; `roll` gives its states from a start state.
 // The hitch angle obeys a scalar ODE of itself alone: its trajectory over a primitive is
 // tabulated too, over its initial value (kHitchGrid rad apart, linear interpolation; RK4 per
-// step as tt_step does), for initial values within theta1_max + 0.1 (else integrated).
+// step as tt_step does; a grid point's row when first used), for initial values within
+// theta1_max + 0.1 (else integrated).
 constexpr double kHitchGrid = 2.5e-4;
 
 struct Motion {
@@ -83,13 +97,20 @@ struct Motion {
   std::vector<double> dx, dy, dyaw;
   double h_lo = 0.0;
   int n_grid = 0;
-  std::vector<double> hitch;  // [grid point][step]
   Motion(double direction, double alpha, const SearchParams& p, const ChainShape& g);
   void roll(const TtState& s, const SearchParams& p, const ChainShape& g, std::vector<TtState>& out) const;
+
+ private:
+  const double* row(size_t i) const;  // the hitch over the steps from grid point i, tabulated on first use
+  double step = 0.02;
+  ChainShape shape;
+  mutable std::vector<double> hitch;  // [grid point][step]
+  mutable std::unique_ptr<std::once_flag[]> row_ready;
 };
 
-// The search's motions for these parameters (tabulated once, reused while they stay the same).
-const std::vector<Motion>& motions_for(const SearchParams& p, const ChainShape& g);
+// The search's motions for these parameters (tabulated once, reused while they stay the same;
+// safe to call from several threads).
+std::shared_ptr<const std::vector<Motion>> motions_for(const SearchParams& p, const ChainShape& g);
 
 // d/ds of (x_c, y_c, theta_c, theta1) per metre of cart travel in `direction` (+1 / -1).
 TtState tt_rate(const TtState& s, double direction, double alpha, const ChainShape& g);
@@ -102,8 +123,10 @@ std::vector<TtState> primitive(const TtState& s, double direction, double alpha,
 bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n,
                       double margin);
 // Obstacle-aware distance (m) to the goal's cell over cells farther than cap_radius from an
-// obstacle, 8-connected; infinity where it does not reach.
-std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy);
+// obstacle, 8-connected, each step weighted by 1 + cost_weight x the mean traversal cost of its
+// two cells (when the grid has one); infinity where it does not reach.
+std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy,
+                                     double cost_weight = 0.0);
 
 SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchParams& p, const TtState& start,
                   const std::array<double, 3>& goal);

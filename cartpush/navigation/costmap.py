@@ -1,0 +1,113 @@
+"""The costmap: one grid that the global planner, the local planner's obstacle selection and
+the metrics all read.
+
+As Nav2's costmap_2d: the map's obstacle cells are lethal (and its unknown cells, unless told
+otherwise: Nav2's ``track_unknown_space: true`` with a planner that does not ``allow_unknown``);
+an inflation layer adds a cost that is 1 within the inscribed radius of the footprint and
+decays as ``exp(-cost_scaling_factor (d - inscribed_radius))`` out to ``inflation_radius``,
+0 beyond (Nav2's 252 ... 0, divided by 252). Collisions themselves are checked on the
+footprint's capsules against the distance grid (as Smac's footprint check), so the cost only
+says where the planner would rather not be: the global search pays ``weight`` x cost per
+metre of cart travel (Smac's ``cost_penalty``), which keeps a path in the middle of an aisle
+where there is room and lets it squeeze through a door where there is not.
+
+The defaults (`INFLATION`) reach the middle of a 5 m aisle (2.5 m from the shelves) with a
+gentle enough decay that the middle is still cheaper there.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from cartpush.navigation.maps import FREE, OCCUPIED, UNKNOWN, OccupancyMap
+from cartpush.planning.geometry import GEOMETRY
+
+
+@dataclass(frozen=True)
+class Inflation:
+    """The inflation layer's parameters, in one place."""
+
+    inscribed_radius: float = GEOMETRY.cap_radius  # m: the capsules' radius (the footprint's inscribed circle)
+    inflation_radius: float = 2.5  # m: cost reaches 0 here (the middle of a 5 m aisle)
+    cost_scaling_factor: float = 1.5  # 1/m
+    weight: float = 2.0  # the global search's extra cost per metre at cost 1
+    unknown_is_lethal: bool = True
+
+    def __post_init__(self):
+        for name in ("inscribed_radius", "inflation_radius", "cost_scaling_factor", "weight"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
+        if self.inflation_radius < self.inscribed_radius:
+            raise ValueError(f"inflation_radius ({self.inflation_radius}) must not be below inscribed_radius "
+                             f"({self.inscribed_radius})")
+
+    def cost(self, distance: np.ndarray) -> np.ndarray:
+        """Cost in [0, 1] at a distance (m) to the nearest obstacle."""
+        d = np.asarray(distance, dtype=float)
+        decay = np.exp(-self.cost_scaling_factor * np.maximum(d - self.inscribed_radius, 0.0))
+        return np.where(d <= self.inscribed_radius, 1.0, np.where(d <= self.inflation_radius, decay, 0.0))
+
+
+INFLATION = Inflation()
+
+
+@dataclass(eq=False)
+class Costmap:
+    """The map with its lethal cells (obstacles, and unknown space if `unknown_is_lethal`):
+    `distance` from every cell's centre to the nearest lethal cell's centre, a cell lethal
+    when that is within `radius`, and the inflation layer's cost."""
+
+    map: OccupancyMap
+    distance: np.ndarray  # m from each cell's centre to the nearest obstacle cell's centre
+    radius: float
+    inflation: Inflation = INFLATION
+
+    @classmethod
+    def inflate(cls, occupancy: OccupancyMap, radius: float = 0.0, inflation: Inflation = INFLATION) -> "Costmap":
+        if not (math.isfinite(radius) and radius >= 0):
+            raise ValueError(f"inflation radius must be a non-negative number, got {radius}")
+        blocked = occupancy.cells == OCCUPIED
+        if inflation.unknown_is_lethal:
+            blocked |= occupancy.cells == UNKNOWN
+        if blocked.any():
+            dist = ndimage.distance_transform_edt(~blocked) * occupancy.resolution
+        else:
+            dist = np.full(blocked.shape, np.inf)
+        return cls(occupancy, dist, float(radius), inflation)
+
+    @functools.cached_property
+    def cost(self) -> np.ndarray:
+        """The inflation layer's cost per cell, in [0, 1]."""
+        return self.inflation.cost(self.distance)
+
+    @property
+    def lethal(self) -> np.ndarray:
+        return self.distance <= self.radius
+
+    def clearance(self, x, y) -> np.ndarray:
+        """Distance (m) to the nearest obstacle at world points; 0 outside the map."""
+        r, c = self.map.world_to_cell(x, y)
+        inside = self.map.inside(x, y)
+        out = np.zeros(np.shape(r))
+        out[inside] = self.distance[r[inside], c[inside]]
+        return out
+
+    def is_free(self, x, y) -> np.ndarray:
+        return self.clearance(x, y) > self.radius
+
+    def obstacle_points(self) -> np.ndarray:
+        """The local planner's map obstacle points: the border of the lethal space."""
+        return self.map.obstacle_points(unknown=self.inflation.unknown_is_lethal)
+
+    def unknown_points(self) -> np.ndarray:
+        """The border of the map's unknown space where it is lethal (none otherwise): what a
+        robot that sees with a scanner adds to its scan, since a scanner sees no unknown space."""
+        if not self.inflation.unknown_is_lethal:
+            return np.zeros((0, 2))
+        return self.map.border_points(self.map.cells == UNKNOWN, next_to=self.map.cells == FREE)

@@ -1,0 +1,103 @@
+"""The costmap's inflation layer and what reads it: the global search keeps to the middle of an
+aisle where there is room and squeezes through a door where it must; unknown space is lethal
+unless allowed, for the search, the local planner's points and the clearance."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cartpush.navigation.costmap import INFLATION, Costmap, Inflation
+from cartpush.navigation.hybrid_astar import plan_clear
+from cartpush.navigation.maps import FREE, OCCUPIED, UNKNOWN, OccupancyMap
+from cartpush.navigation.navigate import capsule_clearance, map_obstacle_points
+from cartpush.planning.geometry import GEOMETRY
+
+RES = 0.05
+
+
+def test_cost_is_nav2s_inflation_normalised():
+    inf = Inflation(inscribed_radius=0.2, inflation_radius=1.0, cost_scaling_factor=3.0)
+    d = np.array([0.0, 0.2, 0.3, 0.7, 1.0, 1.01, np.inf])
+    expected = [1.0, 1.0, math.exp(-0.3), math.exp(-1.5), math.exp(-2.4), 0.0, 0.0]
+    np.testing.assert_allclose(inf.cost(d), expected, rtol=1e-12)
+    # Nav2: cost = 252 exp(-k (d - r_inscribed)) between the radii (INSCRIBED_INFLATED_OBSTACLE = 253 - 1)
+    assert round(252 * float(inf.cost(0.7))) == round(252 * math.exp(-3.0 * 0.5))
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"inflation_radius": -1.0}, "inflation_radius must be a non-negative number, got -1.0"),
+    ({"weight": float("nan")}, "weight must be a non-negative number, got nan"),
+    ({"cost_scaling_factor": True}, "cost_scaling_factor must be a non-negative number, got True"),
+    ({"inflation_radius": 0.1}, "inflation_radius (0.1) must not be below inscribed_radius (0.2)"),
+])
+def test_bad_inflation_parameters_are_refused(kwargs, message):
+    with pytest.raises(ValueError) as err:
+        Inflation(**kwargs)
+    assert str(err.value) == message
+
+
+def corridor(width: float, length: float = 14.0, door: float | None = None) -> OccupancyMap:
+    """A corridor `width` m between its walls (y from 0), walled at both ends; optionally a
+    cross wall halfway with a door `door` m wide at the corridor's side y = 0."""
+    wall = 0.2
+    rows, cols = int(round((width + 2 * wall) / RES)), int(round(length / RES))
+    cells = np.full((rows, cols), FREE, dtype=np.int8)
+    cells[: int(wall / RES)] = cells[-int(wall / RES):] = OCCUPIED
+    cells[:, :4] = cells[:, -4:] = OCCUPIED
+    if door is not None:
+        c = cols // 2
+        cells[int((wall + door) / RES):, c - 2:c + 2] = OCCUPIED
+    return OccupancyMap(cells, RES, (0.0, -wall, 0.0))
+
+
+def test_a_path_down_an_aisle_keeps_to_its_middle_with_the_cost_and_hugs_the_wall_without():
+    occ = corridor(4.0)
+    start, goal = (2.2, 0.6, 0.0), (12.5, 0.6, 0.0)  # both near the wall y = 0
+    mid = 2.0
+    paths = {w: np.array(plan_clear(Costmap.inflate(occ, 0.0, Inflation(weight=w)), start, goal)) for w in (0.0, 2.0)}
+    middle = {w: p[(p[:, 0] > 5.0) & (p[:, 0] < 9.0)] for w, p in paths.items()}
+    assert np.all(np.abs(middle[0.0][:, 1] - mid) > 1.0)  # the paper's search: straight along the wall
+    assert np.all(np.abs(middle[2.0][:, 1] - mid) < 0.45), middle[2.0][:, 1]  # the costmap's: the aisle's middle
+    clear = {w: capsule_clearance(Costmap.inflate(occ), p[:, :3]) for w, p in paths.items()}
+    assert np.median(clear[2.0]) > np.median(clear[0.0]) + 0.8
+
+
+def test_a_door_narrower_than_the_inflation_is_squeezed_through():
+    occ = corridor(4.0, door=1.0)  # the door: 1.0 m, the capsules 0.4 m wide; inflation reaches 2.5 m
+    cm = Costmap.inflate(occ)
+    path = np.array(plan_clear(cm, (2.0, 2.0, 0.0), (12.0, 2.0, 0.0)))
+    at_door = path[np.abs(path[:, 0] - 7.0) < 0.1]
+    assert len(at_door) and np.all(at_door[:, 1] < 1.0)  # through the door
+    assert capsule_clearance(cm, path[:, :3]).min() > 0.0
+
+
+def test_unknown_space_is_lethal_by_default_and_free_when_allowed():
+    occ = corridor(4.0)
+    occ.cells[:, 140:] = np.where(occ.cells[:, 140:] == FREE, UNKNOWN, occ.cells[:, 140:])  # x >= 7 m unexplored
+    lethal, allowed = Costmap.inflate(occ), Costmap.inflate(occ, 0.0, Inflation(unknown_is_lethal=False))
+    assert INFLATION.unknown_is_lethal
+    x = 6.5
+    assert lethal.clearance(np.array([x]), np.array([2.0]))[0] == pytest.approx(0.5, abs=RES)
+    assert allowed.clearance(np.array([x]), np.array([2.0]))[0] > 1.5
+    with pytest.raises(ValueError, match="goal pose is in collision"):
+        plan_clear(lethal, (2.0, 2.0, 0.0), (11.0, 2.0, 0.0))
+    assert len(plan_clear(allowed, (2.0, 2.0, 0.0), (11.0, 2.0, 0.0)))
+    # the local planner's map points: the unknown border across the corridor (x = 7) where
+    # unknown is lethal, for a robot with a scanner (which sees the walls itself) or without
+    def across(pts):
+        return pts[(np.abs(pts[:, 0] - 7.025) < 1e-9) & (pts[:, 1] > 0.0) & (pts[:, 1] < 4.0)]
+
+    for scanner in (False, True):
+        assert len(across(map_obstacle_points(lethal, scanner))) == 80  # 4 m of 5 cm cells
+    assert len(map_obstacle_points(lethal, True)) == len(across(map_obstacle_points(lethal, True)))
+    # ... and none of it when unknown space is allowed
+    assert len(map_obstacle_points(allowed, True)) == 0
+    assert len(across(map_obstacle_points(allowed, False))) == 0
+
+
+def test_the_clearance_metric_reads_the_same_costmap():
+    occ = corridor(4.0)
+    cm = Costmap.inflate(occ)
+    # a capsule along the corridor 1 m from the wall y = 0 (its surface at y = 0)
+    assert capsule_clearance(cm, [[5.0, 1.0, 0.0]])[0] == pytest.approx(1.0 - GEOMETRY.cap_radius, abs=RES)
