@@ -177,6 +177,7 @@ class ChainShape:
     radius: float
     r_f: float
     cap_half_length: float
+    cart_cap_radius: float
     cap_radius: float
     theta1_max: float
     def __init__(self) -> None: ...

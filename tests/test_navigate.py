@@ -130,7 +130,7 @@ def test_pedestrians_make_way_for_the_robot(tmp_path, pgm_map, room, cli):
     gaps = []
     for t in np.arange(0.1, 6.0, 0.1):
         p = walkers.advance_to(t, robot=[body])
-        gaps.append(capsule_sdf_batch(np.array(body[:2]), body[2], p, G.cap_half_length, G.cap_radius)[0] - RADIUS)
+        gaps.append(capsule_sdf_batch(np.array(body[:2]), body[2], p, G.cap_half_length, G.cart_cap_radius)[0] - RADIUS)
     assert YIELD_M - 0.05 < min(gaps) < YIELD_M + 0.05  # it stopped short of the robot
     closest = int(np.argmin(gaps))
     assert gaps[closest + 5] == pytest.approx(gaps[closest], abs=1e-9)  # and waited there

@@ -161,7 +161,7 @@ def test_cbf_keeps_the_cart_and_base_clear_of_an_obstacle_on_the_path():
     g = GEOMETRY
 
     def clearance(run):
-        cart = min(capsule_sdf_batch(c[:2], c[2], post, g.cap_half_length, g.cap_radius)[0] for c in run.cart)
+        cart = min(capsule_sdf_batch(c[:2], c[2], post, g.cap_half_length, g.cart_cap_radius)[0] for c in run.cart)
         base = min(capsule_sdf_batch(b[:2], b[2], post, g.cap_half_length, g.cap_radius)[0] for b in run.base)
         return min(cart, base)
 

@@ -36,7 +36,7 @@ def test_the_u_turn_corridor_is_too_narrow_for_a_rigid_turn():
     s = SCENARIOS["narrow_u_turn"]
     width = s.size[1] - 2 * 0.2
     radius = G.l1 / np.tan(0.2)  # the cart's turning radius at the steady steering limit
-    swept = 2 * np.hypot(radius + G.cap_radius, G.cap_half_length + G.cap_radius)
+    swept = 2 * np.hypot(radius + G.cart_cap_radius, G.cap_half_length + G.cart_cap_radius)
     assert swept > width - 1.0
 
 

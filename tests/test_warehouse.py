@@ -43,9 +43,9 @@ def test_down_a_narrow_aisle_round_the_shelf_end_and_back_up_the_wide_one_on_muj
     assert m["global_plan_ms"] is not None and m["replans"] == 0
     # round the shelf's end, not through it: the path passes x > 13 m between the aisles
     between = path[(path[:, 1] > 3.0) & (path[:, 1] < 3.6)]
-    assert len(between) and np.all(between[:, 0] > 13.0 + GEOMETRY.cap_radius)
+    assert len(between) and np.all(between[:, 0] > 13.0 + GEOMETRY.cart_cap_radius)
     # the global path keeps its distance where there is room: in the 5 m aisle the cart's
     # centre stays within 0.6 m of the aisle's middle (y = 6.3) once out of the turn
     back = path[(path[:, 0] < 11.5) & (path[:, 1] > 3.8)]
     assert len(back) and np.all(np.abs(back[:, 1] - 6.3) < 0.6), back[:, 1]
-    assert capsule_clearance(Costmap.inflate(occupancy), path[:, :3]).min() > GEOMETRY.d_safe
+    assert capsule_clearance(Costmap.inflate(occupancy), path[:, :3], GEOMETRY.cart_cap_radius).min() > GEOMETRY.d_safe

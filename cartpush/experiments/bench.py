@@ -64,6 +64,12 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
     from cartpush.experiments.navigation_bench import SEEDS, navigation_experiments
 
     nav = navigation_experiments(out, progress("navigation: 3 scenarios x 3 frameworks (MuJoCo)") if progress else None)
+    from cartpush.experiments.corridor_sweep import WIDTHS, corridor_sweep, plot_corridor_sweep
+    from cartpush.experiments.navigation_bench import FRAMEWORK_COLOURS
+
+    sweep = corridor_sweep(progress=progress(f"narrow-corridor sweep: {len(WIDTHS)} widths x 3 frameworks (MuJoCo)")
+                           if progress else None)
+    sweep_png = plot_corridor_sweep(sweep, out / "corridor_sweep.png", FRAMEWORK_COLOURS).name
     lf_rows = [r for r in rows if r["planner"] == "lf-mpc"]
     lf_ok = all(r["ok"] and r["cusps"] == 0 and not r["diverged"] for r in lf_rows)
     columns = ["planner", "reference", "ok", "mean_error", "max_error", "final_error", "cusps", "diverged",
@@ -131,6 +137,18 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "",
         *[f"![{f}]({f})" for f in nav["figures"]],
         "",
+        "### Narrow-corridor sweep: the narrowest dead end each framework turns round in",
+        "",
+        "A dead end 8 m long, the cart starting a quarter of the width from one wall, its goal a quarter from the "
+        "other, facing back; the global path (Hybrid A* on the TT model) shared by the frameworks, none run where "
+        "the search finds no path. Narrowest width passed (reached, no collision): "
+        + ", ".join(f"**{f}** {w:.1f} m" if w else f"**{f}** none" for f, w in sweep["narrowest"].items()) + ".",
+        "",
+        _markdown_table(sweep["rows"], ["width_m", "framework", "global_path", "reached", "ok", "collisions",
+                                        "min_clearance_m", "cusps", "why"]),
+        "",
+        f"![corridor sweep]({sweep_png})",
+        "",
     ]
     (out / "report.md").write_text("\n".join(report))
     metrics = {
@@ -139,7 +157,8 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "tracking": rows,
         "control": {k: v for k, v in control.items() if k != "figures"},
         "navigation": {k: v for k, v in nav.items() if k != "figures"},
-        "figures": [grid.name] + control["figures"] + nav["figures"],
+        "corridor_sweep": {"rows": sweep["rows"], "narrowest_m": sweep["narrowest"]},
+        "figures": [grid.name] + control["figures"] + nav["figures"] + [sweep_png],
         "report": "report.md",
     }
     write_metrics(out, metrics)

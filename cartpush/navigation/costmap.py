@@ -32,7 +32,7 @@ from cartpush.planning.geometry import GEOMETRY
 class Inflation:
     """The inflation layer's parameters, in one place."""
 
-    inscribed_radius: float = GEOMETRY.cap_radius  # m: the capsules' radius (the footprint's inscribed circle)
+    inscribed_radius: float = GEOMETRY.cart_cap_radius  # m: where the cart's capsule touches (its centre's cost)
     inflation_radius: float = 2.5  # m: cost reaches 0 here (the middle of a 5 m aisle)
     cost_scaling_factor: float = 1.5  # 1/m
     weight: float = 2.0  # the global search's extra cost per metre at cost 1

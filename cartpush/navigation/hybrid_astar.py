@@ -149,9 +149,11 @@ def footprints_clear(costmap: Costmap, states, geom: ChainGeometry = GEOMETRY, m
     bx = x - geom.l1 * np.cos(thc) - geom.radius * np.cos(phi) - geom.r_f * np.cos(th0)
     by = y - geom.l1 * np.sin(thc) - geom.radius * np.sin(phi) - geom.r_f * np.sin(th0)
     s = np.linspace(-geom.cap_half_length, geom.cap_half_length, 5)
-    px = np.concatenate([(x[:, None] + s * np.cos(thc)[:, None]).ravel(), (bx[:, None] + s * np.cos(th0)[:, None]).ravel()])
-    py = np.concatenate([(y[:, None] + s * np.sin(thc)[:, None]).ravel(), (by[:, None] + s * np.sin(th0)[:, None]).ravel()])
-    return bool(np.all(costmap.clearance(px, py) > geom.cap_radius + margin + 0.5 * costmap.map.resolution))
+    keep = margin + 0.5 * costmap.map.resolution
+    r_cart, r_base = geom.capsule_radii
+    cart = costmap.clearance((x[:, None] + s * np.cos(thc)[:, None]).ravel(), (y[:, None] + s * np.sin(thc)[:, None]).ravel())
+    base = costmap.clearance((bx[:, None] + s * np.cos(th0)[:, None]).ravel(), (by[:, None] + s * np.sin(th0)[:, None]).ravel())
+    return bool(np.all(cart > r_cart + keep) and np.all(base > r_base + keep))
 
 
 def footprint_clear(costmap: Costmap, state, geom: ChainGeometry = GEOMETRY, margin: float = 0.0) -> bool:
@@ -161,7 +163,7 @@ def footprint_clear(costmap: Costmap, state, geom: ChainGeometry = GEOMETRY, mar
 
 def _dijkstra(costmap: Costmap, goal_xy) -> np.ndarray:
     """Obstacle-aware distance (m) from every cell to the goal's cell, 8-connected."""
-    blocked = costmap.distance <= GEOMETRY.cap_radius
+    blocked = costmap.distance <= GEOMETRY.cart_cap_radius  # the cart's centre line
     rows, cols = blocked.shape
     dist = np.full(blocked.shape, np.inf)
     r0, c0 = (int(v) for v in costmap.map.world_to_cell(*goal_xy))
@@ -216,7 +218,8 @@ def search_params(margin: float = 0.0, goal_tol=(0.25, 0.25), max_expansions: in
 def chain_shape(geom: ChainGeometry = GEOMETRY) -> "_core.ChainShape":
     c = _core.ChainShape()
     c.l1, c.radius, c.r_f = geom.l1, geom.radius, geom.r_f
-    c.cap_half_length, c.cap_radius, c.theta1_max = geom.cap_half_length, geom.cap_radius, THETA1_MAX
+    c.cap_half_length, c.theta1_max = geom.cap_half_length, THETA1_MAX
+    c.cart_cap_radius, c.cap_radius = geom.capsule_radii
     return c
 
 

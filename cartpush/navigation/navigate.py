@@ -40,14 +40,14 @@ GOAL_TOLERANCE_M, GOAL_TOLERANCE_RAD = 0.3, 0.35
 FRAMEWORKS = {"lf-mpc+gob": ("lf-mpc", "gob"), "nmpc+pd": ("nmpc", "pd"), "wb-mpc+pd": ("wb-mpc", "pd")}
 
 
-def capsule_clearance(costmap: Costmap, centres_headings) -> np.ndarray:
-    """Clearance (m) of capsules (x, y, heading) to the map's obstacles, per row."""
+def capsule_clearance(costmap: Costmap, centres_headings, radius: float) -> np.ndarray:
+    """Clearance (m) of capsules (x, y, heading) of `radius` to the map's obstacles, per row."""
     s = np.linspace(-GEOMETRY.cap_half_length, GEOMETRY.cap_half_length, 7)
     ch = np.asarray(centres_headings, dtype=float)
     px = ch[:, 0:1] + s * np.cos(ch[:, 2:3])
     py = ch[:, 1:2] + s * np.sin(ch[:, 2:3])
     d = costmap.clearance(px.ravel(), py.ravel()).reshape(px.shape)
-    return d.min(axis=1) - GEOMETRY.cap_radius
+    return d.min(axis=1) - radius
 
 
 def global_path(occupancy: OccupancyMap, start, goal, plan_timeout_s: float = PLAN_TIMEOUT_S,
@@ -112,15 +112,16 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
                        supervisor=replanner, observer=observe if watchers else None)
     costmap = Costmap.inflate(truth, 0.0, inflation) if truth is not None else costmap
     n = len(run.t)
-    clear = np.minimum(capsule_clearance(costmap, run.cart), capsule_clearance(costmap, run.base))
+    r_cart, r_base = GEOMETRY.capsule_radii
+    clear = np.minimum(capsule_clearance(costmap, run.cart, r_cart), capsule_clearance(costmap, run.base, r_base))
     while len(log) < n:  # the last logged step has no planning tick after it: walkers as they are
         log.append(walkers.pos.copy())
     peds = np.array(log[:n]) if pedestrians else np.zeros((n, 0, 2))
     if pedestrians:
         g = GEOMETRY
         for k, ped in enumerate(peds):  # the pedestrians as discs of RADIUS
-            for body in (run.cart[k], run.base[k]):
-                d = capsule_sdf_batch(body[:2], body[2], ped, g.cap_half_length, g.cap_radius) - PED_RADIUS
+            for body, r in zip((run.cart[k], run.base[k]), g.capsule_radii):
+                d = capsule_sdf_batch(body[:2], body[2], ped, g.cap_half_length, r) - PED_RADIUS
                 clear[k] = min(clear[k], float(d.min()))
     end = run.cart[-1]
     reached = bool(math.hypot(end[0] - goal[0], end[1] - goal[1]) < GOAL_TOLERANCE_M

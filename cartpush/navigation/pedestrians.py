@@ -54,9 +54,9 @@ class Pedestrians:
             blocked = self.costmap.clearance(nxt[:, 0], nxt[:, 1]) <= RADIUS
             self.vel[blocked] *= -1.0
             move = ~blocked
-            for body in robot:
-                gap = capsule_sdf_batch(np.asarray(body[:2]), body[2], nxt, G.cap_half_length, G.cap_radius) - RADIUS
-                now = capsule_sdf_batch(np.asarray(body[:2]), body[2], self.pos, G.cap_half_length, G.cap_radius) - RADIUS
+            for body, r in zip(robot, G.capsule_radii):
+                gap = capsule_sdf_batch(np.asarray(body[:2]), body[2], nxt, G.cap_half_length, r) - RADIUS
+                now = capsule_sdf_batch(np.asarray(body[:2]), body[2], self.pos, G.cap_half_length, r) - RADIUS
                 move &= ~((gap < YIELD_M) & (gap < now))  # closing in on the robot: wait
             self.pos[move] = nxt[move]
             waiting = ~move & ~blocked

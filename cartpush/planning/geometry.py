@@ -22,8 +22,14 @@ class ChainGeometry:
     radius: float = CENTRED_PSI[2]  # R, link 1 (held constant by the planners)
     r_f: float = L2 / 2  # base axle -> Joint1 (the follower's front point)
     cap_half_length: float = L1
-    cap_radius: float = L2
+    cap_radius: float = L2  # the base's capsule: the paper's r_cap (the base is 0.7 x 0.4 m)
+    cart_cap_radius: float = 0.25  # the cart's capsule: urdf/cart.urdf's cart is 0.7 x 0.5 m
     d_safe: float = 0.1
+
+    @property
+    def capsule_radii(self) -> tuple[float, float]:
+        """(cart, base): the capsules' radii, each covering its body (half length L_cap)."""
+        return self.cart_cap_radius, self.cap_radius
 
     @property
     def rigid_offset(self) -> float:

@@ -152,11 +152,12 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     (cc, hc), (cb, hb) = _capsules(model, x)
     (cc1, hc1), (cb1, hb1) = _capsules(model, xn)
     rows = []
+    r_cart, r_base = g.capsule_radii
     for j in range(config.n_obs):
-        for (c0, h0), (c1, h1), pts in (((cc, hc), (cc1, hc1), pc), ((cb, hb), (cb1, hb1), pb)):
+        for (c0, h0), (c1, h1), pts, r in (((cc, hc), (cc1, hc1), pc, r_cart), ((cb, hb), (cb1, hb1), pb, r_base)):
             p = pts[j, :].T
-            h_now = capsule_sdf(c0, h0, p, g.cap_half_length, g.cap_radius, g.d_safe)
-            h_next = capsule_sdf(c1, h1, p, g.cap_half_length, g.cap_radius, g.d_safe)
+            h_now = capsule_sdf(c0, h0, p, g.cap_half_length, r, g.d_safe)
+            h_next = capsule_sdf(c1, h1, p, g.cap_half_length, r, g.d_safe)
             rows.append(h_next - (1.0 - config.gamma) * h_now)
     cbf = ca.Function("cbf", [x, u, pc, pb], [ca.vertcat(*rows)])
 
@@ -264,7 +265,8 @@ def _cbf_jacobian(model: ReducedModel, config: OcpConfig, x, u, F, pc, pb):
     poses = ca.Function("capsule_poses", [s], [cart, base, ca.jacobian(cart, s), ca.jacobian(base, s)])
     q = ca.SX.sym("q", 3)
     pt = ca.SX.sym("pt", 2)
-    sdf = capsule_sdf(q[:2], q[2], pt, g.cap_half_length, g.cap_radius, g.d_safe)
+    # the gradient does not depend on the radius (the SDF is the axis distance minus it)
+    sdf = capsule_sdf(q[:2], q[2], pt, g.cap_half_length, 0.0, g.d_safe)
     dh = ca.Function("capsule_sdf_grad", [q, pt], [ca.jacobian(sdf, q)])
     c0, b0, jc0, jb0 = poses(x)
     c1, b1, jc1, jb1 = poses(xn)

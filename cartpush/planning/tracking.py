@@ -47,13 +47,13 @@ def lateral_slip(t, cart) -> np.ndarray:
     return np.abs(-np.sin(mid) * d[:, 0] + np.cos(mid) * d[:, 1]) / np.diff(t)
 
 
-def _nearest(sets, centre, heading, geom, n) -> np.ndarray:
+def _nearest(sets, centre, heading, half_length, radius, n) -> np.ndarray:
     """The n nearest obstacle points to a capsule over several obstacle sets (FCL for each)."""
     from cartpush.planning.cbf import capsule_sdf_batch
 
-    pts = np.vstack([s.nearest_points(centre, heading, geom.cap_half_length, geom.cap_radius, n) for s in sets])
+    pts = np.vstack([s.nearest_points(centre, heading, half_length, radius, n) for s in sets])
     if len(pts) > n:
-        pts = pts[np.argsort(capsule_sdf_batch(centre, heading, pts, geom.cap_half_length, geom.cap_radius))[:n]]
+        pts = pts[np.argsort(capsule_sdf_batch(centre, heading, pts, half_length, radius))[:n]]
     return pts
 
 
@@ -176,8 +176,9 @@ def run_tracking(
                     if o is not None and len(o)]
             if sets:
                 base_pose = model.base_pose(x)
-                cart_pts = _nearest(sets, x[:2], x[2], geom, planner.config.n_obs)
-                base_pts = _nearest(sets, base_pose[:2], base_pose[2], geom, planner.config.n_obs)
+                r_cart, r_base = geom.capsule_radii
+                cart_pts = _nearest(sets, x[:2], x[2], geom.cap_half_length, r_cart, planner.config.n_obs)
+                base_pts = _nearest(sets, base_pose[:2], base_pose[2], geom.cap_half_length, r_base, planner.config.n_obs)
             result = planner.plan(x, reference.window(t - t_ref, n, dt), cart_pts, base_pts)
             solve_ms.append(result.solve_ms)
             actions.append(result.action)

@@ -38,7 +38,7 @@ def draw_push_pose(ax, base, arms, colour, alpha=0.6, geom=GEOMETRY):
     c = j2 + geom.l1 * np.array([np.cos(thc), np.sin(thc)])
     b = _box_outline(base, th0, 0.7, 0.4)
     ax.plot(b[:, 0], b[:, 1], color="0.35", lw=0.8, alpha=alpha)
-    cap = capsule_outline(c, thc, geom.cap_half_length, geom.cap_radius)
+    cap = capsule_outline(c, thc, geom.cap_half_length, geom.cart_cap_radius)
     ax.plot(cap[:, 0], cap[:, 1], color=colour, lw=0.9, alpha=alpha)
     ax.plot([j1[0], j2[0], c[0]], [j1[1], j2[1], c[1]], color="k", lw=1.0, alpha=alpha, marker=".", ms=3)
 

@@ -191,12 +191,13 @@ std::vector<TtState> primitive(const TtState& s, double direction, double alpha,
 }
 
 bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n, double margin) {
-  const double need = g.cap_radius + margin + 0.5 * grid.resolution;
+  const double keep = margin + 0.5 * grid.resolution;
   // The distances run between cell centres (1-Lipschitz there) and a point is looked up at its
-  // cell's centre, within res / sqrt(2) of it: a body whose centre's cell is farther than this
-  // from every obstacle has all five of its points clear (one look-up instead of five).
-  const double whole = need + g.cap_half_length + std::sqrt(2.0) * grid.resolution;
-  auto capsule_clear = [&](double x, double y, double c, double s) {
+  // cell's centre, within res / sqrt(2) of it: a body whose centre's cell is farther than
+  // `whole` from every obstacle has all five of its points clear (one look-up instead of five).
+  auto capsule_clear = [&](double x, double y, double c, double s, double radius) {
+    const double need = radius + keep;
+    const double whole = need + g.cap_half_length + std::sqrt(2.0) * grid.resolution;
     if (grid.clearance(x, y) > whole) return true;
     for (int j = 0; j < 5; ++j) {  // five points along the capsule's axis
       const double a = -g.cap_half_length + j * (2.0 * g.cap_half_length / 4.0);
@@ -208,9 +209,9 @@ bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtSta
     const TtState& s = states[i];
     const double thc = s[2], th0 = thc - s[3];  // theta2 = 0: link 1 along the cart
     const double cc = std::cos(thc), sc = std::sin(thc), c0 = std::cos(th0), s0 = std::sin(th0);
-    if (!capsule_clear(s[0], s[1], cc, sc)) return false;
+    if (!capsule_clear(s[0], s[1], cc, sc, g.cart_cap_radius)) return false;
     const double bx = s[0] - (g.l1 + g.radius) * cc - g.r_f * c0, by = s[1] - (g.l1 + g.radius) * sc - g.r_f * s0;
-    if (!capsule_clear(bx, by, c0, s0)) return false;
+    if (!capsule_clear(bx, by, c0, s0, g.cap_radius)) return false;
   }
   return true;
 }
@@ -238,7 +239,7 @@ std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape&
         const int rr = r + dr, cc = c + dc;
         if (rr < 0 || rr >= grid.rows || cc < 0 || cc >= grid.cols) continue;
         const size_t j = static_cast<size_t>(rr) * grid.cols + cc;
-        if (grid.distance[j] <= g.cap_radius) continue;  // blocked for the capsule's centre line
+        if (grid.distance[j] <= g.cart_cap_radius) continue;  // blocked for the cart's centre line
         double step = dr && dc ? diag : grid.resolution;
         // the traversal cost the search pays, averaged over the two cells: a lower bound of what
         // the cart's centre pays along any path through them (the search also pays for

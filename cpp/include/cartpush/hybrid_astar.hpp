@@ -57,7 +57,8 @@ struct ChainShape {
   double radius = 0.3;           // R: link 1 (theta2 = 0)
   double r_f = 0.3;              // Joint1 to the base axle
   double cap_half_length = 0.3;  // capsules
-  double cap_radius = 0.25;
+  double cart_cap_radius = 0.25;  // the cart's capsule
+  double cap_radius = 0.2;        // the base's
   double theta1_max = 1.0;
 };
 
@@ -119,11 +120,11 @@ TtState tt_step(const TtState& s, double direction, double alpha, double ds, con
 // The states of one primitive from s (steps + 1 of them, s first).
 std::vector<TtState> primitive(const TtState& s, double direction, double alpha, const SearchParams& p,
                                const ChainShape& g);
-// Both capsules of every state clear by more than cap_radius + margin + half a cell.
+// Both capsules of every state clear by more than their radius + margin + half a cell.
 bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n,
                       double margin);
-// Obstacle-aware distance (m) to the goal's cell over cells farther than cap_radius from an
-// obstacle, 8-connected, each step weighted by 1 + cost_weight x the mean traversal cost of its
+// Obstacle-aware distance (m) to the goal's cell over cells farther than cart_cap_radius from
+// an obstacle, 8-connected, each step weighted by 1 + cost_weight x the mean traversal cost of its
 // two cells (when the grid has one); infinity where it does not reach.
 std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy,
                                      double cost_weight = 0.0);
