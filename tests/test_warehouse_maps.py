@@ -1,13 +1,16 @@
-"""A warehouse-like map drawn here (2.6 m and 5 m aisles between long shelves): down one aisle,
-round the shelf's end and back up the next, on the MuJoCo robot with the default stack
-(costmap -> Hybrid A* in C++ -> LF-MPC with CBF from the simulated scan -> GOB)."""
+"""Navigation on warehouse maps, on the MuJoCo robot with the default stack (costmap ->
+Hybrid A* in C++ -> LF-MPC with CBF from the simulated scan -> GOB): a warehouse-like map drawn
+here (2.6 m and 5 m aisles between long shelves: down one aisle, round the shelf's end and back
+up the next), and navigation2's depot map (not drawn here: tests/data/nav2_maps/SOURCE.md), a
+goal that needs the cart to face the other way."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from cartpush.navigation.costmap import Costmap
-from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap
+from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap, load_map
 from cartpush.navigation.navigate import capsule_clearance, run_navigation
 from cartpush.planning.geometry import GEOMETRY
 from cartpush.sim.robots import robot_factory
@@ -49,3 +52,14 @@ def test_down_a_narrow_aisle_round_the_shelf_end_and_back_up_the_wide_one_on_muj
     back = path[(path[:, 0] < 11.5) & (path[:, 1] > 3.8)]
     assert len(back) and np.all(np.abs(back[:, 1] - 6.3) < 0.6), back[:, 1]
     assert capsule_clearance(Costmap.inflate(occupancy), path[:, :3], GEOMETRY.cart_cap_radius).min() > GEOMETRY.d_safe
+
+
+def test_a_heading_reversal_across_the_nav2_depot_on_mujoco():
+    """The depot as navigation2 ships it (the walls and pillars become 1327 MuJoCo boxes):
+    the cart turns round between the pillars to a goal facing back."""
+    occupancy = load_map(Path(__file__).parent / "data" / "nav2_maps" / "depot.yaml")
+    start, goal = (3.5, 7.5, 0.0), (10.0, 9.0, math.pi)
+    m, run, path, _ = run_navigation(occupancy, start, goal, robot=robot_factory("mujoco", occupancy))
+    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None, m
+    assert m["min_clearance_m"] > GEOMETRY.d_safe and m["replans"] == 0
+    assert abs(math.remainder(run.cart[-1, 2] - math.pi, 2 * math.pi)) < 0.35  # it faces back
