@@ -42,7 +42,8 @@ add_library(cartpush_cpp STATIC
   cpp/src/can/sim_motor.cpp
   cpp/src/can/motor_group.cpp
   cpp/src/runtime.cpp
-  cpp/src/hybrid_astar.cpp)
+  cpp/src/hybrid_astar.cpp
+  cpp/src/reeds_shepp.cpp)
 target_include_directories(cartpush_cpp PUBLIC cpp/include)
 find_package(Threads REQUIRED)
 target_link_libraries(cartpush_cpp PUBLIC pinocchio::pinocchio_default pinocchio::pinocchio_parsers Threads::Threads)

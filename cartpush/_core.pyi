@@ -194,6 +194,8 @@ class SearchParams:
     steer_cost: float
     cost_weight: float
     shot_every: int
+    rs_radius: float
+    rs_reach: float
     margin: float
     goal_tol_xy: float
     goal_tol_th: float

@@ -8,7 +8,9 @@ L1 + R = 0.8 m); 0.45 rad turns sharper for as long as the hitch stays inside it
 base's) are clear of the inflated map and |theta1| stays within its limit. The heuristic is
 the larger of the straight-line distance and an obstacle-aware 2D Dijkstra distance to the
 goal; every few expansions a goal shot (a closed-loop steering rollout toward the goal pose,
-checked like a primitive) stands in for the Reeds-Shepp analytic expansion. A time budget
+forward) and, where it fails, the analytic expansion (the cart's Reeds-Shepp path at the
+primitives' tightest radius, forward and backward, the hitch integrated along it; in C++
+only), each checked like a primitive, may end the search. A time budget
 (or an expansion limit) ends the search with NoPathError("no path ..."); a goal the 2-D
 distance does not connect to the start is refused before any search.
 
@@ -203,13 +205,15 @@ MAX_EXPANSIONS = 2_000_000  # beyond any budget on a map of a few million cells
 
 
 def search_params(margin: float = 0.0, goal_tol=(0.25, 0.25), max_expansions: int = MAX_EXPANSIONS,
-                  time_budget_s: float = PLAN_TIMEOUT_S) -> "_core.SearchParams":
-    """This module's search constants as the C++ search takes them."""
+                  time_budget_s: float = PLAN_TIMEOUT_S, analytic: bool = True) -> "_core.SearchParams":
+    """This module's search constants as the C++ search takes them; `analytic`: the
+    Reeds-Shepp expansion at the primitives' tightest radius (the Python search has none)."""
     p = _core.SearchParams()
     p.step, p.primitive, p.alphas = STEP, PRIMITIVE, list(ALPHAS)
     p.xy_res, p.th_res, p.hitch_res = XY_RES, TH_RES, HITCH_RES
     p.reverse_cost, p.gear_change_cost, p.steer_cost = REVERSE_COST, GEAR_CHANGE_COST, STEER_COST
     p.shot_every, p.margin = SHOT_EVERY, float(margin)
+    p.rs_radius = MIN_TURN_RADIUS if analytic else 0.0
     p.goal_tol_xy, p.goal_tol_th = float(goal_tol[0]), float(goal_tol[1])
     p.max_expansions, p.time_budget_s = int(max_expansions), float(time_budget_s)
     return p
@@ -224,14 +228,15 @@ def chain_shape(geom: ChainGeometry = GEOMETRY) -> "_core.ChainShape":
 
 
 def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, goal_tol=(0.25, 0.25),
-         margin: float = 0.0, time_budget_s: float = PLAN_TIMEOUT_S) -> list[np.ndarray]:
+         margin: float = 0.0, time_budget_s: float = PLAN_TIMEOUT_S, analytic: bool = True) -> list[np.ndarray]:
     """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
     at the start, both bodies `margin` clear of the obstacles beyond their capsules (the start
     and goal only need to be clear), searched in C++ for at most `time_budget_s`, paying the
-    costmap's traversal cost (its inflation layer's weight x cost per metre). Raises
+    costmap's traversal cost (its inflation layer's weight x cost per metre), with the
+    Reeds-Shepp analytic expansion unless `analytic` is False. Raises
     ValueError for a start or goal in collision, NoPathError otherwise."""
     check_endpoints(costmap, start, goal)
-    params = search_params(margin, goal_tol, max_expansions, time_budget_s)
+    params = search_params(margin, goal_tol, max_expansions, time_budget_s, analytic)
     params.cost_weight = costmap.inflation.weight
     out = _core.hybrid_astar(costmap.distance, costmap.map.resolution, costmap.map.origin, [*start, 0.0], goal,
                              chain_shape(), params, costmap.cost if params.cost_weight > 0 else None)

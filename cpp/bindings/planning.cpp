@@ -1,6 +1,7 @@
 // The global planner: Hybrid A* on the truck-trailer model (cartpush.navigation.hybrid_astar
 // wraps it). Arrays are checked where they enter; the search runs without the GIL.
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include <pybind11/numpy.h>
@@ -8,6 +9,7 @@
 #include <pybind11/stl.h>
 
 #include "cartpush/hybrid_astar.hpp"
+#include "cartpush/reeds_shepp.hpp"
 
 namespace py = pybind11;
 
@@ -101,6 +103,8 @@ void bind_planning(py::module_& m) {
       .def_readwrite("steer_cost", &SearchParams::steer_cost)
       .def_readwrite("cost_weight", &SearchParams::cost_weight)
       .def_readwrite("shot_every", &SearchParams::shot_every)
+      .def_readwrite("rs_radius", &SearchParams::rs_radius)
+      .def_readwrite("rs_reach", &SearchParams::rs_reach)
       .def_readwrite("margin", &SearchParams::margin)
       .def_readwrite("goal_tol_xy", &SearchParams::goal_tol_xy)
       .def_readwrite("goal_tol_th", &SearchParams::goal_tol_th)
@@ -133,6 +137,19 @@ void bind_planning(py::module_& m) {
       py::arg("shape"), py::arg("params"), py::arg("cost") = py::none(),
       "Hybrid A* from start (x_c, y_c, theta_c, theta1) to the goal cart pose over a grid of "
       "obstacle distances (m). {found, disconnected, path (n, 4), message, expansions, elapsed_ms}.");
+
+  m.def(
+      "reeds_shepp",
+      [](const py::handle& start, const py::handle& goal, double radius) {
+        if (!(std::isfinite(radius) && radius > 0)) throw py::value_error("radius must be positive");
+        const planning::RsPath p = planning::reeds_shepp(vector_of<3>(start, "start"), vector_of<3>(goal, "goal"), radius);
+        py::list segments;
+        for (const auto& s : p.segments) segments.append(py::make_tuple(s.turn > 0 ? "L" : (s.turn < 0 ? "R" : "S"), s.length));
+        return py::make_tuple(p.found ? p.length : std::numeric_limits<double>::infinity(), segments);
+      },
+      py::arg("start"), py::arg("goal"), py::arg("radius"),
+      "The shortest Reeds-Shepp path between two poses (x, y, heading) at a turning radius: "
+      "(length, [(turn 'L' / 'S' / 'R', signed length), ...]); negative lengths drive backward.");
 
   m.def(
       "tt_primitive",

@@ -1,4 +1,5 @@
 #include "cartpush/hybrid_astar.hpp"
+#include "cartpush/reeds_shepp.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -309,6 +310,33 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     }
     return false;
   };
+  std::vector<TtState> tail, checked;
+  // The analytic expansion: the shortest Reeds-Shepp path of the cart to the goal at the
+  // primitives' tightest radius, the hitch integrated along it (the TT model, steering
+  // +-alpha_max on its arcs), kept if the hitch stays within its limit and both bodies clear.
+  auto rs_shot = [&](const TtState& from, std::vector<TtState>& out) {
+    if (p.rs_radius <= 0.0 || std::hypot(goal[0] - from[0], goal[1] - from[1]) > p.rs_reach) return false;
+    const RsPath rs = reeds_shepp({from[0], from[1], from[2]}, goal, p.rs_radius);
+    if (!rs.found || rs.length > 2.0 * p.rs_reach) return false;
+    out.assign(1, from);
+    TtState s = from;
+    const double alpha_max = std::atan(g.l1 / p.rs_radius);
+    for (const RsSegment& seg : rs.segments) {
+      const double direction = seg.length < 0 ? -1.0 : 1.0, alpha = seg.turn * alpha_max;
+      const int steps = static_cast<int>(std::ceil(std::abs(seg.length) / p.step - 1e-9));
+      for (int k = 0; k < steps; ++k) {
+        const double ds = std::min(p.step, std::abs(seg.length) - k * p.step);
+        s = tt_step(s, direction, alpha, ds, g);
+        if (std::abs(s[3]) > theta1_max) return false;
+        out.push_back(s);
+      }
+    }
+    if (!at_goal(out.back())) return false;
+    checked.clear();
+    for (size_t m = 1; m < out.size(); m += 2) checked.push_back(out[m]);
+    checked.push_back(out.back());
+    return footprints_clear(grid, g, checked.data(), checked.size(), p.margin);
+  };
   auto primitive_cost = [&](const std::vector<TtState>& seg) {
     if (p.cost_weight <= 0.0 || grid.cost.empty()) return 0.0;
     double sum = 0.0;
@@ -322,7 +350,6 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
   heap.push({heuristic(start), 0});
   std::unordered_set<Key, KeyHash> closed;
-  std::vector<TtState> tail, checked;
   const auto tables = motions_for(p, g);  // held for the search: another thread may replace them
   const std::vector<Motion>& motions = *tables;
   auto reconstruct = [&](int i, const std::vector<TtState>& after) {
@@ -356,7 +383,7 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
       result.found = true;
       return finish("");
     }
-    if (result.expansions % p.shot_every == 1 && shot(s, tail)) {
+    if (result.expansions % p.shot_every == 1 && (shot(s, tail) || rs_shot(s, tail))) {
       result.path = reconstruct(i, std::vector<TtState>(tail.begin() + 1, tail.end()));
       result.found = true;
       return finish("");

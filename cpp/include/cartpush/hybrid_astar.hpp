@@ -8,7 +8,8 @@
 // heuristic is the larger of the straight-line and an obstacle-aware 2-D Dijkstra distance
 // (computed once per goal: a start it does not reach is refused before any search), plus the
 // turn still to make. Every few expansions a goal shot (pure pursuit toward the goal pose,
-// checked like a primitive) stands for the analytic expansion. An optional traversal cost per
+// forward) and, if it fails, the analytic expansion (the cart's Reeds-Shepp path, forward and
+// backward, the hitch integrated along it), each checked like a primitive, end the search. An optional traversal cost per
 // cell (0 free ... 1 at the inscribed radius) makes paths keep their distance where there is
 // room. The search ends at a time budget or an expansion limit.
 #pragma once
@@ -70,6 +71,8 @@ struct SearchParams {
   double reverse_cost = 2.0, gear_change_cost = 0.5, steer_cost = 0.2;
   double cost_weight = 0.0;  // x the mean traversal cost along a primitive, per metre
   int shot_every = 20;
+  double rs_radius = 0.0;  // the Reeds-Shepp expansion's turning radius (0: none)
+  double rs_reach = 8.0;   // m: tried from nodes this close to the goal
   double margin = 0.0;       // m both bodies keep beyond their capsules
   double goal_tol_xy = 0.25, goal_tol_th = 0.25;
   int max_expansions = 1000000;

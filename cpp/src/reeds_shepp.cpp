@@ -1,0 +1,253 @@
+#include "cartpush/reeds_shepp.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <initializer_list>
+
+namespace cartpush::planning {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kZero = 1e-9;  // a length this far below zero still counts as zero
+
+double mod2pi(double x) {  // (-pi, pi]
+  double v = std::fmod(x, 2.0 * kPi);
+  if (v < -kPi) v += 2.0 * kPi;
+  else if (v > kPi) v -= 2.0 * kPi;
+  return v;
+}
+
+void polar(double x, double y, double& r, double& theta) {
+  r = std::hypot(x, y);
+  theta = std::atan2(y, x);
+}
+
+void tau_omega(double u, double v, double xi, double eta, double phi, double& tau, double& omega) {
+  const double delta = mod2pi(u - v), a = std::sin(u) - std::sin(delta), b = std::cos(u) - std::cos(delta) - 1.0;
+  const double t1 = std::atan2(eta * a - xi * b, xi * a + eta * b);
+  const double t2 = 2.0 * (std::cos(delta) - std::cos(v) - std::cos(u)) + 3.0;
+  tau = t2 < 0 ? mod2pi(t1 + kPi) : mod2pi(t1);
+  omega = mod2pi(tau - u + v - phi);
+}
+
+// The paper's formulas, numbered as there; (x, y, phi) is the goal in the start's frame, unit radius.
+bool lp_sp_lp(double x, double y, double phi, double& t, double& u, double& v) {  // 8.1
+  polar(x - std::sin(phi), y - 1.0 + std::cos(phi), u, t);
+  if (t < -kZero) return false;
+  v = mod2pi(phi - t);
+  return v >= -kZero;
+}
+
+bool lp_sp_rp(double x, double y, double phi, double& t, double& u, double& v) {  // 8.2
+  double t1, u1;
+  polar(x + std::sin(phi), y - 1.0 - std::cos(phi), u1, t1);
+  u1 *= u1;
+  if (u1 < 4.0) return false;
+  u = std::sqrt(u1 - 4.0);
+  t = mod2pi(t1 + std::atan2(2.0, u));
+  v = mod2pi(t - phi);
+  return t >= -kZero && v >= -kZero;
+}
+
+bool lp_rm_l(double x, double y, double phi, double& t, double& u, double& v) {  // 8.3 / 8.4
+  double u1, theta;
+  polar(x - std::sin(phi), y - 1.0 + std::cos(phi), u1, theta);
+  if (u1 > 4.0) return false;
+  u = -2.0 * std::asin(0.25 * u1);
+  t = mod2pi(theta + 0.5 * u + kPi);
+  v = mod2pi(phi - t + u);
+  return t >= -kZero && u <= kZero;
+}
+
+bool lp_rup_lum_rm(double x, double y, double phi, double& t, double& u, double& v) {  // 8.7
+  const double xi = x + std::sin(phi), eta = y - 1.0 - std::cos(phi);
+  const double rho = 0.25 * (2.0 + std::hypot(xi, eta));
+  if (rho > 1.0) return false;
+  u = std::acos(rho);
+  tau_omega(u, -u, xi, eta, phi, t, v);
+  return t >= -kZero && v <= kZero;
+}
+
+bool lp_rum_lum_rp(double x, double y, double phi, double& t, double& u, double& v) {  // 8.8
+  const double xi = x + std::sin(phi), eta = y - 1.0 - std::cos(phi);
+  const double rho = (20.0 - xi * xi - eta * eta) / 16.0;
+  if (rho < 0.0 || rho > 1.0) return false;
+  u = -std::acos(rho);
+  if (u < -0.5 * kPi) return false;
+  tau_omega(u, u, xi, eta, phi, t, v);
+  return t >= -kZero && v >= -kZero;
+}
+
+bool lp_rm_sm_lm(double x, double y, double phi, double& t, double& u, double& v) {  // 8.9
+  double rho, theta;
+  polar(x - std::sin(phi), y - 1.0 + std::cos(phi), rho, theta);
+  if (rho < 2.0) return false;
+  const double r = std::sqrt(rho * rho - 4.0);
+  u = 2.0 - r;
+  t = mod2pi(theta + std::atan2(r, -2.0));
+  v = mod2pi(phi - 0.5 * kPi - t);
+  return t >= -kZero && u <= kZero && v <= kZero;
+}
+
+bool lp_rm_sm_rm(double x, double y, double phi, double& t, double& u, double& v) {  // 8.10
+  const double xi = x + std::sin(phi), eta = y - 1.0 - std::cos(phi);
+  double rho, theta;
+  polar(-eta, xi, rho, theta);
+  if (rho < 2.0) return false;
+  t = theta;
+  u = 2.0 - rho;
+  v = mod2pi(t + 0.5 * kPi - phi);
+  return t >= -kZero && u <= kZero && v <= kZero;
+}
+
+bool lp_rm_s_lm_rp(double x, double y, double phi, double& t, double& u, double& v) {  // 8.11
+  const double xi = x + std::sin(phi), eta = y - 1.0 - std::cos(phi);
+  double rho, theta;
+  polar(xi, eta, rho, theta);
+  if (rho < 2.0) return false;
+  u = 4.0 - std::sqrt(rho * rho - 4.0);
+  if (u > kZero) return false;
+  t = mod2pi(std::atan2((4.0 - u) * xi - 2.0 * eta, -2.0 * xi + (u - 4.0) * eta));
+  v = mod2pi(t - phi);
+  return t >= -kZero && v >= -kZero;
+}
+
+constexpr int L = 1, R = -1, S = 0;
+
+// Integrates unit-radius segments from the origin (heading 0).
+std::array<double, 3> drive(const std::vector<RsSegment>& segs) {
+  double x = 0.0, y = 0.0, th = 0.0;
+  for (const RsSegment& s : segs) {
+    if (s.turn == 0) {
+      x += s.length * std::cos(th), y += s.length * std::sin(th);
+    } else {
+      const double k = s.turn, th1 = th + k * s.length;
+      x += (std::sin(th1) - std::sin(th)) / k, y -= (std::cos(th1) - std::cos(th)) / k;
+      th = th1;
+    }
+  }
+  return {x, y, th};
+}
+
+struct Search {
+  double x, y, phi;
+  RsPath best;
+  // A candidate word and lengths: kept if it is shorter and (integrated) ends at the goal.
+  void offer(std::initializer_list<int> turns, std::initializer_list<double> lengths) {
+    std::vector<RsSegment> segs;
+    double total = 0.0;
+    auto l = lengths.begin();
+    for (int turn : turns) {
+      segs.push_back({turn, *l});
+      total += std::abs(*l++);
+    }
+    if (best.found && total >= best.length) return;
+    const auto end = drive(segs);
+    if (std::hypot(end[0] - x, end[1] - y) > 1e-6 || std::abs(mod2pi(end[2] - phi)) > 1e-6) return;
+    best.segments = std::move(segs), best.length = total, best.found = true;
+  }
+};
+
+void csc(Search& s) {
+  const double x = s.x, y = s.y, phi = s.phi;
+  double t, u, v;
+  if (lp_sp_lp(x, y, phi, t, u, v)) s.offer({L, S, L}, {t, u, v});
+  if (lp_sp_lp(-x, y, -phi, t, u, v)) s.offer({L, S, L}, {-t, -u, -v});
+  if (lp_sp_lp(x, -y, -phi, t, u, v)) s.offer({R, S, R}, {t, u, v});
+  if (lp_sp_lp(-x, -y, phi, t, u, v)) s.offer({R, S, R}, {-t, -u, -v});
+  if (lp_sp_rp(x, y, phi, t, u, v)) s.offer({L, S, R}, {t, u, v});
+  if (lp_sp_rp(-x, y, -phi, t, u, v)) s.offer({L, S, R}, {-t, -u, -v});
+  if (lp_sp_rp(x, -y, -phi, t, u, v)) s.offer({R, S, L}, {t, u, v});
+  if (lp_sp_rp(-x, -y, phi, t, u, v)) s.offer({R, S, L}, {-t, -u, -v});
+}
+
+void ccc(Search& s) {
+  const double x = s.x, y = s.y, phi = s.phi;
+  double t, u, v;
+  if (lp_rm_l(x, y, phi, t, u, v)) s.offer({L, R, L}, {t, u, v});
+  if (lp_rm_l(-x, y, -phi, t, u, v)) s.offer({L, R, L}, {-t, -u, -v});
+  if (lp_rm_l(x, -y, -phi, t, u, v)) s.offer({R, L, R}, {t, u, v});
+  if (lp_rm_l(-x, -y, phi, t, u, v)) s.offer({R, L, R}, {-t, -u, -v});
+  const double xb = x * std::cos(phi) + y * std::sin(phi), yb = x * std::sin(phi) - y * std::cos(phi);
+  if (lp_rm_l(xb, yb, phi, t, u, v)) s.offer({L, R, L}, {v, u, t});
+  if (lp_rm_l(-xb, yb, -phi, t, u, v)) s.offer({L, R, L}, {-v, -u, -t});
+  if (lp_rm_l(xb, -yb, -phi, t, u, v)) s.offer({R, L, R}, {v, u, t});
+  if (lp_rm_l(-xb, -yb, phi, t, u, v)) s.offer({R, L, R}, {-v, -u, -t});
+}
+
+void cccc(Search& s) {
+  const double x = s.x, y = s.y, phi = s.phi;
+  double t, u, v;
+  if (lp_rup_lum_rm(x, y, phi, t, u, v)) s.offer({L, R, L, R}, {t, u, -u, v});
+  if (lp_rup_lum_rm(-x, y, -phi, t, u, v)) s.offer({L, R, L, R}, {-t, -u, u, -v});
+  if (lp_rup_lum_rm(x, -y, -phi, t, u, v)) s.offer({R, L, R, L}, {t, u, -u, v});
+  if (lp_rup_lum_rm(-x, -y, phi, t, u, v)) s.offer({R, L, R, L}, {-t, -u, u, -v});
+  if (lp_rum_lum_rp(x, y, phi, t, u, v)) s.offer({L, R, L, R}, {t, u, u, v});
+  if (lp_rum_lum_rp(-x, y, -phi, t, u, v)) s.offer({L, R, L, R}, {-t, -u, -u, -v});
+  if (lp_rum_lum_rp(x, -y, -phi, t, u, v)) s.offer({R, L, R, L}, {t, u, u, v});
+  if (lp_rum_lum_rp(-x, -y, phi, t, u, v)) s.offer({R, L, R, L}, {-t, -u, -u, -v});
+}
+
+void ccsc(Search& s) {
+  const double x = s.x, y = s.y, phi = s.phi, h = 0.5 * kPi;
+  double t, u, v;
+  if (lp_rm_sm_lm(x, y, phi, t, u, v)) s.offer({L, R, S, L}, {t, -h, u, v});
+  if (lp_rm_sm_lm(-x, y, -phi, t, u, v)) s.offer({L, R, S, L}, {-t, h, -u, -v});
+  if (lp_rm_sm_lm(x, -y, -phi, t, u, v)) s.offer({R, L, S, R}, {t, -h, u, v});
+  if (lp_rm_sm_lm(-x, -y, phi, t, u, v)) s.offer({R, L, S, R}, {-t, h, -u, -v});
+  if (lp_rm_sm_rm(x, y, phi, t, u, v)) s.offer({L, R, S, R}, {t, -h, u, v});
+  if (lp_rm_sm_rm(-x, y, -phi, t, u, v)) s.offer({L, R, S, R}, {-t, h, -u, -v});
+  if (lp_rm_sm_rm(x, -y, -phi, t, u, v)) s.offer({R, L, S, L}, {t, -h, u, v});
+  if (lp_rm_sm_rm(-x, -y, phi, t, u, v)) s.offer({R, L, S, L}, {-t, h, -u, -v});
+  const double xb = x * std::cos(phi) + y * std::sin(phi), yb = x * std::sin(phi) - y * std::cos(phi);
+  if (lp_rm_sm_lm(xb, yb, phi, t, u, v)) s.offer({L, S, R, L}, {v, u, -h, t});
+  if (lp_rm_sm_lm(-xb, yb, -phi, t, u, v)) s.offer({L, S, R, L}, {-v, -u, h, -t});
+  if (lp_rm_sm_lm(xb, -yb, -phi, t, u, v)) s.offer({R, S, L, R}, {v, u, -h, t});
+  if (lp_rm_sm_lm(-xb, -yb, phi, t, u, v)) s.offer({R, S, L, R}, {-v, -u, h, -t});
+  if (lp_rm_sm_rm(xb, yb, phi, t, u, v)) s.offer({R, S, R, L}, {v, u, -h, t});
+  if (lp_rm_sm_rm(-xb, yb, -phi, t, u, v)) s.offer({R, S, R, L}, {-v, -u, h, -t});
+  if (lp_rm_sm_rm(xb, -yb, -phi, t, u, v)) s.offer({L, S, L, R}, {v, u, -h, t});
+  if (lp_rm_sm_rm(-xb, -yb, phi, t, u, v)) s.offer({L, S, L, R}, {-v, -u, h, -t});
+}
+
+void ccscc(Search& s) {
+  const double x = s.x, y = s.y, phi = s.phi, h = 0.5 * kPi;
+  double t, u, v;
+  if (lp_rm_s_lm_rp(x, y, phi, t, u, v)) s.offer({L, R, S, L, R}, {t, -h, u, -h, v});
+  if (lp_rm_s_lm_rp(-x, y, -phi, t, u, v)) s.offer({L, R, S, L, R}, {-t, h, -u, h, -v});
+  if (lp_rm_s_lm_rp(x, -y, -phi, t, u, v)) s.offer({R, L, S, R, L}, {t, -h, u, -h, v});
+  if (lp_rm_s_lm_rp(-x, -y, phi, t, u, v)) s.offer({R, L, S, R, L}, {-t, h, -u, h, -v});
+}
+
+}  // namespace
+
+RsPath reeds_shepp(const std::array<double, 3>& a, const std::array<double, 3>& b, double radius) {
+  const double dx = b[0] - a[0], dy = b[1] - a[1], c = std::cos(a[2]), s = std::sin(a[2]);
+  Search search{(c * dx + s * dy) / radius, (-s * dx + c * dy) / radius, mod2pi(b[2] - a[2]), {}};
+  csc(search), ccc(search), cccc(search), ccsc(search), ccscc(search);
+  RsPath out = std::move(search.best);
+  for (RsSegment& seg : out.segments) seg.length *= radius;
+  out.length *= radius;
+  return out;
+}
+
+std::array<double, 3> rs_pose(const std::array<double, 3>& a, const RsPath& path, double radius, double s) {
+  double x = a[0], y = a[1], th = a[2];
+  for (const RsSegment& seg : path.segments) {
+    const double len = std::min(std::abs(seg.length), std::max(s, 0.0));
+    const double d = seg.length < 0 ? -len : len;  // signed travel along this segment
+    if (seg.turn == 0) {
+      x += d * std::cos(th), y += d * std::sin(th);
+    } else {
+      const double k = seg.turn / radius, th1 = th + k * d;
+      x += (std::sin(th1) - std::sin(th)) / k, y -= (std::cos(th1) - std::cos(th)) / k;
+      th = th1;
+    }
+    s -= len;
+    if (s <= 0.0) break;
+  }
+  return {x, y, mod2pi(th)};
+}
+
+}  // namespace cartpush::planning
