@@ -2,7 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <initializer_list>
+#include <vector>
 
 namespace cartpush::planning {
 
@@ -134,13 +134,12 @@ struct Search {
   double x, y, phi;
   RsPath best;
   // A candidate word and lengths: kept if it is shorter and (integrated) ends at the goal.
-  void offer(std::initializer_list<int> turns, std::initializer_list<double> lengths) {
+  void offer(const std::vector<int>& turns, const std::vector<double>& lengths) {
     std::vector<RsSegment> segs;
     double total = 0.0;
-    auto l = lengths.begin();
-    for (int turn : turns) {
-      segs.push_back({turn, *l});
-      total += std::abs(*l++);
+    for (size_t k = 0; k < turns.size(); ++k) {
+      segs.push_back({turns[k], lengths[k]});
+      total += std::abs(lengths[k]);
     }
     if (best.found && total >= best.length) return;
     const auto end = drive(segs);
@@ -149,75 +148,55 @@ struct Search {
   }
 };
 
-void csc(Search& s) {
-  const double x = s.x, y = s.y, phi = s.phi;
+using Formula = bool (*)(double, double, double, double&, double&, double&);
+
+// A formula's four symmetric forms, at (x, y, phi): as it is; time-flipped (every length
+// negated); reflected (left and right swapped); both. `lengths(t, u, v, sign)` gives the
+// word's segment lengths from the formula's t, u, v.
+template <class Lengths>
+void symmetric(Search& s, double x, double y, double phi, Formula formula, const std::vector<int>& word,
+               Lengths lengths) {
+  std::vector<int> mirrored;
+  for (int turn : word) mirrored.push_back(-turn);
   double t, u, v;
-  if (lp_sp_lp(x, y, phi, t, u, v)) s.offer({L, S, L}, {t, u, v});
-  if (lp_sp_lp(-x, y, -phi, t, u, v)) s.offer({L, S, L}, {-t, -u, -v});
-  if (lp_sp_lp(x, -y, -phi, t, u, v)) s.offer({R, S, R}, {t, u, v});
-  if (lp_sp_lp(-x, -y, phi, t, u, v)) s.offer({R, S, R}, {-t, -u, -v});
-  if (lp_sp_rp(x, y, phi, t, u, v)) s.offer({L, S, R}, {t, u, v});
-  if (lp_sp_rp(-x, y, -phi, t, u, v)) s.offer({L, S, R}, {-t, -u, -v});
-  if (lp_sp_rp(x, -y, -phi, t, u, v)) s.offer({R, S, L}, {t, u, v});
-  if (lp_sp_rp(-x, -y, phi, t, u, v)) s.offer({R, S, L}, {-t, -u, -v});
+  if (formula(x, y, phi, t, u, v)) s.offer(word, lengths(t, u, v, 1.0));
+  if (formula(-x, y, -phi, t, u, v)) s.offer(word, lengths(t, u, v, -1.0));
+  if (formula(x, -y, -phi, t, u, v)) s.offer(mirrored, lengths(t, u, v, 1.0));
+  if (formula(-x, -y, phi, t, u, v)) s.offer(mirrored, lengths(t, u, v, -1.0));
 }
 
-void ccc(Search& s) {
-  const double x = s.x, y = s.y, phi = s.phi;
-  double t, u, v;
-  if (lp_rm_l(x, y, phi, t, u, v)) s.offer({L, R, L}, {t, u, v});
-  if (lp_rm_l(-x, y, -phi, t, u, v)) s.offer({L, R, L}, {-t, -u, -v});
-  if (lp_rm_l(x, -y, -phi, t, u, v)) s.offer({R, L, R}, {t, u, v});
-  if (lp_rm_l(-x, -y, phi, t, u, v)) s.offer({R, L, R}, {-t, -u, -v});
-  const double xb = x * std::cos(phi) + y * std::sin(phi), yb = x * std::sin(phi) - y * std::cos(phi);
-  if (lp_rm_l(xb, yb, phi, t, u, v)) s.offer({L, R, L}, {v, u, t});
-  if (lp_rm_l(-xb, yb, -phi, t, u, v)) s.offer({L, R, L}, {-v, -u, -t});
-  if (lp_rm_l(xb, -yb, -phi, t, u, v)) s.offer({R, L, R}, {v, u, t});
-  if (lp_rm_l(-xb, -yb, phi, t, u, v)) s.offer({R, L, R}, {-v, -u, -t});
-}
+using Lengths = std::vector<double>;
 
-void cccc(Search& s) {
-  const double x = s.x, y = s.y, phi = s.phi;
-  double t, u, v;
-  if (lp_rup_lum_rm(x, y, phi, t, u, v)) s.offer({L, R, L, R}, {t, u, -u, v});
-  if (lp_rup_lum_rm(-x, y, -phi, t, u, v)) s.offer({L, R, L, R}, {-t, -u, u, -v});
-  if (lp_rup_lum_rm(x, -y, -phi, t, u, v)) s.offer({R, L, R, L}, {t, u, -u, v});
-  if (lp_rup_lum_rm(-x, -y, phi, t, u, v)) s.offer({R, L, R, L}, {-t, -u, u, -v});
-  if (lp_rum_lum_rp(x, y, phi, t, u, v)) s.offer({L, R, L, R}, {t, u, u, v});
-  if (lp_rum_lum_rp(-x, y, -phi, t, u, v)) s.offer({L, R, L, R}, {-t, -u, -u, -v});
-  if (lp_rum_lum_rp(x, -y, -phi, t, u, v)) s.offer({R, L, R, L}, {t, u, u, v});
-  if (lp_rum_lum_rp(-x, -y, phi, t, u, v)) s.offer({R, L, R, L}, {-t, -u, -u, -v});
-}
-
-void ccsc(Search& s) {
+void all_families(Search& s) {
   const double x = s.x, y = s.y, phi = s.phi, h = 0.5 * kPi;
-  double t, u, v;
-  if (lp_rm_sm_lm(x, y, phi, t, u, v)) s.offer({L, R, S, L}, {t, -h, u, v});
-  if (lp_rm_sm_lm(-x, y, -phi, t, u, v)) s.offer({L, R, S, L}, {-t, h, -u, -v});
-  if (lp_rm_sm_lm(x, -y, -phi, t, u, v)) s.offer({R, L, S, R}, {t, -h, u, v});
-  if (lp_rm_sm_lm(-x, -y, phi, t, u, v)) s.offer({R, L, S, R}, {-t, h, -u, -v});
-  if (lp_rm_sm_rm(x, y, phi, t, u, v)) s.offer({L, R, S, R}, {t, -h, u, v});
-  if (lp_rm_sm_rm(-x, y, -phi, t, u, v)) s.offer({L, R, S, R}, {-t, h, -u, -v});
-  if (lp_rm_sm_rm(x, -y, -phi, t, u, v)) s.offer({R, L, S, L}, {t, -h, u, v});
-  if (lp_rm_sm_rm(-x, -y, phi, t, u, v)) s.offer({R, L, S, L}, {-t, h, -u, -v});
+  // the goal seen from the start driven backwards: the backward forms of CCC and CCSC
   const double xb = x * std::cos(phi) + y * std::sin(phi), yb = x * std::sin(phi) - y * std::cos(phi);
-  if (lp_rm_sm_lm(xb, yb, phi, t, u, v)) s.offer({L, S, R, L}, {v, u, -h, t});
-  if (lp_rm_sm_lm(-xb, yb, -phi, t, u, v)) s.offer({L, S, R, L}, {-v, -u, h, -t});
-  if (lp_rm_sm_lm(xb, -yb, -phi, t, u, v)) s.offer({R, S, L, R}, {v, u, -h, t});
-  if (lp_rm_sm_lm(-xb, -yb, phi, t, u, v)) s.offer({R, S, L, R}, {-v, -u, h, -t});
-  if (lp_rm_sm_rm(xb, yb, phi, t, u, v)) s.offer({R, S, R, L}, {v, u, -h, t});
-  if (lp_rm_sm_rm(-xb, yb, -phi, t, u, v)) s.offer({R, S, R, L}, {-v, -u, h, -t});
-  if (lp_rm_sm_rm(xb, -yb, -phi, t, u, v)) s.offer({L, S, L, R}, {v, u, -h, t});
-  if (lp_rm_sm_rm(-xb, -yb, phi, t, u, v)) s.offer({L, S, L, R}, {-v, -u, h, -t});
-}
-
-void ccscc(Search& s) {
-  const double x = s.x, y = s.y, phi = s.phi, h = 0.5 * kPi;
-  double t, u, v;
-  if (lp_rm_s_lm_rp(x, y, phi, t, u, v)) s.offer({L, R, S, L, R}, {t, -h, u, -h, v});
-  if (lp_rm_s_lm_rp(-x, y, -phi, t, u, v)) s.offer({L, R, S, L, R}, {-t, h, -u, h, -v});
-  if (lp_rm_s_lm_rp(x, -y, -phi, t, u, v)) s.offer({R, L, S, R, L}, {t, -h, u, -h, v});
-  if (lp_rm_s_lm_rp(-x, -y, phi, t, u, v)) s.offer({R, L, S, R, L}, {-t, h, -u, h, -v});
+  auto tuv = [](double t, double u, double v, double g) { return Lengths{g * t, g * u, g * v}; };
+  auto vut = [](double t, double u, double v, double g) { return Lengths{g * v, g * u, g * t}; };
+  // CSC
+  symmetric(s, x, y, phi, lp_sp_lp, {L, S, L}, tuv);
+  symmetric(s, x, y, phi, lp_sp_rp, {L, S, R}, tuv);
+  // CCC
+  symmetric(s, x, y, phi, lp_rm_l, {L, R, L}, tuv);
+  symmetric(s, xb, yb, phi, lp_rm_l, {L, R, L}, vut);
+  // CCCC
+  symmetric(s, x, y, phi, lp_rup_lum_rm, {L, R, L, R}, [](double t, double u, double v, double g) {
+    return Lengths{g * t, g * u, -g * u, g * v};
+  });
+  symmetric(s, x, y, phi, lp_rum_lum_rp, {L, R, L, R}, [](double t, double u, double v, double g) {
+    return Lengths{g * t, g * u, g * u, g * v};
+  });
+  // CCSC and its backward form CSCC
+  auto ccsc = [h](double t, double u, double v, double g) { return Lengths{g * t, -g * h, g * u, g * v}; };
+  auto cscc = [h](double t, double u, double v, double g) { return Lengths{g * v, g * u, -g * h, g * t}; };
+  symmetric(s, x, y, phi, lp_rm_sm_lm, {L, R, S, L}, ccsc);
+  symmetric(s, x, y, phi, lp_rm_sm_rm, {L, R, S, R}, ccsc);
+  symmetric(s, xb, yb, phi, lp_rm_sm_lm, {L, S, R, L}, cscc);
+  symmetric(s, xb, yb, phi, lp_rm_sm_rm, {R, S, R, L}, cscc);
+  // CCSCC
+  symmetric(s, x, y, phi, lp_rm_s_lm_rp, {L, R, S, L, R}, [h](double t, double u, double v, double g) {
+    return Lengths{g * t, -g * h, g * u, -g * h, g * v};
+  });
 }
 
 }  // namespace
@@ -225,7 +204,7 @@ void ccscc(Search& s) {
 RsPath reeds_shepp(const std::array<double, 3>& a, const std::array<double, 3>& b, double radius) {
   const double dx = b[0] - a[0], dy = b[1] - a[1], c = std::cos(a[2]), s = std::sin(a[2]);
   Search search{(c * dx + s * dy) / radius, (-s * dx + c * dy) / radius, mod2pi(b[2] - a[2]), {}};
-  csc(search), ccc(search), cccc(search), ccsc(search), ccscc(search);
+  all_families(search);
   RsPath out = std::move(search.best);
   for (RsSegment& seg : out.segments) seg.length *= radius;
   out.length *= radius;
