@@ -7,6 +7,7 @@ local plans."""
 import json
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -16,7 +17,7 @@ from cartpush.navigation.maps import load_map
 from cartpush.navigation.navigate import global_path, run_navigation
 from cartpush.navigation.scenarios import SCENARIOS
 from cartpush.robot import CENTRED_PSI, load_robot
-from cartpush.sim.hil import HilFactory
+from cartpush.sim.hil import HilFactory, SimWorld
 from cartpush.sim.robots import robot_factory
 from cartpush.sim.world import wall_boxes
 
@@ -56,11 +57,12 @@ def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli):
     res = cli("navigate", "--map", SCENARIO.map_path, "--start", _pose(SCENARIO.start), "--goal", _pose(SCENARIO.goal),
               "--robot", EXAMPLE, "--simulate", "--out", out)
     m = json.loads((out / "metrics.json").read_text())
-    assert res.returncode == 0, (res.stderr, m)
-    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None
+    why = (m["failure"], m["runtime"], m.get("replans"), res.stderr[-400:])  # what a failed run says first
+    assert res.returncode == 0, why
+    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None, why
     assert (m["simulation"], m["controller"]) == ("hil", "gob")
     rt = m["runtime"]
-    assert not rt["stopped_for_fault"] and rt["fault_code"] == 0 and rt["stale_plan_stops"] == 0
+    assert not rt["stopped_for_fault"] and rt["fault_code"] == 0 and rt["stale_plan_stops"] == 0, why
     # both loops ran at their configured rates: 3 kHz control over a 500 Hz bus
     assert rt["control_ticks"] / rt["can_cycles"] == pytest.approx(6.0, rel=0.05)
 
@@ -101,3 +103,31 @@ def test_kinematic_mujoco_and_hil_runs_agree():
         k = min(len(run.t), len(ref.t))
         gap = np.hypot(*(run.cart[:k, :2] - ref.cart[:k, :2]).T)
         assert np.max(gap) < 0.35 and np.mean(gap) < 0.12, (name, float(np.max(gap)), float(np.mean(gap)))
+
+
+def test_the_arm_actuators_apply_the_motors_impedance_law_at_every_physics_step():
+    """MuJoCo's affine actuators against the simulated motors' own evaluation of the law."""
+    config = load_config(EXAMPLE)
+    sim = _core.SimulatedMotors(config.group_config(), external=True)
+    world = SimWorld(SCENARIO.start, lambda: (0.0, 0.0), wall_boxes(load_map(SCENARIO.map_path)))
+    world.attach(sim)
+    motors = ArmMotors(sim.bus, config)
+    motors.configure()
+    motors.activate(0.0)
+    q0, _ = world.arm_state
+    kp, kd = np.array([5.0, 8.0, 3.0, 5.0, 8.0, 100.0]), np.full(6, 0.4)
+    cmd = np.column_stack([q0 + [0.3, -0.2, 0.1, 0.2, 0.4, 0.3], np.full(6, 0.5), kp, kd, np.full(6, 0.2)])
+    # the motors saturate at their own limits, the joints at the URDF's efforts
+    limit = np.minimum(sim.torque_limits, load_robot().effort_limit)
+    assert motors.set_commands(cmd, 0.01)
+    motors.cycle(0.01)
+    m, d = world.sim.model, world.sim.data
+    for _ in range(4):  # the law at four states the arms pass through
+        world._set_commands()
+        mujoco.mj_step(m, d, nstep=5)
+        mujoco.mj_forward(m, d)
+        q, dq = world.arm_state
+        expected = np.clip(sim.exchange(q, dq), -limit, limit)  # the motors' law at this state
+        np.testing.assert_allclose(d.actuator_force[world.sim.arm_act], expected, atol=1e-9)
+    assert abs(expected[5]) == limit[5] == 9.0  # the last joint's 30 N m saturates at its effort
+    motors.deactivate()

@@ -31,7 +31,7 @@ from cartpush.navigation.replanning import Replanner
 from cartpush.planning.cbf import capsule_sdf_batch
 from cartpush.planning.geometry import GEOMETRY
 from cartpush.planning.kinematic_sim import KinematicFactory
-from cartpush.planning.mpc import MpcPlanner
+from cartpush.planning.mpc import REAL_TIME_MAX_ITER, MpcPlanner
 from cartpush.planning.obstacles import ObstacleSet
 from cartpush.planning.tracking import run_tracking
 
@@ -90,7 +90,8 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
     reference = to_reference(list(path))
     points = map_obstacle_points(costmap, robot.scanner)
     obstacles = ObstacleSet(points=points) if len(points) else None
-    mpc = MpcPlanner(planner)
+    # a real-time robot (on the bus, not stepped by the loop) gets a solve that fits the tick
+    mpc = MpcPlanner(planner, max_iter=REAL_TIME_MAX_ITER) if getattr(robot, "real_time", False) else MpcPlanner(planner)
     walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
     replanner = Replanner(occupancy, goal, path, plan_timeout_s=plan_timeout_s, inflation=inflation)
     replanner.follow(reference)

@@ -31,6 +31,14 @@ RECOVERY_PER_STAGE = 0.05  # rad per stage back into the arm bounds from outside
 COLD_START_SPEED = 0.1  # m/s in the initial guess of a cold solve
 
 
+# A robot does not wait for its planner: a solve that fails runs to the iteration cap, and 100
+# iterations took 353 ms in a hardware-in-the-loop run, longer than the runtime's plan timeout
+# (0.3 s) - the robot stopped for a stale plan. LF-MPC's successful solves took 4 iterations
+# (median) and at most 14 on the shipped scenarios, so 25 leaves nearly twice that and ends
+# a failing solve (~90 ms) within the 0.1 s planning period, when the fallback plan takes over.
+REAL_TIME_MAX_ITER = 25
+
+
 @dataclass
 class PlanResult:
     u: np.ndarray  # the input to execute now (model inputs)

@@ -120,6 +120,7 @@ class RobotOnce:
 
     name = "robot"
     scanner = True
+    real_time = True  # the robot moves on while the planner solves
     payload_kg = 0.0
 
     def __init__(self, robot: RuntimeRobot, controller: str):

@@ -28,7 +28,18 @@ from cartpush.sim.mujoco_model import WHEEL_RADIUS, CartPushSim, Scenario
 from cartpush.sim.push_plant import WHEEL_SEPARATION, place_chain, planar_pose
 
 PHYSICS_HZ = 3000.0
+CHUNK_STEPS = 3  # physics steps per command update: 1 ms, twice the bus's rate (500 Hz)
+DIVERGENCE_CHECK_CHUNKS = 10  # a blow-up is caught within 10 ms
 MAX_CATCH_UP_S = 0.05  # physics further behind the wall clock than this skips ahead (counted)
+
+
+def _as_slice(index: np.ndarray) -> slice:
+    """Consecutive indices as a slice: numpy then gives a view, which the physics loop writes
+    through (a fancy index would give a copy, and the writes would be lost)."""
+    index = np.asarray(index)
+    if not (len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index)))):
+        raise ValueError(f"indices must be consecutive, got {index.tolist()}")
+    return slice(int(index[0]), int(index[0]) + len(index))
 
 
 class SimWorld:
@@ -50,6 +61,8 @@ class SimWorld:
         self.failure: str | None = None
         self.physics_skipped_s = 0.0  # time the physics could not keep up with and skipped
         self.t = 0.0  # simulated time
+        self._chunks = 0
+        self._wheel_ctrl = self.sim.data.ctrl[_as_slice(self.sim.wheel_act)]
         self.lock = threading.Lock()  # MuJoCo's data, between the physics thread and readers
         self._running = False
         self._thread: threading.Thread | None = None
@@ -61,9 +74,26 @@ class SimWorld:
         return d.qpos[sim.arm_qpos].copy(), d.qvel[sim.arm_dof].copy()
 
     def attach(self, motors) -> None:
-        """The motors now drive the arms; they start at the arms' state."""
+        """The motors now drive the arms; they start at the arms' state. Each arm actuator
+        becomes the motor's impedance law, tau = kp (p_cmd - q) + kd (v_cmd - dq) + tau_ff
+        saturated at the motor's limit: an affine actuator (ctrl = kp p_cmd + kd v_cmd + tau_ff,
+        bias -kp q - kd dq) that MuJoCo evaluates at every step (the kd term implicitly),
+        so the law's parameters are set once a chunk of steps, not the torque once a step."""
+        m, d, sim = self.sim.model, self.sim.data, self.sim
+        act = _as_slice(sim.arm_act)
         with self.lock:
             motors.exchange(*self.arm_state)
+            limit = np.minimum(np.asarray(motors.torque_limits), m.actuator_ctrlrange[act, 1])
+            m.actuator_gaintype[act] = mujoco.mjtGain.mjGAIN_FIXED
+            m.actuator_gainprm[act, 0] = 1.0
+            m.actuator_biastype[act] = mujoco.mjtBias.mjBIAS_AFFINE
+            m.actuator_biasprm[act, :3] = 0.0
+            m.actuator_ctrllimited[act] = 0
+            m.actuator_forcelimited[act] = 1
+            m.actuator_forcerange[act] = np.column_stack([-limit, limit])
+            # views into MuJoCo's arrays, made once: the physics loop only writes through them
+            self._arm_bias, self._arm_ctrl = m.actuator_biasprm[act, 1:3], d.ctrl[act]
+            self._arm_q, self._arm_dq = d.qpos[_as_slice(sim.arm_qpos)], d.qvel[_as_slice(sim.arm_dof)]
             self.motors = motors
 
     def start(self) -> None:
@@ -77,31 +107,44 @@ class SimWorld:
         if self._thread is not None:
             self._thread.join()
 
+    def _set_commands(self) -> None:
+        """The motors' impedance laws and the base's wheel speeds, as they stand now."""
+        d, sim = self.sim.data, self.sim
+        if self.motors is not None:
+            law = self.motors.impedance()  # rows (kp, kd, p_cmd, v_cmd, tau_ff)
+            np.negative(law[:, :2], out=self._arm_bias)
+            self._arm_ctrl[:] = law[:, 0] * law[:, 2] + law[:, 1] * law[:, 3] + law[:, 4]
+        else:
+            d.ctrl[sim.arm_act] = 0.0
+        v, w = self.base_command()
+        half = 0.5 * WHEEL_SEPARATION * w
+        self._wheel_ctrl[:] = (v - half) / WHEEL_RADIUS, (v + half) / WHEEL_RADIUS
+
     def _physics(self) -> None:
+        """Steps the physics in chunks of CHUNK_STEPS with the commands of the chunk's start:
+        MuJoCo steps a chunk without the GIL, and Python runs once a chunk, not once a step,
+        which leaves the interpreter to the planner."""
         m, d, sim = self.sim.model, self.sim.data, self.sim
         dt = m.opt.timestep
         start = time.monotonic()
         while self._running:
             behind = time.monotonic() - start - self.t
-            if behind < dt:
-                time.sleep(dt)
+            if behind < CHUNK_STEPS * dt:
+                time.sleep(CHUNK_STEPS * dt - max(behind, 0.0))
                 continue
-            if behind > MAX_CATCH_UP_S:  # a long stall (the planner holding the GIL): skip, counted
+            if behind > MAX_CATCH_UP_S:  # a long stall (the machine busy elsewhere): skip, counted
                 self.physics_skipped_s += behind - MAX_CATCH_UP_S
                 start += behind - MAX_CATCH_UP_S
                 behind = MAX_CATCH_UP_S
             with self.lock:
-                for _ in range(int(behind / dt)):
-                    if self.motors is not None:
-                        d.ctrl[sim.arm_act] = self.motors.exchange(d.qpos[sim.arm_qpos], d.qvel[sim.arm_dof])
-                    else:
-                        d.ctrl[sim.arm_act] = 0.0
-                    v, w = self.base_command()
-                    half = 0.5 * WHEEL_SEPARATION * w
-                    d.ctrl[sim.wheel_act] = [(v - half) / WHEEL_RADIUS, (v + half) / WHEEL_RADIUS]
-                    mujoco.mj_step(m, d)
-                    self.t += dt
-                    if sim.diverged():
+                for _ in range(int(behind / (CHUNK_STEPS * dt))):
+                    self._set_commands()
+                    mujoco.mj_step(m, d, nstep=CHUNK_STEPS)
+                    self.t += CHUNK_STEPS * dt
+                    if self.motors is not None:  # the state the motors' replies carry
+                        self.motors.exchange(self._arm_q, self._arm_dq)
+                    self._chunks += 1
+                    if self._chunks % DIVERGENCE_CHECK_CHUNKS == 0 and sim.diverged():
                         self.failure = self.failure or f"simulation diverged at t = {self.t:.3f} s"
                         self._running = False
                         break
@@ -170,6 +213,7 @@ class HilFactory:
 
     name = "hil"
     scanner = True
+    real_time = True  # the bus and the physics run on the wall clock: the planner has a deadline
 
     def __init__(self, config: RobotConfig, world=(), lidar: LidarConfig = LidarConfig(), payload_kg: float = 0.0):
         self.config, self.world, self.lidar, self.payload_kg = config, tuple(world), lidar, float(payload_kg)

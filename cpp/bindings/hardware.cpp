@@ -336,6 +336,24 @@ void bind_hardware(py::module_& m) {
           "External motors (external=True): sets the joints' positions and velocities, as a physics\n"
           "simulation has them, and returns the torques the motors apply there (their impedance law\n"
           "on the last command; 0 out of motor mode).")
+      .def(
+          "impedance",
+          [](SimulatedMotors& s) {
+            const size_t n = s.sim->motors().size();
+            py::array_t<double> out({static_cast<py::ssize_t>(n), py::ssize_t{5}});
+            s.sim->impedance(out.mutable_data(), n);
+            return out;
+          },
+          "External motors: each one's impedance law as it stands, rows (kp, kd, p_cmd, v_cmd, tau_ff);\n"
+          "zeros out of motor mode. For a physics simulation that evaluates the law at every step itself.")
+      .def_property_readonly(
+          "torque_limits",
+          [](SimulatedMotors& s) {
+            std::vector<double> t;
+            for (const auto& mo : s.sim->motors()) t.push_back(mo.torque_limit);
+            return t;
+          },
+          "Each motor's own torque limit (N m): its impedance law saturates there.")
       .def_property_readonly("bus", [](SimulatedMotors& s) { return s.bus; })
       .def(
           "inject",

@@ -3,6 +3,7 @@
 #include <pthread.h>
 #include <sched.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -69,6 +70,20 @@ void SimulatedMotorBus::exchange(const double* q, const double* dq, double* tau,
       t = std::fmin(motors_[i].torque_limit, std::fmax(-motors_[i].torque_limit, t));
     }
     tau[i] = t;
+  }
+}
+
+void SimulatedMotorBus::impedance(double* law, size_t n) const {
+  for (size_t i = 0; i < n && i < motors_.size(); ++i) {
+    const Port& port = ports_[i];
+    double* row = law + 5 * i;
+    if (!port.active.load(std::memory_order_acquire)) {
+      std::fill(row, row + 5, 0.0);
+      continue;
+    }
+    row[0] = port.kp.load(std::memory_order_relaxed), row[1] = port.kd.load(std::memory_order_relaxed);
+    row[2] = port.p_cmd.load(std::memory_order_relaxed), row[3] = port.v_cmd.load(std::memory_order_relaxed);
+    row[4] = port.tau_ff.load(std::memory_order_relaxed);
   }
 }
 

@@ -65,6 +65,10 @@ class SimulatedMotorBus {
   // motors apply at that state. Lock-free against the serving thread (atomics per motor): a
   // physics thread descheduled mid-call must not hold up the motors' replies.
   void exchange(const double* q, const double* dq, double* tau, size_t n);
+  // For external motors: each one's impedance law as it stands, rows of (kp, kd, p_cmd,
+  // v_cmd, tau_ff), n rows; zeros out of motor mode. A physics simulation that evaluates the
+  // law itself at every step (MuJoCo: an affine actuator) reads it once per many steps.
+  void impedance(double* law, size_t n) const;
   std::vector<SimulatedMotor>& motors() { return motors_; }
 
  private:
