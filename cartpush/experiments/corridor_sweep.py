@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cartpush.navigation.hybrid_astar import NoPathError
+from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, NoPathError
 from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap
 from cartpush.navigation.navigate import FRAMEWORKS, global_path, run_navigation
 from cartpush.sim.robots import robot_factory
@@ -22,7 +22,6 @@ WIDTHS = (5.6, 5.2, 4.8, 4.4, 4.0, 3.6, 3.2)  # m between the walls
 LENGTH = 8.0
 WALL = 0.2
 RES = 0.05
-PLAN_TIMEOUT_S = 10.0
 
 
 def dead_end(width: float) -> OccupancyMap:

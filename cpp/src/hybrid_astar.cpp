@@ -131,7 +131,7 @@ const double* Motion::row(size_t i) const {
   return out;
 }
 
-void Motion::roll(const TtState& s, const SearchParams& p, const ChainShape& g, std::vector<TtState>& out) const {
+void Motion::roll(const TtState& s, std::vector<TtState>& out) const {
   const double c = std::cos(s[2]), sn = std::sin(s[2]);
   const size_t stride = dx.size();
   out.resize(stride);
@@ -144,7 +144,7 @@ void Motion::roll(const TtState& s, const SearchParams& p, const ChainShape& g, 
   const double* hi = tabulated ? row(i + 1) : nullptr;
   double h = s[3];
   for (size_t k = 1; k < stride; ++k) {
-    h = tabulated ? (1.0 - f) * lo[k] + f * hi[k] : hitch_step(h, direction, w_c, p.step, g);
+    h = tabulated ? (1.0 - f) * lo[k] + f * hi[k] : hitch_step(h, direction, w_c, step, shape);
     out[k] = {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap_near(s[2] + dyaw[k]), h};
   }
 }
@@ -186,8 +186,8 @@ std::vector<TtState> primitive(const TtState& s, double direction, double alpha,
                                const ChainShape& g) {
   std::vector<TtState> out;
   for (const Motion& m : *motions_for(p, g))
-    if (m.direction == direction && m.alpha == alpha) return m.roll(s, p, g, out), out;
-  Motion(direction, alpha, p, g).roll(s, p, g, out);
+    if (m.direction == direction && m.alpha == alpha) return m.roll(s, out), out;
+  Motion(direction, alpha, p, g).roll(s, out);
   return out;
 }
 
@@ -392,7 +392,7 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     const int dir_in = nodes[static_cast<size_t>(i)].direction;
     for (const Motion& motion : motions) {
       std::vector<TtState> seg;
-      motion.roll(s, p, g, seg);
+      motion.roll(s, seg);
       if (jackknifed(seg)) continue;
       // both bodies every 2 steps of cart travel (the map's cells are coarser)
       checked.clear();

@@ -1,6 +1,5 @@
 #include "cartpush/reeds_shepp.hpp"
 
-#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -209,24 +208,6 @@ RsPath reeds_shepp(const std::array<double, 3>& a, const std::array<double, 3>& 
   for (RsSegment& seg : out.segments) seg.length *= radius;
   out.length *= radius;
   return out;
-}
-
-std::array<double, 3> rs_pose(const std::array<double, 3>& a, const RsPath& path, double radius, double s) {
-  double x = a[0], y = a[1], th = a[2];
-  for (const RsSegment& seg : path.segments) {
-    const double len = std::min(std::abs(seg.length), std::max(s, 0.0));
-    const double d = seg.length < 0 ? -len : len;  // signed travel along this segment
-    if (seg.turn == 0) {
-      x += d * std::cos(th), y += d * std::sin(th);
-    } else {
-      const double k = seg.turn / radius, th1 = th + k * d;
-      x += (std::sin(th1) - std::sin(th)) / k, y -= (std::cos(th1) - std::cos(th)) / k;
-      th = th1;
-    }
-    s -= len;
-    if (s <= 0.0) break;
-  }
-  return {x, y, mod2pi(th)};
 }
 
 }  // namespace cartpush::planning

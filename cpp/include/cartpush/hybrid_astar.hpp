@@ -102,7 +102,7 @@ struct Motion {
   double h_lo = 0.0;
   int n_grid = 0;
   Motion(double direction, double alpha, const SearchParams& p, const ChainShape& g);
-  void roll(const TtState& s, const SearchParams& p, const ChainShape& g, std::vector<TtState>& out) const;
+  void roll(const TtState& s, std::vector<TtState>& out) const;  // with the step and shape it was built for
 
  private:
   const double* row(size_t i) const;  // the hitch over the steps from grid point i, tabulated on first use

@@ -30,7 +30,4 @@ struct RsPath {
 // `radius`.
 RsPath reeds_shepp(const std::array<double, 3>& a, const std::array<double, 3>& b, double radius);
 
-// The pose after driving `path` from `a` for `s` metres of path length (0 <= s <= length).
-std::array<double, 3> rs_pose(const std::array<double, 3>& a, const RsPath& path, double radius, double s);
-
 }  // namespace cartpush::planning
