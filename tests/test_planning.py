@@ -249,3 +249,50 @@ def test_a_run_stopped_at_its_first_tick_still_has_metrics():
     m = run.metrics()
     assert len(run.t) == 1 and run.failure == "stopped" and not m["ok"]
     assert m["cart_slip_max_mps"] == 0.0 and m["cusps"] == 0
+
+
+def test_travel_direction_of_a_reference():
+    """+1 along the heading and at rest, -1 moving back along it, 0 at a resting pose close by."""
+    from cartpush.planning.ocp import travel_direction
+
+    ahead = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.10, 0.0, 0.0]])
+    np.testing.assert_array_equal(travel_direction(ahead), [1, 1, 1])
+    back = np.array([[0.0, 0.0, np.pi / 2], [0.0, -0.05, np.pi / 2], [0.0, -0.10, np.pi / 2]])  # heading +y, moving -y
+    np.testing.assert_array_equal(travel_direction(back), [-1, -1, -1])
+    resting = np.array([[1.0, 1.0, 0.0]] * 3)
+    np.testing.assert_array_equal(travel_direction(resting, (0.0, 0.0)), [1, 1, 1])  # far: reach it forward
+    np.testing.assert_array_equal(travel_direction(resting, (0.9, 1.1)), [0, 0, 0])  # settling: either way
+    arrive = np.vstack([ahead, ahead[-1:]])
+    np.testing.assert_array_equal(travel_direction(arrive, (0.08, 0.0)), [1, 1, 0, 0])
+
+
+@pytest.mark.parametrize("r_reverse, cusps", [(0.0, 1), (None, 0)])
+def test_the_static_u_turn_pose_is_reached_without_reversing(r_reverse, cusps):
+    """Under the paper's cost LF-MPC backs up at the start (a cusp); with the reversal penalty
+    (LF-MPC's default) the cart drives round forward."""
+    from cartpush.planning.mpc import MpcPlanner
+    from cartpush.planning.ocp import OcpConfig
+    from cartpush.planning.references import u_turn_pose
+    from cartpush.planning.tracking import run_tracking
+
+    m = run_tracking(u_turn_pose(), MpcPlanner("lf-mpc", config=OcpConfig(r_reverse=r_reverse))).metrics()
+    assert m["ok"] and m["cusps"] == cusps, m
+
+
+def test_a_reference_that_reverses_is_followed_backward():
+    """The penalty is against the reference's direction: a reference moving back along its
+    heading (the robot pulling the cart) is tracked backward."""
+    from cartpush.planning.mpc import MpcPlanner
+    from cartpush.planning.references import Reference
+    from cartpush.planning.tracking import run_tracking
+
+    from cartpush.planning.ocp import OcpConfig
+
+    t = np.linspace(0.0, 8.0, 81)
+    ref = Reference("pull_back", t, np.column_stack([-0.25 * t, 0.2 * np.sin(0.4 * t), np.zeros_like(t)]))  # heading +x
+    run = run_tracking(ref, MpcPlanner("lf-mpc"))
+    paper = run_tracking(ref, MpcPlanner("lf-mpc", config=OcpConfig(r_reverse=0.0))).metrics()
+    m = run.metrics()
+    # as well as under the paper's cost (a penalty blind to the direction: mean error 0.28)
+    assert m["ok"] and m["cusps"] == 0 and m["mean_error"] < 1.05 * paper["mean_error"], (m, paper)
+    assert run.cart[-1, 0] < -1.8  # it went the 2 m back

@@ -18,6 +18,13 @@ from cartpush.planning.cbf import GAMMA, capsule_sdf
 from cartpush.planning.models import HEADING_MAX, V_MAX, W_BASE_MAX, ReducedModel
 
 FAR = 1.0e3  # where unused obstacle slots are parked (h is large there)
+# Each stage's reference: the pose (x, y, theta) and its direction of travel (+1 forward, -1
+# backward: the reference moves against its heading, e.g. a global path's reversing segment).
+REF_WIDTH = 4
+REVERSE_SMOOTHING = 0.05  # m/s: the reversal penalty's corner, rounded (0.01: FATROP fails solves near v = 0)
+REVERSE_STEP_M = 1e-3  # a stage's reference moving back more than this along its heading: backward
+LF_REVERSE_WEIGHT = 10.0  # the least of 2, 10 that keeps the U-turn pose free of the cusp
+SETTLE_RADIUS_M = 0.3  # within this of a resting reference pose the cart may reverse (the goal tolerance)
 # The stage functions merge common subexpressions: every obstacle point's SDF shares the
 # capsule's sin and cos (LF-MPC, 10 points: the stage Jacobian 3946 -> 2901 operations).
 CSE = {"cse": True}
@@ -39,6 +46,14 @@ class OcpConfig:
     q_pose: tuple[float, float, float] = (2.0, 2.0, 0.5)
     q_arm: float = 0.1
     r_input: float = 0.1
+    # Beyond the paper: r_reverse x |the first input (a speed in every model) against the
+    # reference's direction of travel| per stage (smoothed; see travel_direction). Under the
+    # paper's cost LF-MPC finds it worth backing up: from rest, the static goal pose behind the
+    # cart (the paper's U-turn pose) is reached with a cusp, the cart reversing at full speed
+    # for a tick to swing the arms round. None: LF-MPC's LF_REVERSE_WEIGHT, the baselines 0 (the
+    # paper's cost; with 10 NMPC and WB-MPC no longer reach the U-turn pose, which they do by
+    # reversing). A reference that reverses itself is still followed backward.
+    r_reverse: float | None = None
 
 
 @dataclass
@@ -101,15 +116,35 @@ class Ocp:
         return np.concatenate([np.hstack([xs[:n], us]).ravel(), xs[n]])
 
     def parameters(self, x_init, ref, cart_points, base_points) -> np.ndarray:
-        """p = (x_init, reference poses (N+1, 3), cart points (n_obs, 2), base points (n_obs, 2))."""
+        """p = (x_init, reference (N+1, REF_WIDTH): the poses (N+1, 3) with their directions of
+        travel, cart points (n_obs, 2), base points (n_obs, 2))."""
+        ref = np.asarray(ref, dtype=float).reshape(-1, 3)
         return np.concatenate(
             [
                 np.asarray(x_init, dtype=float).ravel(),
-                np.asarray(ref, dtype=float).ravel(),
+                np.column_stack([ref, travel_direction(ref, np.asarray(x_init, dtype=float)[:2])]).ravel(),
                 _slots(cart_points, self.config.n_obs),
                 _slots(base_points, self.config.n_obs),
             ]
         )
+
+
+def travel_direction(ref: np.ndarray, cart_xy=None) -> np.ndarray:
+    """Per reference pose: -1 where the reference moves back along its heading to the next
+    pose, +1 where it moves forward or rests (the last pose keeps the direction it was
+    reached in), 0 - no direction, reversing is free - at a resting pose the cart at
+    `cart_xy` is within SETTLE_RADIUS_M of: settling onto a goal may take a step back."""
+    ref = np.asarray(ref, dtype=float)
+    step = np.diff(ref[:, :2], axis=0)
+    along = np.sum(step * np.column_stack([np.cos(ref[:-1, 2]), np.sin(ref[:-1, 2])]), axis=1)
+    d = np.where(along < -REVERSE_STEP_M, -1.0, 1.0)
+    d = np.append(d, d[-1:] if len(d) else 1.0)
+    if cart_xy is not None:
+        moving = np.hypot(*step.T) > REVERSE_STEP_M
+        resting = ~np.append(moving, False)
+        near = np.hypot(ref[:, 0] - cart_xy[0], ref[:, 1] - cart_xy[1]) < SETTLE_RADIUS_M
+        d[resting & near] = 0.0
+    return d
 
 
 def _slots(points, n) -> np.ndarray:
@@ -166,9 +201,15 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
 
     # One stage as SX functions (generated once, called N times from the MX problem):
     # cost, and the path constraints [theta1 + theta2, (v0, w0), CBF rows].
-    xref = ca.SX.sym("xref", 3)
-    err = ca.vertcat(xref, ca.DM.zeros(nx - 3)) - x
+    xref = ca.SX.sym("xref", REF_WIDTH)
+    err = ca.vertcat(xref[:3], ca.DM.zeros(nx - 3)) - x
     stage_cost = ca.mtimes([err.T, q, err]) + ca.mtimes([u.T, r, u])
+    # a smoothed |min(0, s)|: linear, not quadratic, so that even a slow reversal costs
+    s_fwd = xref[3] * u[0]
+    r_reverse = config.r_reverse if config.r_reverse is not None else (
+        LF_REVERSE_WEIGHT if model.name == "leader_follower" else 0.0)
+    if r_reverse:
+        stage_cost += 0.5 * r_reverse * (ca.sqrt(s_fwd**2 + REVERSE_SMOOTHING**2) - s_fwd)
     path, path_lo, path_hi = [], [], []
     if model.arm_inequality.size1_out(0):
         path.append(model.arm_inequality(x))
@@ -188,7 +229,7 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     arm_ineq = model.arm_inequality
 
     x_init = ca.MX.sym("x_init", nx)
-    ref = ca.MX.sym("ref", (n + 1) * 3)
+    ref = ca.MX.sym("ref", (n + 1) * REF_WIDTH)
     p_cart = ca.MX.sym("p_cart", config.n_obs * 2)
     p_base = ca.MX.sym("p_base", config.n_obs * 2)
     pc_m = ca.reshape(p_cart, 2, config.n_obs).T
@@ -217,7 +258,7 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
         w += [xs[k], us[k]]
         lbw += (free if k == 0 else list(x_lo)) + list(model.u_lower)
         ubw += ([np.inf] * nx if k == 0 else list(x_hi)) + list(model.u_upper)
-        cost += L(xs[k], us[k], ref[3 * k : 3 * k + 3])
+        cost += L(xs[k], us[k], ref[REF_WIDTH * k : REF_WIDTH * (k + 1)])
         add(xs[k + 1] - F(xs[k], us[k]), [0.0] * nx, [0.0] * nx)
         if k == 0:
             add(xs[0] - x_init, [0.0] * nx, [0.0] * nx)
@@ -231,7 +272,7 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     w.append(xs[n])
     lbw += list(x_lo)
     ubw += list(x_hi)
-    cost += terminal(xs[n], ref[3 * n : 3 * n + 3])
+    cost += terminal(xs[n], ref[REF_WIDTH * n : REF_WIDTH * (n + 1)])
     if arm_ineq.size1_out(0):
         heading_rows.append(len(lbg))
         add(arm_ineq(xs[n]), [-HEADING_MAX], [HEADING_MAX])

@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from cartpush import interrupt
-from cartpush.planning.ocp import Ocp
+from cartpush.planning.ocp import REF_WIDTH, Ocp
 
 SOLVER_NAMES = ("fatrop", "ipopt")
 DEFAULT_SOLVER = "fatrop"
@@ -85,8 +85,8 @@ def nlp_functions(ocp: Ocp) -> list[ca.Function]:
     stride = nx + nu
     xs = [w[k * stride : k * stride + nx] for k in range(n + 1)]
     us = [w[k * stride + nx : (k + 1) * stride] for k in range(n)]
-    refs = [p[nx + 3 * k : nx + 3 * k + 3] for k in range(n + 1)]
-    off = nx + 3 * (n + 1)
+    refs = [p[nx + REF_WIDTH * k : nx + REF_WIDTH * (k + 1)] for k in range(n + 1)]
+    off = nx + REF_WIDTH * (n + 1)
     pc = ca.reshape(p[off : off + 2 * cfg.n_obs], 2, cfg.n_obs).T
     pb = ca.reshape(p[off + 2 * cfg.n_obs : off + 4 * cfg.n_obs], 2, cfg.n_obs).T
     n_path = derivs[True]["hess"].size1_in(5)  # a stage's path rows before its CBF rows
