@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from cartpush.navigation.costmap import Costmap, Inflation
+from cartpush.navigation.global_planner import plan_path
 from cartpush.navigation.hybrid_astar import NoPathError, plan_clear, plan_python
 from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap, load_map
 from cartpush.navigation.navigate import capsule_clearance
@@ -51,8 +52,12 @@ WAREHOUSE_QUERIES = [
 ]
 
 
+# the paper's scenarios: the search's; tight_u_turn has no truck-trailer path (see maneuver)
+SEARCH_SCENARIOS = ("long_route", "narrow_u_turn", "crowded_hall")
+
+
 def queries():
-    for s in SCENARIOS.values():
+    for s in (SCENARIOS[n] for n in SEARCH_SCENARIOS):
         yield f"scenario:{s.name}", load_map(s.map_path), s.start, s.goal
     hall = warehouse()
     for name, start, goal in WAREHOUSE_QUERIES:
@@ -104,8 +109,12 @@ def main() -> None:
         })
     scen = [r for r in rows if r["query"].startswith("scenario:")]
     hall = [r for r in rows if r["query"].startswith("warehouse:")]
+    tight = SCENARIOS["tight_u_turn"]
+    tight_costmap = Costmap.inflate(load_map(tight.map_path), 0.0)
     print(json.dumps({
         "shipped_scenarios": {side: summary(scen, side) for side in sides},
+        # the global planner as navigate runs it: the search fails, the maneuver with the arms plans
+        "tight_u_turn_plan_path": timed(lambda: plan_path(tight_costmap, tight.start, tight.goal), tight_costmap),
         "warehouse_48x28m": {side: summary(hall, side) for side in sides},
         "queries": rows,
     }, indent=2))

@@ -17,16 +17,17 @@ def test_the_scenario_figure_is_drawn_from_a_navigation_run(tmp_path):
 
 
 def test_the_corridor_sweep_reports_the_narrowest_width_and_draws_it(tmp_path):
-    """On the kinematic simulator, two widths: the wide one is passed, the narrow one has no
-    global path (the truck-trailer search cannot turn round in it) and no run."""
+    """On the kinematic simulator, two widths: at 3.6 m (too narrow for the truck-trailer
+    search) the maneuver with the arms turns round and the run passes; 2.0 m has no global
+    path, from either planner, and no run."""
     from cartpush.experiments.bench import _markdown_table
     from cartpush.experiments.corridor_sweep import corridor_sweep, plot_corridor_sweep
     from cartpush.experiments.navigation_bench import FRAMEWORK_COLOURS
 
-    sweep = corridor_sweep(widths=(3.6, 4.8), simulation="kinematic", frameworks=["lf-mpc+gob"])
-    assert [(r["width_m"], r["global_path"], r["ok"]) for r in sweep["rows"]] == [(4.8, True, True), (3.6, False, False)]
-    assert sweep["rows"][1]["why"] == "no path: every reachable state was searched"
-    assert sweep["narrowest"] == {"lf-mpc+gob": 4.8}
+    sweep = corridor_sweep(widths=(2.0, 3.6), simulation="kinematic", frameworks=["lf-mpc+gob"])
+    assert [(r["width_m"], r["global_path"], r["ok"]) for r in sweep["rows"]] == [(3.6, True, True), (2.0, False, False)]
+    assert sweep["rows"][1]["why"].startswith("no path: every reachable state was searched; no maneuver")
+    assert sweep["narrowest"] == {"lf-mpc+gob": 3.6}
     png = plot_corridor_sweep(sweep, tmp_path / "corridor_sweep.png", FRAMEWORK_COLOURS, "kinematic")
     assert png.stat().st_size > 20_000
-    assert "| 3.6 | lf-mpc+gob | no |" in _markdown_table(sweep["rows"], ["width_m", "framework", "global_path"])
+    assert "| 2 | lf-mpc+gob | no |" in _markdown_table(sweep["rows"], ["width_m", "framework", "global_path"])

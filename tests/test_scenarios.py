@@ -4,7 +4,8 @@ poses are free, and the global planner finds every route."""
 import numpy as np
 import pytest
 
-from cartpush.navigation.hybrid_astar import footprint_clear, plan
+from cartpush.navigation.global_planner import plan_path
+from cartpush.navigation.hybrid_astar import footprint_clear
 from cartpush.navigation.costmap import Costmap
 from cartpush.navigation.maps import load_map
 from cartpush.navigation.scenarios import SCENARIOS, write_scenario_maps
@@ -23,7 +24,7 @@ def test_scenario_has_a_global_path(name):
     occupancy = load_map(s.map_path)
     costmap = Costmap.inflate(occupancy, 0.0)
     assert footprint_clear(costmap, [*s.start, 0.0]) and footprint_clear(costmap, [*s.goal, 0.0])
-    path = np.array(plan(costmap, s.start, s.goal))
+    path = plan_path(costmap, s.start, s.goal)  # the tight U-turn's: a maneuver with the arms
     assert np.hypot(*(path[-1, :2] - s.goal[:2])) < 0.3
     assert np.all(np.abs(path[:, 3]) <= 0.6)  # no jackknife
 

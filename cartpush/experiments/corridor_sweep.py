@@ -1,8 +1,8 @@
 """The narrow-corridor sweep of ``cartpush bench``: how narrow a dead end each framework turns
 round in. One corridor per width (walled on three sides, 8 m long), the cart starting a
 quarter of the width from one wall, its goal a quarter from the other, facing back: the
-paper's narrow-space U-turn with the width as the variable. The global path (Hybrid A* on the
-TT model, as navigate plans it) is shared by the frameworks; where the search finds none, no
+paper's narrow-space U-turn with the width as the variable. The global path (as navigate
+plans it: Hybrid A* on the TT model, else a maneuver with the arms) is shared by the frameworks; where the search finds none, no
 framework is run at that width and the row says so. The narrowest width a framework passes
 (reached, no collision) is reported per framework."""
 
@@ -18,7 +18,7 @@ from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap
 from cartpush.navigation.navigate import FRAMEWORKS, global_path, run_navigation
 from cartpush.sim.robots import robot_factory
 
-WIDTHS = (5.6, 5.2, 4.8, 4.4, 4.0, 3.6, 3.2)  # m between the walls
+WIDTHS = (5.6, 5.2, 4.8, 4.4, 4.0, 3.6, 3.2, 2.8, 2.4, 2.0)  # m between the walls
 LENGTH = 8.0
 WALL = 0.2
 RES = 0.05

@@ -72,7 +72,8 @@ def draw_map(ax, occupancy, path, goal, view=None):
     ax.imshow(shade, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", interpolation="nearest",
               extent=(0.0, w * occupancy.resolution, 0.0, h * occupancy.resolution),
               transform=Affine2D().rotate(yaw).translate(ox, oy) + ax.transData)
-    ax.plot(path[:, 0], path[:, 1], "k--", lw=0.9, label="Hybrid A* (TT) path")
+    label = "global path (maneuver, LF model)" if path.shape[1] > 4 else "Hybrid A* (TT) path"
+    ax.plot(path[:, 0], path[:, 1], "k--", lw=0.9, label=label)
     ax.annotate("", xy=np.asarray(goal[:2]) + 0.5 * np.array([np.cos(goal[2]), np.sin(goal[2])]), xytext=goal[:2],
                 arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 2})
     ax.plot(*goal[:2], "o", color="tab:red", ms=5, label="goal")

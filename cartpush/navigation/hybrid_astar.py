@@ -141,12 +141,13 @@ class PrimitiveTable:
 
 def footprints_clear(costmap: Costmap, states, geom: ChainGeometry = GEOMETRY, margin: float = 0.0) -> bool:
     """Both capsules (the cart's at C, the base's at its axle) clear of the map's obstacles,
-    for every state in `states` (n, 4), checked in one vectorised look-up. The costmap's
-    distances run between cell centres; an obstacle's surface is up to half a cell nearer
-    (what a scanner sees), so half a cell is kept besides the margin."""
+    for every state in `states`: (n, 4) of the truck-trailer model (theta2 = 0, link 1 along
+    the cart) or (n, 5) with theta2 (a maneuver's), checked in one vectorised look-up. The
+    costmap's distances run between cell centres; an obstacle's surface is up to half a cell
+    nearer (what a scanner sees), so half a cell is kept besides the margin."""
     st = np.atleast_2d(np.asarray(states, dtype=float))
-    x, y, thc, th1 = st.T
-    phi = thc  # theta2 = 0: link 1 along the cart
+    x, y, thc, th1 = st.T[:4]
+    phi = thc - (st[:, 4] if st.shape[1] > 4 else 0.0)
     th0 = phi - th1
     bx = x - geom.l1 * np.cos(thc) - geom.radius * np.cos(phi) - geom.r_f * np.cos(th0)
     by = y - geom.l1 * np.sin(thc) - geom.radius * np.sin(phi) - geom.r_f * np.sin(th0)

@@ -1,5 +1,6 @@
 """``cartpush navigate``: a ROS map, the inflated costmap, Hybrid A* on the truck-trailer
-model for the global path, and the local planner (LF-MPC by default) with CBF constraints
+model for the global path (where it finds none, a maneuver with the arms on the
+leader-follower model: ``global_planner``), and the local planner (LF-MPC by default) with CBF constraints
 from the N_obs nearest obstacle points (python-fcl) of what the robot sees (its 2-D scan; a
 robot without a scanner, the kinematic simulator, sees the border of the map's occupied and
 unknown space) and of the pedestrians, replanning every 0.1 s. The global path is re-planned
@@ -21,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, check_endpoints, plan_clear, to_reference
+from cartpush.navigation.global_planner import plan_path
+from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, check_endpoints, to_reference
 from cartpush.navigation.costmap import INFLATION, Costmap, Inflation
 from cartpush.navigation.maps import OccupancyMap
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
@@ -52,8 +54,9 @@ def capsule_clearance(costmap: Costmap, centres_headings, radius: float) -> np.n
 
 def global_path(occupancy: OccupancyMap, start, goal, plan_timeout_s: float = PLAN_TIMEOUT_S,
                 inflation: Inflation = INFLATION) -> np.ndarray:
-    """Hybrid A* (TT) states from start to goal; ValueError (in collision) or NoPathError."""
-    return np.array(plan_clear(Costmap.inflate(occupancy, 0.0, inflation), start, goal, plan_timeout_s))
+    """The global path (Hybrid A* on the TT model, else a maneuver with the arms) from start to
+    goal; ValueError (in collision) or NoPathError."""
+    return plan_path(Costmap.inflate(occupancy, 0.0, inflation), start, goal, plan_timeout_s)
 
 
 def map_obstacle_points(costmap: Costmap, scanner: bool) -> np.ndarray:
@@ -83,9 +86,9 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
     if path is None:
         check_endpoints(costmap, start, goal)  # ValueError before anything is said
         if status is not None:
-            status("global path (Hybrid A* on the truck-trailer model) ...")
+            status("global path (Hybrid A* on the truck-trailer model, else a maneuver with the arms) ...")
         t0 = time.perf_counter()
-        path = np.array(plan_clear(costmap, start, goal, plan_timeout_s))
+        path = plan_path(costmap, start, goal, plan_timeout_s)
         global_plan_ms = (time.perf_counter() - t0) * 1e3
     reference = to_reference(list(path))
     points = map_obstacle_points(costmap, robot.scanner)

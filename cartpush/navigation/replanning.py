@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 
-from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, NoPathError, footprints_clear, plan_clear, to_reference
+from cartpush.navigation.global_planner import plan_path
+from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, NoPathError, footprints_clear, to_reference
 from cartpush.navigation.costmap import INFLATION, Costmap, Inflation
 from cartpush.navigation.maps import OCCUPIED, OccupancyMap
 from cartpush.planning.tracking import Stop
@@ -126,7 +127,7 @@ class Replanner:
             raise Stop(f"{why} at ({x:.2f}, {y:.2f}) after {len(self.replans)} re-plans")
         robot.stop()  # the base waits while the global search runs
         try:
-            path = np.array(plan_clear(self.layer.costmap, state.cart, self.goal, self.plan_timeout_s))
+            path = plan_path(self.layer.costmap, state.cart, self.goal, self.plan_timeout_s)
         except (NoPathError, ValueError) as err:
             raise Stop(f"{why} at ({x:.2f}, {y:.2f}); re-planning failed: {err}") from None
         self.replans.append({"t": float(t), "x": x, "y": y, "why": why})

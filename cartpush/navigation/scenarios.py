@@ -1,8 +1,9 @@
-"""The three navigation scenarios of the paper, shipped as ROS map_server maps
+"""The navigation scenarios (the paper's three and a tighter U-turn), shipped as ROS map_server maps
 (``cartpush/scenarios/NAME.yaml`` + ``.pgm``) with their start and goal poses.
 
 - ``long_route``: a lab with three sharp turns, left through a narrow door (1.1 m).
-- ``narrow_u_turn``: a 3.2 m wide dead-end corridor with a pillar; the cart must turn round.
+- ``narrow_u_turn``: a 4.8 m wide dead end with a pillar and a cabinet; the cart must turn round.
+- ``tight_u_turn``: the same at 3.2 m, where only a maneuver with the arms turns round.
 - ``crowded_hall``: a hall with pillars, crossed by pedestrians (seeded walkers).
 
 The maps are drawn here from rectangles (one source of truth); ``write_scenario_maps``
@@ -56,14 +57,26 @@ def _long_route() -> Scenario:
                     description="three sharp turns, out through a 1.1 m door")
 
 
+def _u_turn(name: str, width: float, pillar_x: float, start, goal, description: str) -> Scenario:
+    """A dead end 8 m long and `width` m between its walls, with a pillar on the way in and a
+    cabinet at the end; the cart must turn round and come back."""
+    w, h = 8.0, width + 2 * WALL
+    boxes = _room(w, h) + [(pillar_x, WALL, pillar_x + 0.4, WALL + 0.4), (6.4, h - 0.8, 7.8, h - WALL)]
+    return Scenario(name, (w, h), tuple(boxes), start=start, goal=goal, description=description)
+
+
 def _narrow_u_turn() -> Scenario:
     # 4.8 m between the walls: the tightest corridor in which the truck-trailer model (the
     # global planner's) still finds a U-turn; a rigid chain turning at its radius does not fit.
-    w, h = 8.0, 5.2
-    boxes = _room(w, h)
-    boxes += [(3.8, 0.2, 4.2, 0.6), (6.4, 4.4, 7.8, 5.0)]  # a pillar on the way in, a cabinet at the end
-    return Scenario("narrow_u_turn", (w, h), tuple(boxes), start=(2.2, 1.2, 0.0), goal=(2.5, 4.0, math.pi),
-                    description="a 4.8 m wide dead end: turn round and come back")
+    return _u_turn("narrow_u_turn", 4.8, 3.8, (2.2, 1.2, 0.0), (2.5, 4.0, math.pi),
+                   "a 4.8 m wide dead end: turn round and come back")
+
+
+def _tight_u_turn() -> Scenario:
+    # 3.2 m: below the truck-trailer search's 4.4 m (the corridor sweep); the global planner
+    # turns round on the leader-follower model, with the arms (maneuver.py).
+    return _u_turn("tight_u_turn", 3.2, 4.6, (2.2, 1.0, 0.0), (2.5, 2.6, math.pi),
+                   "a 3.2 m wide dead end: turn round with the arms and come back")
 
 
 def _crowded_hall() -> Scenario:
@@ -74,7 +87,7 @@ def _crowded_hall() -> Scenario:
                     description="a hall crossed by six walkers")
 
 
-SCENARIOS: dict[str, Scenario] = {s.name: s for s in (_long_route(), _narrow_u_turn(), _crowded_hall())}
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in (_long_route(), _narrow_u_turn(), _tight_u_turn(), _crowded_hall())}
 
 
 def draw(scenario: Scenario) -> np.ndarray:
