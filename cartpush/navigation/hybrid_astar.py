@@ -147,10 +147,7 @@ def footprints_clear(costmap: Costmap, states, geom: ChainGeometry = GEOMETRY, m
     nearer (what a scanner sees), so half a cell is kept besides the margin."""
     st = np.atleast_2d(np.asarray(states, dtype=float))
     x, y, thc, th1 = st.T[:4]
-    phi = thc - (st[:, 4] if st.shape[1] > 4 else 0.0)
-    th0 = phi - th1
-    bx = x - geom.l1 * np.cos(thc) - geom.radius * np.cos(phi) - geom.r_f * np.cos(th0)
-    by = y - geom.l1 * np.sin(thc) - geom.radius * np.sin(phi) - geom.r_f * np.sin(th0)
+    bx, by, th0 = base_from_cart((x, y, thc), th1, st[:, 4] if st.shape[1] > 4 else 0.0, geom)
     s = np.linspace(-geom.cap_half_length, geom.cap_half_length, 5)
     keep = margin + 0.5 * costmap.map.resolution
     r_cart, r_base = geom.capsule_radii

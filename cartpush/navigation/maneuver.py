@@ -29,6 +29,8 @@ from cartpush.planning.ocp import _capsules
 
 MAX_DISTANCE_M = 6.0  # start to goal: beyond this a straight-line guess is no guide
 DISTANCE_CAP_M = 2.0  # the distance grid is clipped here: only what is near matters
+CROP_M = 4.0  # the distance grid is taken this far round start and goal
+CART_REACH_M = 2.0  # farther than this from the cart's centre no capsule point lies
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,7 @@ def plan_maneuver(costmap: Costmap, start, goal, time_budget_s: float = 10.0,
     model = make_model("leader_follower")
     geom, n, dt = model.geom, config.stages, config.duration_s / config.stages
     nx, nu = model.nx, model.nu
-    sdf = _distance_function(costmap)
+    sdf, xy_lo, xy_hi = _distance_function(costmap, start, goal)
     # one NLP in SX (the spline enters as call nodes): IPOPT's exact Hessian stays cheap
     X, U = ca.SX.sym("X", nx, n + 1), ca.SX.sym("U", nu, n)
     lo, hi = model.x_bounds()
@@ -89,6 +91,7 @@ def plan_maneuver(costmap: Costmap, start, goal, time_budget_s: float = 10.0,
     # bounds: x0 fixed (arms centred), the final cart pose fixed, the arms within their limits
     x_lo = np.tile(np.asarray(lo, dtype=float)[:, None], (1, n + 1))
     x_hi = np.tile(np.asarray(hi, dtype=float)[:, None], (1, n + 1))
+    x_lo[:2], x_hi[:2] = xy_lo[:, None], xy_hi[:, None]  # on the distance grid's crop
     x_lo[:, 0] = x_hi[:, 0] = [*start, 0.0, 0.0]
     x_lo[:3, n] = x_hi[:3, n] = end
     u_lo = np.tile(np.asarray(model.u_lower, dtype=float)[:, None], (1, n))
@@ -121,16 +124,26 @@ def _turn(a: float, b: float) -> float:
     return float(wrap(b - a))
 
 
-def _distance_function(costmap: Costmap) -> ca.Function:
-    """Distance (m) to the nearest obstacle's surface at a point, as a B-spline of the grid."""
+def _distance_function(costmap: Costmap, start, goal) -> tuple[ca.Function, np.ndarray, np.ndarray]:
+    """Distance (m) to the nearest obstacle's surface at a point, as a B-spline of the grid
+    within CROP_M of start and goal (the spline over the whole of a 604 x 307 map took 18 s
+    to build), and the bounds (lo, hi) that keep the cart's centre where its capsules stay
+    on that crop (open where the crop is the map's own edge)."""
     m = costmap.map
     if abs(m.origin[2]) > 1e-12:
         raise ManeuverError("a maneuver needs a map without an origin yaw")
     rows, cols = m.cells.shape
-    xs = m.origin[0] + (np.arange(cols) + 0.5) * m.resolution
-    ys = m.origin[1] + (np.arange(rows) + 0.5) * m.resolution
-    d = np.minimum(costmap.distance - 0.5 * m.resolution, DISTANCE_CAP_M)  # centres -> surfaces
-    return ca.interpolant("distance", "bspline", [xs, ys], d.T.ravel(order="F"))
+    ends = np.array([start[:2], goal[:2]])
+    cell_lo = np.floor((ends.min(axis=0) - CROP_M - m.origin[:2]) / m.resolution).astype(int)
+    cell_hi = np.ceil((ends.max(axis=0) + CROP_M - m.origin[:2]) / m.resolution).astype(int)
+    c0, r0 = np.maximum(cell_lo, 0)
+    c1, r1 = np.minimum(cell_hi, [cols, rows])
+    xs = m.origin[0] + (np.arange(c0, c1) + 0.5) * m.resolution
+    ys = m.origin[1] + (np.arange(r0, r1) + 0.5) * m.resolution
+    d = np.minimum(costmap.distance[r0:r1, c0:c1] - 0.5 * m.resolution, DISTANCE_CAP_M)  # centres -> surfaces
+    lo = np.where([c0 > 0, r0 > 0], [xs[0] + CART_REACH_M, ys[0] + CART_REACH_M], -np.inf)
+    hi = np.where([c1 < cols, r1 < rows], [xs[-1] - CART_REACH_M, ys[-1] - CART_REACH_M], np.inf)
+    return ca.interpolant("distance", "bspline", [xs, ys], d.T.ravel(order="F")), lo, hi
 
 
 def _densify(states: np.ndarray, k: int) -> np.ndarray:
