@@ -73,3 +73,19 @@ def test_an_arm_out_of_its_workspace_stops_the_run_with_the_reason():
     t = p.t
     p.execute(LocalPlan(LF, np.array([0.1, 0.0]), 0.1))
     assert p.t == t  # a stopped plant does not run on
+
+
+def test_a_blow_up_of_the_physics_ends_the_plan_within_a_command_period():
+    """MuJoCo's blow-up warnings (here: a huge velocity, after which MuJoCo resets the state)
+    are checked at the command rate, not every step: the plan stops within COMMAND_EVERY
+    physics steps, with the time in the failure."""
+    from cartpush.sim.push_plant import COMMAND_EVERY
+
+    p = MujocoPushPlant([0.0, 0.0, 0.0])
+    p.execute(LocalPlan(LF, np.array([0.2, 0.0]), 0.1))
+    assert p.failure is None
+    t0 = p.t
+    p.sim.data.qvel[:] = 1e200  # the next step's accelerations are not finite
+    p.execute(LocalPlan(LF, np.array([0.2, 0.0]), 0.1))
+    assert p.failure is not None and p.failure.startswith("simulation diverged at t = "), p.failure
+    assert t0 < p.t <= t0 + COMMAND_EVERY * p.drive.dt + 1e-12

@@ -12,10 +12,12 @@ import numpy as np
 
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
 from cartpush.planning.geometry import capsule_outline
-from cartpush.report.plots import PLANNER_COLOURS, _save, draw_push_pose, draw_run, plt
+from cartpush.report.plots import PLANNER_COLOURS, _save, draw_push_pose, draw_run, plt, push_pose_outlines
 
 GIF_FRAMES = 60
 GIF_FPS = 10
+GIF_DPI = 80
+GIF_COLOURS = 64  # per frame's palette (Pillow's fast octree)
 
 
 ROUTE_MARGIN_M = 2.5  # map shown around the route
@@ -112,30 +114,43 @@ def plot_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal, pe
 
 
 def animate_navigation(occupancy, run, path, out_dir: Path, metrics: dict, goal, peds=None, unmapped=()) -> Path:
-    """navigation.gif: GIF_FRAMES frames over the run (Pillow writes it, through matplotlib)."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    """navigation.gif: GIF_FRAMES frames over the run. The map, paths, obstacles and title are
+    drawn once; each frame moves the artists that move and draws only them onto a copy of
+    that (redrawing the whole figure took ~0.3 s a frame, the map image resampled each time)."""
+    from matplotlib.patches import Polygon
+    from PIL import Image
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=GIF_DPI)
     colour = PLANNER_COLOURS.get(run.planner, "tab:cyan")
     frames = np.unique(np.linspace(0, len(run.t) - 1, GIF_FRAMES).astype(int))
-    view = route_view(occupancy, route_points([run], path, goal))
-
-    def draw(k):
-        ax.clear()
-        draw_map(ax, occupancy, path, goal, view)
-        draw_extras(ax, run, unmapped)
-        ax.plot(run.cart[: k + 1, 0], run.cart[: k + 1, 1], color=colour, lw=1.4)
-        draw_push_pose(ax, run.base[k], run.arms[k], colour, alpha=1.0)
-        if peds is not None and peds.size:
-            for p in peds[min(k, len(peds) - 1)]:
-                disc = capsule_outline(p, 0.0, 0.0, PED_RADIUS)
-                ax.fill(disc[:, 0], disc[:, 1], color="tab:green", alpha=0.6)
-        ax.set_title(f"{_title(metrics)}\nt = {run.t[k]:.1f} s", fontsize=7)
-
-    anim = FuncAnimation(fig, draw, frames=frames)
-    target = Path(out_dir) / "navigation.gif"
-    anim.save(target, writer=PillowWriter(fps=GIF_FPS), dpi=80)
+    draw_map(ax, occupancy, path, goal, route_view(occupancy, route_points([run], path, goal)))
+    draw_extras(ax, run, unmapped)
+    ax.set_title(_title(metrics), fontsize=7)
+    clock = ax.text(0.99, 0.99, "", transform=ax.transAxes, ha="right", va="top", fontsize=7, animated=True,
+                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1.5})
+    track, = ax.plot([], [], color=colour, lw=1.4, animated=True)
+    pose = draw_push_pose(ax, run.base[0], run.arms[0], colour, alpha=1.0, animated=True)
+    walkers = [ax.add_patch(Polygon(np.zeros((2, 2)), color="tab:green", alpha=0.6, animated=True))
+               for _ in range(peds.shape[1] if peds is not None and peds.size else 0)]
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in frames:
+        canvas.restore_region(background)
+        track.set_data(run.cart[: k + 1, 0], run.cart[: k + 1, 1])
+        for line, outline in zip(pose, push_pose_outlines(run.base[k], run.arms[k])):
+            line.set_data(outline[:, 0], outline[:, 1])
+        for walker, p in zip(walkers, peds[min(k, len(peds) - 1)] if walkers else ()):
+            walker.set_xy(capsule_outline(p, 0.0, 0.0, PED_RADIUS))
+        clock.set_text(f"t = {run.t[k]:.1f} s")
+        for artist in (track, *pose, *walkers, clock):
+            ax.draw_artist(artist)
+        rgb = Image.frombuffer("RGBA", canvas.get_width_height(), bytes(canvas.buffer_rgba())).convert("RGB")
+        images.append(rgb.quantize(GIF_COLOURS, method=Image.Quantize.FASTOCTREE))
     plt.close(fig)
+    target = Path(out_dir) / "navigation.gif"
+    images[0].save(target, save_all=True, append_images=images[1:], duration=int(1000 / GIF_FPS), loop=0)
     return target
 
 

@@ -28,19 +28,24 @@ def _box_outline(centre, heading, length, width):
     return pts @ np.array([[c, s], [-s, c]]) + np.asarray(centre)[:2]
 
 
-def draw_push_pose(ax, base, arms, colour, alpha=0.6, geom=GEOMETRY):
-    """Base box, the virtual arm (Joint1 -> Joint2 -> cart centre), and the cart capsule."""
+def push_pose_outlines(base, arms, geom=GEOMETRY) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(base box, cart capsule, virtual arm Joint1 -> Joint2 -> cart centre) as (n, 2) polylines."""
     x0, y0, th0 = base
     th1, th2 = arms
     j1 = np.array([x0, y0]) + geom.r_f * np.array([np.cos(th0), np.sin(th0)])
     j2 = j1 + geom.radius * np.array([np.cos(th0 + th1), np.sin(th0 + th1)])
     thc = th0 + th1 + th2
     c = j2 + geom.l1 * np.array([np.cos(thc), np.sin(thc)])
-    b = _box_outline(base, th0, 0.7, 0.4)
-    ax.plot(b[:, 0], b[:, 1], color="0.35", lw=0.8, alpha=alpha)
-    cap = capsule_outline(c, thc, geom.cap_half_length, geom.cart_cap_radius)
-    ax.plot(cap[:, 0], cap[:, 1], color=colour, lw=0.9, alpha=alpha)
-    ax.plot([j1[0], j2[0], c[0]], [j1[1], j2[1], c[1]], color="k", lw=1.0, alpha=alpha, marker=".", ms=3)
+    return (_box_outline(base, th0, 0.7, 0.4), capsule_outline(c, thc, geom.cap_half_length, geom.cart_cap_radius),
+            np.array([j1, j2, c]))
+
+
+def draw_push_pose(ax, base, arms, colour, alpha=0.6, geom=GEOMETRY, **line) -> list:
+    """Base box, the virtual arm and the cart capsule (push_pose_outlines); the lines drawn."""
+    box, cap, chain = push_pose_outlines(base, arms, geom)
+    return [*ax.plot(box[:, 0], box[:, 1], color="0.35", lw=0.8, alpha=alpha, **line),
+            *ax.plot(cap[:, 0], cap[:, 1], color=colour, lw=0.9, alpha=alpha, **line),
+            *ax.plot(chain[:, 0], chain[:, 1], color="k", lw=1.0, alpha=alpha, marker=".", ms=3, **line)]
 
 
 def draw_run(ax, run, colour, poses_every_s=3.0, label=None):

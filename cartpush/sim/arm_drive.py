@@ -33,6 +33,8 @@ class ArmDrive:
             self.dead[:3] = True
         elif arm_failure == "right":
             self.dead[3:] = True
+        self._lower = -self.limits
+        self._any_dead = bool(self.dead.any())
         self.ticks = 0
         self.can_updates = 0
         self.mit: tuple[np.ndarray, ...] | None = None
@@ -53,8 +55,9 @@ class ArmDrive:
             self.can_updates += 1
         self.ticks += 1
         q_d, dq_d, kp, kd, tau_ff = self.mit
-        tau = np.clip(kp * (q_d - q) + kd * (dq_d - dq) + tau_ff, -self.limits, self.limits)
-        tau[self.dead] = 0.0
+        tau = np.minimum(np.maximum(kp * (q_d - q) + kd * (dq_d - dq) + tau_ff, self._lower), self.limits)
+        if self._any_dead:
+            tau[self.dead] = 0.0
         self.controller.observe(tau, self.dt)
         return tau
 

@@ -122,6 +122,9 @@ def lift_for_handle() -> float:
     return HANDLE_HEIGHT - ARM_BASE_HEIGHT
 
 
+_BLOW_UPS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 class CartPushSim:
     """Model, data and the names that matter; starts in the centred push pose."""
 
@@ -146,9 +149,11 @@ class CartPushSim:
         mujoco.mj_forward(self.model, self.data)
 
     def diverged(self) -> bool:
-        """MuJoCo's accelerations blew up (mjWARN_BADQACC) or the state is not finite."""
+        """MuJoCo found its state blown up (positions, velocities or accelerations not finite
+        or huge: mjWARN_BADQPOS / BADQVEL / BADQACC, after which it resets the state), or the
+        state is not finite."""
         d = self.data
-        return bool(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) or not np.all(np.isfinite(d.qpos))
+        return any(d.warning[w].number for w in _BLOW_UPS) or not np.all(np.isfinite(d.qpos))
 
     def gripper_poses_in_arm_base(self) -> tuple[np.ndarray, np.ndarray]:
         """(x, y, yaw) of both gripper frames in the arm_base frame (compare with Pinocchio)."""

@@ -154,7 +154,9 @@ class MujocoPushPlant:
         out of its workspace."""
         m, d, sim = self.sim.model, self.sim.data, self.sim
         model = plan.model
-        steps = int(round(plan.duration / self.drive.dt))
+        dt = self.drive.dt
+        z = self.z_ref
+        steps = int(round(plan.duration / dt))
         for k in range(steps if self.failure is None else 0):
             if k % COMMAND_EVERY == 0:
                 x = self.model_state(model)
@@ -164,17 +166,19 @@ class MujocoPushPlant:
                 self.commands = np.array([v0, w0, w1, w2])
                 half = 0.5 * WHEEL_SEPARATION * w0
                 d.ctrl[sim.wheel_act] = [(v0 - half) / WHEEL_RADIUS, (v0 + half) / WHEEL_RADIUS]
-            dt = self.drive.dt
-            self.z_ref[0] = np.clip(self.z_ref[0] + self.commands[2] * dt, -THETA1_MAX, THETA1_MAX)
-            self.z_ref[1] = np.clip(self.z_ref[1] + self.commands[3] * dt, -THETA2_MAX, THETA2_MAX)
+                step1, step2 = float(w1) * dt, float(w2) * dt
+            # plain floats: numpy's clip of a scalar costs ~8 us, at 3 kHz
+            z[0] = min(max(float(z[0]) + step1, -THETA1_MAX), THETA1_MAX)
+            z[1] = min(max(float(z[1]) + step2, -THETA2_MAX), THETA2_MAX)
             q, dq = d.qpos[sim.arm_qpos], d.qvel[sim.arm_dof]
-            d.ctrl[sim.arm_act] = self.drive.torque(q, dq, self.z_ref, CENTRED_PSI[3])
+            d.ctrl[sim.arm_act] = self.drive.torque(q, dq, z, CENTRED_PSI[3])
             if self.impact_n:
                 push = IMPACT_AT_S <= self.t < IMPACT_AT_S + IMPACT_DURATION_S
                 apply_impact(m, d, self._cart_body, self.impact_n if push else 0.0)
             mujoco.mj_step(m, d)
             self.t += dt
-            if sim.diverged():
+            # checked at the command rate (~10 us a check): a blow-up is caught within 3 ms
+            if ((k + 1) % COMMAND_EVERY == 0 or k == steps - 1) and sim.diverged():
                 self.failure = f"simulation diverged at t = {self.t:.3f} s"
             if self.failure is not None:
                 return
