@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from cartpush import interrupt
-from cartpush.planning.ocp import REF_WIDTH, Ocp
+from cartpush.planning.ocp import CSE, REF_WIDTH, Ocp
 
 SOLVER_NAMES = ("fatrop", "ipopt")
 DEFAULT_SOLVER = "fatrop"
@@ -59,7 +59,11 @@ def _fatrop_options(ocp: Ocp, max_iter: int, warm: bool = False) -> dict:
         "equality": ocp.equality,
         "fatrop.print_level": 0,
         "fatrop.max_iter": max_iter,
-        "fatrop.tol": 1e-5,  # plenty for a receding horizon; 1e-8 makes FATROP stall at the noise floor
+        # The overall (scaled) KKT tolerance; the constraints still meet FATROP's own violation
+        # tolerance. 1e-3 against 1e-5, LF-MPC with 10 CBF points per capsule among 40 posts:
+        # 17 % fewer iterations, the largest constraint violation 3.4e-5 (1e-6), the first
+        # input within 1e-3 of the tighter solution, the tracking error the same to 3 digits.
+        "fatrop.tol": 1e-3,
         "print_time": False,
         "error_on_fail": False,
     }
@@ -70,12 +74,43 @@ def _fatrop_options(ocp: Ocp, max_iter: int, warm: bool = False) -> dict:
     return opts
 
 
+def _column_major(pieces: list) -> tuple[ca.SX, list[tuple[int, int, int]]]:
+    """The nonzeros of a vertical stack of SX matrices (the same columns, in ascending row
+    order) in column-major order, and where each one sits: (piece, row in it, column)."""
+    nz, where = [], []
+    for c in range(pieces[0].size2()):
+        for i, m in enumerate(pieces):
+            colind, row = m.sparsity().colind(), m.sparsity().row()
+            for el in range(colind[c], colind[c + 1]):
+                nz.append(m.nz[el])
+                where.append((i, row[el], c))
+    return ca.vertcat(*nz), where
+
+
+def _stage_jacobian_columns(d: dict, nx: int, first: bool) -> tuple[ca.Function, list]:
+    """One stage's columns of the constraint Jacobian as a vector of nonzeros in CasADi's
+    column-major order, with the values it shares the work with (F, the path rows). The
+    columns of (x_k, u_k) hold, top to bottom: I from the previous gap row (k > 0), -dF/d(x, u)
+    from this stage's gap row, I from the initial condition (k = 0), and the path rows'
+    Jacobian. Assembling the NLP's Jacobian from these by concatenation avoids what an MX
+    vertcat of the blocks costs: two sparse transposes of a full-width block per stage."""
+    fn = d["jac"]
+    args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    f, path, a, c = fn(*args)
+    nu = a.size2() - nx
+    eye = ca.horzcat(ca.SX.eye(nx), ca.SX(nx, nu))
+    pieces = [-a, eye, c] if first else [eye, -a, c]
+    nz, where = _column_major(pieces)
+    return ca.Function("stage_jac_columns", args, [f, path, nz], CSE), where
+
+
 def nlp_functions(ocp: Ocp) -> list[ca.Function]:
     """The functions an nlpsol loads from a library, by name and signature. f, g and their
     gradients come from CasADi's AD of the NLP; the constraint Jacobian and the Lagrangian
-    Hessian are assembled from N calls of the stage derivatives (`Ocp.stage_derivatives`):
-    for LF-MPC with N = 50 that is jac_g ~190 -> ~40 us and hess_l ~120 -> ~15 us per call.
-    The Hessian leaves the CBF rows' curvature out."""
+    Hessian are assembled from N calls of the stage derivatives (`Ocp.stage_derivatives`),
+    much cheaper than CasADi's AD through the MX graph of stage calls (LF-MPC, N = 50, 10 CBF
+    points per capsule: jac_g 125 us and hess_l 108 us a call). The Hessian leaves the CBF
+    rows' curvature out."""
     nlp, cfg, model, derivs = ocp.nlp, ocp.config, ocp.model, ocp.stage_derivatives
     nx, nu, n = model.nx, model.nu, cfg.horizon
     w, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
@@ -90,16 +125,25 @@ def nlp_functions(ocp: Ocp) -> list[ca.Function]:
     pc = ca.reshape(p[off : off + 2 * cfg.n_obs], 2, cfg.n_obs).T
     pb = ca.reshape(p[off + 2 * cfg.n_obs : off + 4 * cfg.n_obs], 2, cfg.n_obs).T
     n_path = derivs[True]["hess"].size1_in(5)  # a stage's path rows before its CBF rows
-    # Jacobian: per stage [gap rows; (x0 - x_init) at k = 0; path rows], then the terminal row
-    blocks, values, hess_blocks, grads, row = [], [], [], [], 0
-    eye = ca.MX(ca.DM.eye(nx))
+    columns = {(cbf, first): _stage_jacobian_columns(derivs[cbf], nx, first) for cbf in (True, False)
+               for first in (True, False)}
+    # Jacobian rows: per stage [gap rows; (x0 - x_init) at k = 0; path rows], then the terminal
+    # row; its nonzeros are gathered column by column (jac_nz, at jac_rows / jac_cols).
+    jac_nz, jac_rows, jac_cols = [], [], []
+    values, hess_blocks, grads, row, gap_prev = [], [], [], 0, None
     for k in range(n):
-        d = derivs[k < ocp.cbf_stages]
-        n_rows = n_path + (2 * cfg.n_obs if k < ocp.cbf_stages else 0)  # path block of stage k
-        fk, path_k, a, c = d["jac"](xs[k], us[k], pc, pb)
+        with_cbf = k < ocp.cbf_stages
+        d = derivs[with_cbf]
+        n_rows = n_path + (2 * cfg.n_obs if with_cbf else 0)  # path block of stage k
+        fn, where = columns[(with_cbf, k == 0)]
+        fk, path_k, nz = fn(xs[k], us[k], pc, pb)
         values += [xs[k + 1] - fk] + ([xs[0] - p[:nx]] if k == 0 else []) + [path_k]
-        left, right = k * stride, nw - (k + 1) * stride - nx
-        blocks.append(ca.horzcat(ca.MX(nx, left), -a, eye, ca.MX(nx, right)))
+        gap = row
+        path_row = gap + nx + (nx if k == 0 else 0)
+        starts = [gap, gap + nx, path_row] if k == 0 else [gap_prev, gap, path_row]
+        jac_nz.append(nz)
+        jac_rows += [starts[i] + r for i, r, _ in where]
+        jac_cols += [k * stride + c for _, _, c in where]
         lam_gap = lam_g[row : row + nx]
         row += nx
         start = row + (nx if k == 0 else 0)  # this stage's path rows
@@ -109,21 +153,29 @@ def nlp_functions(ocp: Ocp) -> list[ca.Function]:
         grads.append(gx + ca.vertcat(linear, ca.MX(nu, 1)))
         lam_prev = lam_gap
         if k == 0:
-            blocks.append(ca.horzcat(eye, ca.MX(nx, nw - nx)))
             row += nx
-        blocks.append(ca.horzcat(ca.MX(n_rows, left), c, ca.MX(n_rows, nw - (k + 1) * stride)))
         lam_path = lam_g[row : row + n_path]
         row += n_rows
         hess_blocks.append(d["hess"](xs[k], us[k], refs[k], lam_f, lam_gap, lam_path))
+        gap_prev = gap
     d = derivs[True]  # the terminal stage's functions are the same in both sets
     n_head = d["terminal_hess"].size1_in(3)
+    # x_N's columns: I from the last gap row, the terminal rows' Jacobian
+    xn = ca.SX.sym("x", nx)
+    pieces = [ca.SX.eye(nx)] + ([d["terminal_jac"](xn)] if n_head else [])
+    nz, where = _column_major(pieces)
+    jac_nz.append(ca.Function("terminal_jac_columns", [xn], [nz], CSE)(xs[n]))
+    jac_rows += [(gap_prev, row)[i] + r for i, r, _ in where]
+    jac_cols += [n * stride + c for _, _, c in where]
     if n_head:
-        blocks.append(ca.horzcat(ca.MX(n_head, n * stride), d["terminal_jac"](xs[n])))
         values.append(model.arm_inequality(xs[n]))
     lam_head = lam_g[row : row + n_head]
     hess_blocks.append(d["terminal_hess"](xs[n], refs[n], lam_f, lam_head))
     grads.append(d["terminal_grad"](xs[n], refs[n], lam_f, lam_head) + lam_prev)
-    jac = ca.vertcat(*blocks)
+    sparsity = ca.Sparsity.triplet(ng, nw, jac_rows, jac_cols)
+    # the nonzeros were gathered in column-major order: they are the pattern's, one to one
+    assert (sparsity.get_triplet()[0], sparsity.get_triplet()[1]) == (jac_rows, jac_cols)
+    jac = ca.sparsity_cast(ca.vertcat(*jac_nz), sparsity)
     hess = ca.diagcat(*hess_blocks)
     grad_f = ca.gradient(f, w)
     grad_gamma = ca.vertcat(*grads)
