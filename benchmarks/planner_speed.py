@@ -4,7 +4,10 @@ stage), one row per number of CBF points per capsule: N = 50; with 5 per capsule
 paper's setting) 10 posts beside the path, with 10 per capsule (what a scan gives: many
 points) 40 posts. Beside them, ours with the CBF rows on the first 10 stages only (the
 `cbf_horizon` option: faster, but it cannot plan round an obstacle on the reference, see
-ocp.OcpConfig). Prints one JSON object.
+ocp.OcpConfig). Every row solves the paper's cost (r_reverse = 0): with LF-MPC's reversal
+penalty the cart is trapped among these posts (sharp sine, 10 points per capsule: 225 of 540
+solves fail and the mean error is 5.2 against 0.03), which would time failing solves, not
+the solver. Prints one JSON object.
 
     python benchmarks/planner_speed.py [--reference sharp_sine] [--n-obs 5,10]
 """
@@ -17,32 +20,20 @@ import json
 import numpy as np
 
 from cartpush.planning.mpc import MpcPlanner
-from cartpush.planning.obstacles import ObstacleSet
+from cartpush.planning.obstacles import posts_along
 from cartpush.planning.ocp import OcpConfig
 from cartpush.planning.references import GENERATORS
 from cartpush.planning.solvers import DEFAULT_SOLVER, PAPER_SOLVER
 from cartpush.planning.tracking import run_tracking
 
 
-def obstacles_along(ref, count=10, offset=1.1, seed=3) -> ObstacleSet:
-    """`count` posts beside the reference path, alternately left and right of it."""
-    rng = np.random.default_rng(seed)
-    idx = np.linspace(2, len(ref.poses) - 3, count).astype(int)
-    pts = []
-    for j, i in enumerate(idx):
-        x, y, th = ref.poses[i]
-        side = 1 if j % 2 == 0 else -1
-        d = offset + rng.uniform(-0.1, 0.1)
-        pts.append([x - side * d * np.sin(th), y + side * d * np.cos(th)])
-    return ObstacleSet(points=pts)
-
-
 POSTS = {5: 10, 10: 40}  # CBF points per capsule -> posts beside the path
 SHORT_CBF_HORIZON = 10  # stages
+PAPER_COST = 0.0  # OcpConfig.r_reverse: no reversal penalty
 
 
 def measure(solver: str, ref, obstacles, horizon: int, n_obs: int, cbf_horizon) -> dict:
-    config = OcpConfig(horizon=horizon, n_obs=n_obs, cbf_horizon=cbf_horizon)
+    config = OcpConfig(horizon=horizon, n_obs=n_obs, cbf_horizon=cbf_horizon, r_reverse=PAPER_COST)
     planner = MpcPlanner("lf-mpc", solver, config=config)
     run = run_tracking(ref, planner, obstacles)
     m = run.metrics()
@@ -66,7 +57,7 @@ def main() -> None:
     ref = GENERATORS[args.reference]()
     rows = []
     for n_obs in (int(v) for v in args.n_obs.split(",")):
-        obstacles = obstacles_along(ref, count=POSTS.get(n_obs, 4 * n_obs))
+        obstacles = posts_along(ref, count=POSTS.get(n_obs, 4 * n_obs))
         ours = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, OcpConfig.cbf_horizon)
         ours_short = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, SHORT_CBF_HORIZON)
         paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon, n_obs, None)

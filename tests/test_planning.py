@@ -205,17 +205,19 @@ def test_buffered_call_gives_the_dict_call_solution_and_checks_sizes():
         buffered(**dict(args, lbz=0.0))
 
 
-@pytest.mark.parametrize("model_name", list(PLANNERS.values()))
-def test_assembled_stage_derivatives_equal_casadi_ad(model_name):
-    """The fast solver's Jacobian, Lagrangian gradient and Hessian (the CBF rows' curvature
-    left out) are assembled from stage functions; they must equal CasADi's AD of the NLP."""
+@pytest.mark.parametrize("model_name, config", [(name, SMALL) for name in PLANNERS.values()]
+                         + [("leader_follower", OcpConfig(horizon=15, n_obs=2, cbf_horizon=4))])
+def test_assembled_stage_derivatives_equal_casadi_ad(model_name, config):
+    """The fast solver's Jacobian (gathered column by column), Lagrangian gradient and Hessian
+    (the CBF rows' curvature left out) are assembled from stage functions; they must equal
+    CasADi's AD of the NLP, the Jacobian's pattern included (FATROP reads the stages off it)."""
     import casadi as ca
 
     from cartpush.planning.models import make_model
     from cartpush.planning.ocp import build_ocp
     from cartpush.planning.solvers import nlp_functions
 
-    ocp = build_ocp(make_model(model_name), SMALL)
+    ocp = build_ocp(make_model(model_name), config)
     fs = {f.name(): f for f in nlp_functions(ocp)}
     w, p, f, g = ocp.nlp["x"], ocp.nlp["p"], ocp.nlp["f"], ocp.nlp["g"]
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
@@ -234,6 +236,11 @@ def test_assembled_stage_derivatives_equal_casadi_ad(model_name):
     np.testing.assert_allclose(gr1, gr0, atol=1e-12)
     np.testing.assert_allclose(h1, h0, atol=1e-12)
     assert fs["nlp_hess_l"].sparsity_out(1).is_symmetric()
+    # every structural nonzero of AD's Jacobian is in the assembled one's pattern, and no more
+    # than the stage blocks' (dense path rows, the dynamics' own pattern, the identities)
+    ad_pattern = ca.Function("jp", [w, p], [ca.jacobian(g, w)]).sparsity_out(0)
+    assembled = fs["nlp_jac_g"].sparsity_out(1)
+    assert (ad_pattern + assembled).nnz() == assembled.nnz()
 
 
 def test_a_run_stopped_at_its_first_tick_still_has_metrics():
@@ -296,3 +303,48 @@ def test_a_reference_that_reverses_is_followed_backward():
     # as well as under the paper's cost (a penalty blind to the direction: mean error 0.28)
     assert m["ok"] and m["cusps"] == 0 and m["mean_error"] < 1.05 * paper["mean_error"], (m, paper)
     assert run.cart[-1, 0] < -1.8  # it went the 2 m back
+
+
+def test_after_a_failed_solve_the_next_ticks_plan_with_reversing_free():
+    """LF-MPC's reversal penalty yields to a failure: the next REVERSE_RELEASE_TICKS plans get
+    no direction of travel (the paper's cost), then the penalty is back."""
+    from cartpush.planning.mpc import REVERSE_RELEASE_TICKS
+
+    planner = MpcPlanner("lf-mpc", config=SMALL)
+    seen = []
+    parameters = planner.ocp.parameters
+
+    def spy(*args, free_reversal=False):
+        seen.append(free_reversal)
+        return parameters(*args, free_reversal=free_reversal)
+
+    planner.ocp.parameters = spy
+    x = np.zeros(5)
+    ref = np.column_stack([np.linspace(0.0, 1.0, SMALL.horizon + 1), np.zeros((SMALL.horizon + 1, 2))])
+    planner.plan(x, ref)
+    planner._fail(0.0, "forced")
+    for _ in range(REVERSE_RELEASE_TICKS + 2):
+        planner.plan(x, ref)
+    assert seen == [False] + [True] * REVERSE_RELEASE_TICKS + [False] * 2
+    # free means a zero direction column, the parameters otherwise the same
+    free = planner.ocp.parameters  # (the spy)
+    p_free, p_dir = parameters(x, ref, None, None, free_reversal=True), parameters(x, ref, None, None)
+    cols = np.arange(5, 5 + 4 * (SMALL.horizon + 1)).reshape(-1, 4)
+    assert np.all(p_free[cols[:, 3]] == 0.0) and np.all(p_dir[cols[:, 3]] == 1.0)
+    np.testing.assert_array_equal(np.delete(p_free, cols[:, 3]), np.delete(p_dir, cols[:, 3]))
+    assert free is spy
+
+
+def test_the_posts_that_trapped_the_reversal_penalty_are_passed():
+    """The planner-speed benchmark's scene: the sharp sine with 40 posts beside it, 10 CBF
+    points per capsule. With the penalty never released the cart wedged itself between posts
+    (mean error 5.2, the reference's end never reached); released after failed solves it
+    passes them and tracks about as under the paper's cost (0.031 against 0.0305), though not
+    as cleanly: around the posts where it had crept on, 15 solves fail and the planner stops
+    the robot for 5 ticks."""
+    from cartpush.planning.obstacles import posts_along
+
+    ref = sharp_sine()
+    posts = posts_along(ref, count=40)
+    m = run_tracking(ref, MpcPlanner("lf-mpc", config=OcpConfig(n_obs=10)), posts).metrics()
+    assert not m["diverged"] and m["mean_error"] < 0.04 and m["final_error"] < 0.05, m

@@ -38,6 +38,13 @@ COLD_START_SPEED = 0.1  # m/s in the initial guess of a cold solve
 # a failing solve (~90 ms) within the 0.1 s planning period, when the fallback plan takes over.
 REAL_TIME_MAX_ITER = 25
 
+# LF-MPC's reversal penalty (OcpConfig.r_reverse) is a preference, not worth a trap: among
+# dense posts (the planner-speed benchmark's sharp sine, 10 CBF points per capsule) the plan
+# that would back up round a post crept forward instead and the cart wedged itself between
+# posts (225 of 540 solves failed, mean error 5.2 against 0.03 under the paper's cost). After
+# a failed solve the next ticks are planned with reversing free.
+REVERSE_RELEASE_TICKS = 5  # 0.5 s; 20 passes the posts too but puts back the crowded hall's cusps
+
 
 @dataclass
 class PlanResult:
@@ -57,6 +64,7 @@ class MpcPlanner:
         max_fallback: int = 5,
         deadline_ms: float | None = None,
         max_iter: int = 100,
+        reverse_release_ticks: int = REVERSE_RELEASE_TICKS,
     ):
         if planner not in PLANNERS:
             raise ValueError(f"unknown planner '{planner}' (choose from {', '.join(PLANNERS)})")
@@ -70,6 +78,7 @@ class MpcPlanner:
         self.solver = self.cold_solver  # the one used last
         self.max_fallback = max_fallback
         self.deadline_ms = deadline_ms
+        self.reverse_release_ticks = reverse_release_ticks
         self.failures = 0
         self.reset()
 
@@ -77,6 +86,7 @@ class MpcPlanner:
         self._plan: tuple[np.ndarray, np.ndarray] | None = None  # (xs, us) last good or shifted
         self._fallbacks = 0
         self._warm = False
+        self._free_reversal = 0  # ticks left with reversing free (after a failed solve)
 
     # ------------------------------------------------------------------ one tick
     def plan(self, x: np.ndarray, ref: np.ndarray, cart_points=None, base_points=None) -> PlanResult:
@@ -87,7 +97,9 @@ class MpcPlanner:
         d = np.unwrap(ref[:, 2] - x[2])
         d += wrap(d[0]) - d[0]
         ref[:, 2] = x[2] + d
-        p = self.ocp.parameters(x, ref, cart_points, base_points)
+        free = self._free_reversal > 0
+        self._free_reversal = max(0, self._free_reversal - 1)
+        p = self.ocp.parameters(x, ref, cart_points, base_points, free_reversal=free)
         warm = self._warm and self._plan is not None and len(self._plan[1]) == self.config.horizon
         w0 = self._initial_guess(x)
         self.solver = self.warm_solver if warm else self.cold_solver
@@ -112,6 +124,7 @@ class MpcPlanner:
 
     def _fail(self, solve_ms: float, status: str) -> PlanResult:
         self.failures += 1
+        self._free_reversal = self.reverse_release_ticks
         self._warm = False  # the next solve starts cold
         if self._plan is not None and self._fallbacks < self.max_fallback:
             self._fallbacks += 1

@@ -93,3 +93,17 @@ class ObstacleSet:
                 if len(chosen) == n:
                     break
         return np.array(chosen).reshape(-1, 2)
+
+
+def posts_along(ref, count: int = 10, offset: float = 1.1, seed: int = 3) -> ObstacleSet:
+    """`count` posts beside a reference's path, alternately left and right of it, `offset`
+    (+/- 0.1 m, seeded) from it: the planner-speed benchmark's scene."""
+    rng = np.random.default_rng(seed)
+    idx = np.linspace(2, len(ref.poses) - 3, count).astype(int)
+    pts = []
+    for j, i in enumerate(idx):
+        x, y, th = ref.poses[i]
+        side = 1 if j % 2 == 0 else -1
+        d = offset + rng.uniform(-0.1, 0.1)
+        pts.append([x - side * d * np.sin(th), y + side * d * np.cos(th)])
+    return ObstacleSet(points=pts)

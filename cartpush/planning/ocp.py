@@ -115,14 +115,16 @@ class Ocp:
         n = self.config.horizon
         return np.concatenate([np.hstack([xs[:n], us]).ravel(), xs[n]])
 
-    def parameters(self, x_init, ref, cart_points, base_points) -> np.ndarray:
+    def parameters(self, x_init, ref, cart_points, base_points, free_reversal: bool = False) -> np.ndarray:
         """p = (x_init, reference (N+1, REF_WIDTH): the poses (N+1, 3) with their directions of
-        travel, cart points (n_obs, 2), base points (n_obs, 2))."""
+        travel, cart points (n_obs, 2), base points (n_obs, 2)). `free_reversal`: no direction
+        anywhere, so the reversal penalty costs nothing (the paper's cost)."""
         ref = np.asarray(ref, dtype=float).reshape(-1, 3)
+        direction = np.zeros(len(ref)) if free_reversal else travel_direction(ref, np.asarray(x_init, dtype=float)[:2])
         return np.concatenate(
             [
                 np.asarray(x_init, dtype=float).ravel(),
-                np.column_stack([ref, travel_direction(ref, np.asarray(x_init, dtype=float)[:2])]).ravel(),
+                np.column_stack([ref, direction]).ravel(),
                 _slots(cart_points, self.config.n_obs),
                 _slots(base_points, self.config.n_obs),
             ]
