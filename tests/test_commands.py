@@ -74,6 +74,7 @@ def test_demo_reaches_the_goal_without_collision(tmp_path):
     # the whole stack: Hybrid A*, LF-MPC with CBF, GOB on the MuJoCo robot
     assert (m["scenario"], m["planner"], m["controller"], m["simulation"]) == ("narrow_u_turn", "lf-mpc", "gob", "mujoco")
     assert m["cart_slip_max_mps"] < 0.05  # the cart rolled on its wheels, it was not dragged
+    assert m["replans"] == 0 and m["planner_hz_median"] > 100.0
     assert (out / "navigation.png").exists()
     from PIL import Image
 

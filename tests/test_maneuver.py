@@ -87,3 +87,4 @@ def test_the_shipped_3_2_m_u_turn_passes_on_mujoco_with_the_default_stack(tmp_pa
     assert (m["simulation"], m["planner"], m["controller"]) == ("mujoco", "lf-mpc", "gob")
     assert m["ok"] and m["reached"] and m["collisions"] == 0, m
     assert m["min_clearance_m"] >= GEOMETRY.d_safe - 0.02, m  # d_safe, up to the CBF's discretisation
+    assert m["replans"] == 0 and m["planner_hz_median"] > 100.0 and m["cart_slip_max_mps"] < 0.05, m

@@ -41,7 +41,13 @@ def test_the_u_turn_corridor_is_too_narrow_for_a_rigid_turn():
     assert swept > width - 1.0
 
 
-@pytest.mark.parametrize("name", list(SCENARIOS))
+# The other two shipped scenarios run through the command line with the same checks: the
+# narrow U-turn is the demo's (tests/test_commands.py), the tight one the maneuver's
+# (tests/test_maneuver.py).
+THROUGH_THE_CLI = ("narrow_u_turn", "tight_u_turn")
+
+
+@pytest.mark.parametrize("name", [n for n in SCENARIOS if n not in THROUGH_THE_CLI])
 def test_the_proposed_stack_runs_each_scenario(name):
     """Hybrid A* -> LF-MPC with CBF from the simulated scan -> GOB on the MuJoCo robot, from
     the shipped files."""
