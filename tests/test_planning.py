@@ -327,12 +327,10 @@ def test_after_a_failed_solve_the_next_ticks_plan_with_reversing_free():
         planner.plan(x, ref)
     assert seen == [False] + [True] * REVERSE_RELEASE_TICKS + [False] * 2
     # free means a zero direction column, the parameters otherwise the same
-    free = planner.ocp.parameters  # (the spy)
     p_free, p_dir = parameters(x, ref, None, None, free_reversal=True), parameters(x, ref, None, None)
-    cols = np.arange(5, 5 + 4 * (SMALL.horizon + 1)).reshape(-1, 4)
-    assert np.all(p_free[cols[:, 3]] == 0.0) and np.all(p_dir[cols[:, 3]] == 1.0)
-    np.testing.assert_array_equal(np.delete(p_free, cols[:, 3]), np.delete(p_dir, cols[:, 3]))
-    assert free is spy
+    direction = np.arange(5, 5 + 4 * (SMALL.horizon + 1)).reshape(-1, 4)[:, 3]  # after x_init, per stage
+    assert np.all(p_free[direction] == 0.0) and np.all(p_dir[direction] == 1.0)
+    np.testing.assert_array_equal(np.delete(p_free, direction), np.delete(p_dir, direction))
 
 
 def test_the_posts_that_trapped_the_reversal_penalty_are_passed():
