@@ -125,8 +125,8 @@ def nlp_functions(ocp: Ocp) -> list[ca.Function]:
     pc = ca.reshape(p[off : off + 2 * cfg.n_obs], 2, cfg.n_obs).T
     pb = ca.reshape(p[off + 2 * cfg.n_obs : off + 4 * cfg.n_obs], 2, cfg.n_obs).T
     n_path = derivs[True]["hess"].size1_in(5)  # a stage's path rows before its CBF rows
-    columns = {(cbf, first): _stage_jacobian_columns(derivs[cbf], nx, first) for cbf in (True, False)
-               for first in (True, False)}
+    kinds = {(k < ocp.cbf_stages, k == 0) for k in range(n)}  # (with CBF rows, first stage)
+    columns = {(cbf, first): _stage_jacobian_columns(derivs[cbf], nx, first) for cbf, first in kinds}
     # Jacobian rows: per stage [gap rows; (x0 - x_init) at k = 0; path rows], then the terminal
     # row; its nonzeros are gathered column by column (jac_nz, at jac_rows / jac_cols).
     jac_nz, jac_rows, jac_cols = [], [], []
