@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 
 import rclpy
@@ -35,7 +36,10 @@ def main() -> int:
     cartpush = [sys.executable, "-m", "cartpush"]
     if os.path.exists(args.socket):  # a killed simulation leaves its socket behind
         os.unlink(args.socket)
-    sim = subprocess.Popen([*cartpush, "ros-sim", "--map", args.map, f"--start={args.start}", "--robot", args.config])
+    logs = tempfile.mkdtemp(prefix="ros_scenario_")  # each process's stderr, for the report of a run gone wrong
+    sim_err = open(os.path.join(logs, "sim.err"), "w")
+    sim = subprocess.Popen([*cartpush, "ros-sim", "--map", args.map, f"--start={args.start}", "--robot", args.config],
+                           stderr=sim_err)
     t0 = time.monotonic()
     while not os.path.exists(args.socket) and time.monotonic() - t0 < 30:
         time.sleep(0.1)
@@ -44,7 +48,8 @@ def main() -> int:
                     "--out", args.navigate]
     else:
         node_cmd = [*cartpush, "ros", "--robot", args.config]
-    node = subprocess.Popen(node_cmd + (["--record", args.record] if args.record else []))
+    node_err = open(os.path.join(logs, "node.err"), "w")
+    node = subprocess.Popen(node_cmd + (["--record", args.record] if args.record else []), stderr=node_err)
     rclpy.init()
     client = rclpy.create_node("cartpush_test_client")
     latched = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
@@ -63,13 +68,13 @@ def main() -> int:
         rclpy.spin_once(client, timeout_sec=0.05)
         states = [s["state"] for s in statuses]
         ready = any(st["state"] == "idle" and st.get("map") for st in statuses)
-        if args.navigate:
-            if node.poll() is not None:
-                break
-        elif sent_at is None and ready:
+        if node.poll() is not None:  # navigate ends by itself, the ROS node only if it crashed
+            break
+        if not args.navigate and sent_at is None and ready:
             goal_pub.publish(goal)  # once the node is up and has the map
             sent_at = time.monotonic()
-        elif sent_at is not None and "planning" not in states and time.monotonic() - sent_at > 2.0:
+        elif (not args.navigate and sent_at is not None and "planning" not in states
+              and time.monotonic() - sent_at > 2.0):
             goal_pub.publish(goal)  # discovery may have missed the first
             sent_at = time.monotonic()
         if states and states[-1] == "driving" and driving_since is None:
@@ -99,12 +104,23 @@ def main() -> int:
         except subprocess.TimeoutExpired:
             sim.kill()
     after = [tw for tw in twists if tw[0] > end]
+    sim_err.close(), node_err.close()
+
+    def tail(name):
+        with open(os.path.join(logs, name)) as f:
+            return f.read()[-2000:]
+
+    since = (lambda t: None if t is None else round(t - t0, 2))
     print(json.dumps({
         "states": [s["state"] for s in statuses],
         "final": statuses[-1] if statuses else None,
         "killed": killed_at is not None,
         "cmd_after_end": [[v, w] for _, v, w in after],
         "node_rc": node_rc,
+        "sim_rc": sim.returncode,
+        # seconds from the simulation's start: when the node was seen driving, the sim killed, the run ended
+        "driving_at_s": since(driving_since), "killed_at_s": since(killed_at), "end_at_s": since(end),
+        "node_stderr": tail("node.err"), "sim_stderr": tail("sim.err"),
     }))
     client.destroy_node()
     rclpy.shutdown()
