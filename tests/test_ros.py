@@ -74,7 +74,7 @@ def test_a_goal_sent_to_the_node_is_reached_on_the_simulated_robot(tmp_path):
 
 
 def test_a_dead_simulation_stops_the_base_and_fails_with_a_stale_input(tmp_path):
-    out = _in_private_network(tmp_path, "--kill-sim-after", "3")
+    out = _in_private_network(tmp_path, "--kill-sim-after", "1")
     assert out["killed"], out  # else the run ended before the simulation was killed: `out` says how
     assert _without_repeats(out["states"])[:3] == ["idle", "planning", "driving"]
     assert out["states"][-1] == "failed", out

@@ -25,7 +25,7 @@ from cartpush.navigation.costmap import Costmap
 from cartpush.navigation.hybrid_astar import NoPathError, footprints_clear
 from cartpush.planning.geometry import wrap
 from cartpush.planning.models import HEADING_MAX, V_MAX, W_BASE_MAX, make_model
-from cartpush.planning.ocp import _capsules
+from cartpush.planning.ocp import capsule_poses
 
 MAX_DISTANCE_M = 6.0  # start to goal: beyond this a straight-line guess is no guide
 DISTANCE_CAP_M = 2.0  # the distance grid is clipped here: only what is near matters
@@ -83,7 +83,7 @@ def plan_maneuver(costmap: Costmap, start, goal, time_budget_s: float = 10.0,
     for k in range(n + 1):
         x = X[:, k]
         bound(model.arm_inequality(x), -HEADING_MAX, HEADING_MAX)
-        for (centre, heading), radius in zip(_capsules(model, x), geom.capsule_radii):
+        for (centre, heading), radius in zip(capsule_poses(model, x), geom.capsule_radii):
             axis = ca.vertcat(ca.cos(heading), ca.sin(heading))
             for off in offsets:
                 bound(sdf(centre + off * axis), radius + config.margin_m, np.inf)

@@ -157,7 +157,7 @@ def _slots(points, n) -> np.ndarray:
     return out.ravel()
 
 
-def _capsules(model: ReducedModel, x):
+def capsule_poses(model: ReducedModel, x):
     """(centre, heading) of the cart and base capsules for a symbolic state."""
     g = model.geom
     th1, th2 = model.arms(x)
@@ -186,8 +186,8 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     pc = ca.SX.sym("pc", config.n_obs, 2)
     pb = ca.SX.sym("pb", config.n_obs, 2)
     xn = F(x, u)
-    (cc, hc), (cb, hb) = _capsules(model, x)
-    (cc1, hc1), (cb1, hb1) = _capsules(model, xn)
+    (cc, hc), (cb, hb) = capsule_poses(model, x)
+    (cc1, hc1), (cb1, hb1) = capsule_poses(model, xn)
     rows = []
     r_cart, r_base = g.capsule_radii
     for j in range(config.n_obs):
@@ -303,7 +303,7 @@ def _cbf_jacobian(model: ReducedModel, config: OcpConfig, x, u, F, pc, pb):
     xu = ca.vertcat(x, u)
     xn = F(x, u)
     s = ca.SX.sym("s", nx)
-    (cc, hc), (cb, hb) = _capsules(model, s)
+    (cc, hc), (cb, hb) = capsule_poses(model, s)
     cart, base = ca.vertcat(cc, hc), ca.vertcat(cb, hb)
     poses = ca.Function("capsule_poses", [s], [cart, base, ca.jacobian(cart, s), ca.jacobian(base, s)])
     q = ca.SX.sym("q", 3)
