@@ -43,13 +43,14 @@ add_library(cartpush_cpp STATIC
   cpp/src/can/motor_group.cpp
   cpp/src/runtime.cpp
   cpp/src/hybrid_astar.cpp
-  cpp/src/reeds_shepp.cpp)
+  cpp/src/reeds_shepp.cpp
+  cpp/src/riccati_qp.cpp)
 target_include_directories(cartpush_cpp PUBLIC cpp/include)
 find_package(Threads REQUIRED)
 target_link_libraries(cartpush_cpp PUBLIC pinocchio::pinocchio_default pinocchio::pinocchio_parsers Threads::Threads)
 target_compile_options(cartpush_cpp PRIVATE -Wall -Wextra)
 
-pybind11_add_module(_core MODULE cpp/bindings/module.cpp cpp/bindings/kinematics.cpp cpp/bindings/controllers.cpp cpp/bindings/hardware.cpp cpp/bindings/planning.cpp)
+pybind11_add_module(_core MODULE cpp/bindings/module.cpp cpp/bindings/kinematics.cpp cpp/bindings/controllers.cpp cpp/bindings/hardware.cpp cpp/bindings/planning.cpp cpp/bindings/riccati_qp.cpp)
 target_link_libraries(_core PRIVATE cartpush_cpp)
 # The installed module finds Pinocchio's shared libraries in the cmeel prefix that
 # pip installs beside it in site-packages: no LD_LIBRARY_PATH needed.

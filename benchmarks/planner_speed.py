@@ -4,7 +4,8 @@ stage), one row per number of CBF points per capsule: N = 50; with 5 per capsule
 paper's setting) 10 posts beside the path, with 10 per capsule (what a scan gives: many
 points) 40 posts. Beside them, ours with the CBF rows on the first 10 stages only (the
 `cbf_horizon` option: faster, but it cannot plan round an obstacle on the reference, see
-ocp.OcpConfig). Every row solves the paper's cost (r_reverse = 0): with LF-MPC's reversal
+ocp.OcpConfig), and ours as a real-time iteration (`rti`: one Gauss-Newton step a tick on the
+same problem, its QP solved by cartpush's Riccati interior-point solver; see planning/rti.py). Every row solves the paper's cost (r_reverse = 0): with LF-MPC's reversal
 penalty the cart is trapped among these posts (sharp sine, 10 points per capsule: 225 of 540
 solves fail and the mean error is 5.2 against 0.03), which would time failing solves, not
 the solver. Prints one JSON object.
@@ -60,15 +61,19 @@ def main() -> None:
         obstacles = posts_along(ref, count=POSTS.get(n_obs, 4 * n_obs))
         ours = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, OcpConfig.cbf_horizon)
         ours_short = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, SHORT_CBF_HORIZON)
+        ours_rti = measure("rti", ref, obstacles, args.horizon, n_obs, OcpConfig.cbf_horizon)
         paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon, n_obs, None)
         rows.append({
             "cbf_points_per_capsule": n_obs,
             "obstacle_points": len(obstacles),
             "ours": ours,
             f"ours_cbf_horizon_{SHORT_CBF_HORIZON}": ours_short,
+            "ours_rti": ours_rti,
             "paper": paper,
             "speedup": round(paper["median_ms"] / ours["median_ms"], 2),
             "error_ratio": round(ours["mean_error"] / paper["mean_error"], 4),
+            "rti_speedup": round(paper["median_ms"] / ours_rti["median_ms"], 2),
+            "rti_error_ratio": round(ours_rti["mean_error"] / paper["mean_error"], 4),
         })
     print(json.dumps({"horizon": args.horizon, "reference": args.reference, "rows": rows}, indent=2))
 

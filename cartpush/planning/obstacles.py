@@ -47,6 +47,11 @@ class ObstacleSet:
             self._add(fcl.Cylinder(r, _HEIGHT), _transform(cx, cy, 0.0), cx, cy, r)
         self._xyr = np.array(self._centres).reshape(-1, 3)
 
+    @property
+    def centres(self) -> np.ndarray:
+        """(n, 3): every obstacle's centre and bounding radius (0 for a point)."""
+        return self._xyr.copy()
+
     @classmethod
     def from_scan(cls, points, around, reach: float = 5.0, cell: float = 0.05) -> "ObstacleSet":
         """A scan's points within `reach` of `around` (x, y), one per `cell`-sized square:

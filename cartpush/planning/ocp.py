@@ -99,6 +99,19 @@ class Ocp:
             ubg[self.heading_rows] = np.maximum(ubg[self.heading_rows], h0 - recovery * k_all)
         return lbw, ubw, lbg, ubg
 
+    def stage_pieces(self, w, p) -> tuple[list, list, list, ca.MX, ca.MX]:
+        """A symbolic (w, p) as the stages see it: the states (N + 1), inputs (N), references
+        (N + 1), and the cart's and the base's obstacle points (n_obs, 2)."""
+        nx, nu, n, n_obs = self.model.nx, self.model.nu, self.config.horizon, self.config.n_obs
+        nz = nx + nu
+        xs = [w[k * nz : k * nz + nx] for k in range(n + 1)]
+        us = [w[k * nz + nx : (k + 1) * nz] for k in range(n)]
+        refs = [p[nx + REF_WIDTH * k : nx + REF_WIDTH * (k + 1)] for k in range(n + 1)]
+        off = nx + REF_WIDTH * (n + 1)
+        pc = ca.reshape(p[off : off + 2 * n_obs], 2, n_obs).T
+        pb = ca.reshape(p[off + 2 * n_obs : off + 4 * n_obs], 2, n_obs).T
+        return xs, us, refs, pc, pb
+
     @property
     def n_w(self) -> int:
         return self.lbw.size

@@ -8,6 +8,7 @@ void bind_kinematics(py::module_& m);
 void bind_controllers(py::module_& m);
 void bind_hardware(py::module_& m);
 void bind_planning(py::module_& m);
+void bind_riccati_qp(py::module_& m);
 }
 
 PYBIND11_MODULE(_core, m) {
@@ -19,4 +20,5 @@ PYBIND11_MODULE(_core, m) {
   cartpush::bind::bind_controllers(m);
   cartpush::bind::bind_hardware(m);
   cartpush::bind::bind_planning(m);
+  cartpush::bind::bind_riccati_qp(m);
 }

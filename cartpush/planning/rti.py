@@ -1,0 +1,143 @@
+"""The real-time iteration (Diehl's RTI) for the planners' OCP: per planning tick one
+Gauss-Newton SQP step from the shifted previous solution, its QP solved by cartpush's own
+Riccati interior-point solver (``_core.RiccatiQp``, C++), instead of FATROP's converged solve.
+
+The QP of a step at the guess w (states and inputs of every stage), in the step dz:
+
+    min  sum_k 1/2 dz_k' H_k dz_k + grad_k' dz_k       (H_k: the cost's Hessian, no constraint curvature)
+    s.t. dx_{k+1} = A_k dx_k + B_k du_k + F(x_k, u_k) - x_{k+1},   dx_0 = x_init - x_0,
+         lbg - g(w) <= dg/dz dz <= ubg - g(w)            (the path and CBF rows)
+         lbw - w <= dz <= ubw - w                         (where a bound is finite)
+
+Its data come from one generated, compiled function (``rti_linearization``, built from the
+same stage functions as the NLP's derivatives, see ``solvers.nlp_functions``), laid out as
+the QP solver reads it, so a tick converts nothing. The step is taken whole; the next tick
+linearises again at the shifted result.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from cartpush import _core
+from cartpush.planning.ocp import Ocp
+
+QP_MAX_ITER = 50
+QP_TOL = 1e-7
+
+
+def _stage_rows(ocp: Ocp) -> tuple[list[np.ndarray], np.ndarray]:
+    """The rows of g that are stage k's path (and CBF) rows, and the terminal rows."""
+    nx, n = ocp.model.nx, ocp.config.horizon
+    n_path = ocp.stage_derivatives[True]["hess"].size1_in(5)
+    rows, row = [], 0
+    for k in range(n):
+        row += nx + (nx if k == 0 else 0)  # the gap rows, and the initial condition at k = 0
+        n_rows = n_path + (2 * ocp.config.n_obs if k < ocp.cbf_stages else 0)
+        rows.append(np.arange(row, row + n_rows))
+        row += n_rows
+    return rows, np.arange(row, ocp.lbg.size)
+
+
+def _bounded(ocp: Ocp) -> tuple[list[np.ndarray], np.ndarray]:
+    """Per stage, the entries of z_k = (x_k, u_k) with a finite bound (x_0 is the measurement:
+    not among them), and those of x_N."""
+    nx, nu, n = ocp.model.nx, ocp.model.nu, ocp.config.horizon
+    finite = np.isfinite(ocp.lbw) | np.isfinite(ocp.ubw)
+    stages = [np.flatnonzero(finite[k * (nx + nu) : (k + 1) * (nx + nu)]) for k in range(n)]
+    stages[0] = stages[0][stages[0] >= nx]
+    return stages, np.flatnonzero(finite[n * (nx + nu) :])
+
+
+def linearization(ocp: Ocp) -> ca.Function:
+    """(w, p, lbw, ubw, lbg, ubg) -> the QP of one step, dense and laid out as RiccatiQp
+    reads it: per-stage blocks transposed side by side, so that CasADi's column-major order is
+    the row-major (N, rows, cols) array of the blocks."""
+    model, cfg, derivs = ocp.model, ocp.config, ocp.stage_derivatives
+    nx, nu, n = model.nx, model.nu, cfg.horizon
+    nz = nx + nu
+    w, p = ca.MX.sym("w", ocp.n_w), ca.MX.sym("p", ocp.nlp["p"].shape[0])
+    lbw, ubw = ca.MX.sym("lbw", ocp.n_w), ca.MX.sym("ubw", ocp.n_w)
+    lbg, ubg = ca.MX.sym("lbg", ocp.lbg.size), ca.MX.sym("ubg", ocp.lbg.size)
+    xs, us, refs, pc, pb = ocp.stage_pieces(w, p)
+    path_rows, head_rows = _stage_rows(ocp)
+    bounded, bounded_n = _bounded(ocp)
+    n_path = derivs[True]["hess"].size1_in(5)
+    n_gap = derivs[True]["hess"].size1_in(4)
+    A, B, b, H, h, G, lg, ug = [], [], [], [], [], [], [], []
+    for k in range(n):
+        d = derivs[k < ocp.cbf_stages]
+        fk, path_k, jf, jpath = d["jac"](xs[k], us[k], pc, pb)
+        A.append(jf[:, :nx].T)
+        B.append(jf[:, nx:].T)
+        b.append(fk - xs[k + 1])
+        H.append(derivs[True]["hess"](xs[k], us[k], refs[k], 1.0, ca.MX(n_gap, 1), ca.MX(n_path, 1)))
+        h.append(derivs[False]["grad"](xs[k], us[k], refs[k], pc, pb, 1.0, ca.MX(n_gap, 1), ca.MX(n_path, 1)))
+        z = w[k * nz : (k + 1) * nz]
+        sel = bounded[k]
+        select = ca.DM(np.eye(nz)[sel]) if sel.size else ca.DM(0, nz)
+        G.append(ca.vertcat(jpath, select).T)
+        lo, hi = lbw[k * nz : (k + 1) * nz], ubw[k * nz : (k + 1) * nz]
+        rows = path_rows[k]
+        lg.append(ca.vertcat(lbg[rows] - path_k, ca.mtimes(select, lo - z)))
+        ug.append(ca.vertcat(ubg[rows] - path_k, ca.mtimes(select, hi - z)))
+    x_n = xs[n]
+    t = derivs[True]
+    n_head = t["terminal_hess"].size1_in(3)
+    head = model.arm_inequality(x_n) if n_head else ca.MX(0, 1)
+    select_n = ca.DM(np.eye(nx)[bounded_n]) if bounded_n.size else ca.DM(0, nx)
+    GN = ca.vertcat(t["terminal_jac"](x_n) if n_head else ca.MX(0, nx), select_n)
+    lo_n, hi_n = lbw[n * nz :], ubw[n * nz :]
+    outputs = {
+        "x0": p[:nx] - xs[0],
+        "A": ca.horzcat(*A), "B": ca.horzcat(*B), "b": ca.horzcat(*b),
+        "H": ca.horzcat(*H), "h": ca.horzcat(*h),
+        "HN": t["terminal_hess"](x_n, refs[n], 1.0, ca.MX(n_head, 1)),
+        "hN": t["terminal_grad"](x_n, refs[n], 1.0, ca.MX(n_head, 1)),
+        "G": ca.horzcat(*G), "lg": ca.vertcat(*lg), "ug": ca.vertcat(*ug),
+        "GN": GN.T,
+        "lgN": ca.vertcat(lbg[head_rows] - head, ca.mtimes(select_n, lo_n - x_n)),
+        "ugN": ca.vertcat(ubg[head_rows] - head, ca.mtimes(select_n, hi_n - x_n)),
+    }
+    dense = {k: ca.densify(v) for k, v in outputs.items()}
+    return ca.Function("rti_linearization", [w, p, lbw, ubw, lbg, ubg], list(dense.values()),
+                       ["w", "p", "lbw", "ubw", "lbg", "ubg"], list(dense.keys()))
+
+
+def qp_rows(ocp: Ocp) -> list[int]:
+    """The QP's inequality rows per stage (N + 1 entries)."""
+    path_rows, head_rows = _stage_rows(ocp)
+    bounded, bounded_n = _bounded(ocp)
+    return [r.size + s.size for r, s in zip(path_rows, bounded)] + [head_rows.size + bounded_n.size]
+
+
+class RealTimeIteration:
+    """Called like a solver of ``solvers.make_solver``: (x0, p, lbx, ubx, lbg, ubg) -> {"x"},
+    one SQP step from x0; ``stats()`` says whether its QP was solved."""
+
+    def __init__(self, ocp: Ocp, linearize):
+        self.ocp = ocp
+        self.linearize = linearize  # a BufferedSolver of `linearization(ocp)`, compiled
+        self.nx, self.nu, self.n = ocp.model.nx, ocp.model.nu, ocp.config.horizon
+        self.qp = _core.RiccatiQp(self.nx, self.nu, qp_rows(ocp))
+        nz = self.nx + self.nu
+        self._z0, self._zn0 = np.zeros((self.n, nz)), np.zeros(self.nx)
+        self._stats: dict = {}
+
+    def __call__(self, x0, p, lbx, ubx, lbg, ubg) -> dict:
+        n, nx, nu = self.n, self.nx, self.nu
+        nz = nx + nu
+        q = self.linearize(w=x0, p=p, lbw=lbx, ubw=ubx, lbg=lbg, ubg=ubg)
+        res = self.qp.solve(
+            q["x0"], q["A"].reshape(n, nx, nx), q["B"].reshape(n, nx, nu), q["b"].reshape(n, nx),
+            q["H"].reshape(n, nz, nz), q["h"].reshape(n, nz), q["HN"].reshape(nx, nx), q["hN"],
+            q["G"].reshape(-1, nz), q["lg"], q["ug"], q["GN"].reshape(-1, nx), q["lgN"], q["ugN"],
+            self._z0, self._zn0, max_iter=QP_MAX_ITER, tol=QP_TOL)
+        w = np.asarray(x0, dtype=float) + np.concatenate([res["z"].ravel(), res["zN"]])
+        self._stats = {"success": bool(res["success"]), "return_status": res["status"],
+                       "iter_count": int(res["iterations"])}
+        return {"x": w}
+
+    def stats(self) -> dict:
+        return self._stats
