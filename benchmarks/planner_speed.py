@@ -4,8 +4,9 @@ stage), one row per number of CBF points per capsule: N = 50; with 5 per capsule
 paper's setting) 10 posts beside the path, with 10 per capsule (what a scan gives: many
 points) 40 posts. Beside them, ours with the CBF rows on the first 10 stages only (the
 `cbf_horizon` option: faster, but it cannot plan round an obstacle on the reference, see
-ocp.OcpConfig), and ours as a real-time iteration (`rti`: one Gauss-Newton step a tick on the
-same problem, its QP solved by cartpush's Riccati interior-point solver; see planning/rti.py). Every row solves the paper's cost (r_reverse = 0): with LF-MPC's reversal
+ocp.OcpConfig), and ours as a real-time iteration (`rti`: one Gauss-Newton step a tick on
+the same problem, its QP solved by cartpush's Riccati interior-point solver; see
+planning/rti.py). Every row solves the paper's cost (r_reverse = 0): with LF-MPC's reversal
 penalty the cart is trapped among these posts (sharp sine, 10 points per capsule: 225 of 540
 solves fail and the mean error is 5.2 against 0.03), which would time failing solves, not
 the solver. Prints one JSON object.

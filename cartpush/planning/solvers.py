@@ -214,13 +214,15 @@ def compiled_library(ocp: Ocp, tag: str, functions: list[ca.Function] | None = N
 
 
 class BufferedSolver:
-    """An nlpsol (or any CasADi function) called through CasADi's buffer interface: preallocated numpy arrays in and
-    out, bound once, so a call converts nothing (the dict call's numpy -> DM conversions cost
-    about 0.3 ms per solve for LF-MPC with N = 50). Called like the nlpsol with keywords;
-    returns {"x", "f", "g", "lam_x", "lam_g"} as numpy arrays (copies)."""
+    """An nlpsol (or any CasADi function) called through CasADi's buffer interface:
+    preallocated numpy arrays in and out, bound once, so a call converts nothing (the dict
+    call's numpy -> DM conversions cost about 0.3 ms per solve for LF-MPC with N = 50). Called
+    like the nlpsol with keywords; returns its outputs ({"x", "f", "g", "lam_x", "lam_g"} for
+    an nlpsol) as numpy arrays: copies, or with `copies=False` the buffers themselves, which
+    the next call overwrites (for a caller that is done with them by then)."""
 
-    def __init__(self, fn: ca.Function):
-        self.fn = fn
+    def __init__(self, fn: ca.Function, copies: bool = True):
+        self.fn, self.copies = fn, copies
         self._buffer, self._evaluate = fn.buffer()
         self._in = [np.zeros(fn.sparsity_in(i).nnz()) for i in range(fn.n_in())]
         self._out = [np.zeros(fn.sparsity_out(i).nnz()) for i in range(fn.n_out())]
@@ -247,7 +249,7 @@ class BufferedSolver:
             if isinstance(err.__cause__, KeyboardInterrupt):
                 raise KeyboardInterrupt from None
             raise
-        return {name: a.copy() for name, a in zip(self._names_out, self._out)}
+        return {name: a.copy() if self.copies else a for name, a in zip(self._names_out, self._out)}
 
     def stats(self) -> dict:
         """The last call's statistics (kept by the buffer's own memory)."""
@@ -273,7 +275,8 @@ def make_solver(ocp: Ocp, name: str = DEFAULT_SOLVER, max_iter: int = 100, warm:
         from cartpush.planning.rti import RealTimeIteration, linearization
 
         lib = str(compiled_library(ocp, tag + "_rti", [linearization(ocp)]))
-        return RealTimeIteration(ocp, BufferedSolver(ca.external("rti_linearization", lib)))
+        # the QP solver copies its data in: the linearisation's buffers need no copies of their own
+        return RealTimeIteration(ocp, BufferedSolver(ca.external("rti_linearization", lib), copies=False))
     if name in ("fatrop", "rti"):  # rti's cold solves (no previous solution to step from) are FATROP's
         lib = str(compiled_library(ocp, tag))
         return BufferedSolver(ca.nlpsol("mpc_fatrop", "fatrop", lib, _fatrop_options(ocp, max_iter, warm)))
