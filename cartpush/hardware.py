@@ -27,13 +27,13 @@ BITRATES = (125_000, 250_000, 500_000, 1_000_000)
 # Every table and key a robot configuration may hold: anything else is a typo, refused.
 _TABLES = {
     "can": {"interface", "bitrate", "master_id"},
-    "rates": {"control_hz", "can_hz", "plan_timeout_s"},
+    "rates": {"control_hz", "can_hz", "plan_timeout_s", "thread_priority"},
     "safety": {"watchdog_timeout_s", "damping_kd", "damping_duration_s", "reply_timeout_us", "max_missed_replies",
                "activation_attempts"},
     "controller": {"name"},
 }
 _MOTOR_KEYS = {"name", "id", "model", "torque_limit", "velocity_limit"}
-_INTEGER_KEYS = {"reply_timeout_us", "max_missed_replies", "activation_attempts"}
+_INTEGER_KEYS = {"reply_timeout_us", "max_missed_replies", "activation_attempts", "thread_priority"}
 
 
 class ConfigError(ValueError):
@@ -154,7 +154,8 @@ def load_config(path: str | Path) -> RobotConfig:
     if "master_id" in can:
         group["master_id"] = _integer(can, "master_id", f"{path}: [can]")
     rates = tables["rates"]
-    runtime = {k: _number(rates, k, f"{path}: [rates]") for k in _TABLES["rates"] if k in rates}
+    runtime = {k: (_integer if k in _INTEGER_KEYS else _number)(rates, k, f"{path}: [rates]")
+               for k in sorted(_TABLES["rates"]) if k in rates}
     safety = tables["safety"]
     for k in sorted(_TABLES["safety"]):
         if k in safety:
@@ -199,10 +200,15 @@ def load_config(path: str | Path) -> RobotConfig:
 
 
 class ArmMotors:
-    """The motor group with its faults raised as MotorFaultError."""
+    """The motor group with its faults raised as MotorFaultError. `simulated`: the simulated
+    motors on `bus` (``open_bus(config, simulate=True)``), which then answer in the group's own
+    bus cycle (``MotorGroup.serve_in_cycle``), so that a loaded machine without a real-time
+    kernel cannot make them miss the reply timeout the robot's motors are held to."""
 
-    def __init__(self, bus, config: RobotConfig):
+    def __init__(self, bus, config: RobotConfig, simulated=None):
         self.group = _core.MotorGroup(bus, config.group_config())
+        if simulated is not None:
+            self.group.serve_in_cycle(simulated)
 
     def __getattr__(self, name):
         return getattr(self.group, name)

@@ -37,15 +37,16 @@ class StaleInput(RuntimeError):
 
 class RuntimeRobot:
     def __init__(self, name: str, config: RobotConfig, bus, inputs: Inputs, max_input_age_s: float = 0.5,
-                 stale_grace_s: float = 2.0, geom: ChainGeometry = GEOMETRY, on_event=None):
+                 stale_grace_s: float = 2.0, geom: ChainGeometry = GEOMETRY, on_event=None, simulated=None):
         """An input older than `max_input_age_s` stops the robot; the run fails if none comes
-        within `stale_grace_s`. `on_event(text)` hears of such stops."""
+        within `stale_grace_s`. `on_event(text)` hears of such stops. `simulated`: the
+        simulated motors on `bus`, answering in the bus cycle (see ArmMotors)."""
         self.name, self.inputs, self.geom, self.max_input_age_s = name, inputs, geom, max_input_age_s
         self.stale_grace_s, self.on_event = stale_grace_s, on_event
         self.input_dropouts = 0
         self.failure: str | None = None
         self.arm = load_robot()
-        self.group = ArmMotors(bus, config)
+        self.group = ArmMotors(bus, config, simulated=simulated)
         self.group.configure()
         self.group.activate(0.0)
         self.runtime, self.base_driver = make_runtime(config, self.group)

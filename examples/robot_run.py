@@ -23,7 +23,12 @@ def main() -> int:
     parser.add_argument("--config", required=True)
     parser.add_argument("--simulate", action="store_true", help="simulated motors on a socketpair")
     parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--simulate-fault", type=float, metavar="SECONDS",
+                        help="with --simulate: the left elbow reports error code 5 this long into the run "
+                             "(a rehearsal of the fault path)")
     args = parser.parse_args()
+    if args.simulate_fault is not None and not args.simulate:
+        parser.error("--simulate-fault needs --simulate")
     try:
         config = load_config(args.config)
         bus, sim = open_bus(config, simulate=args.simulate)
@@ -32,16 +37,18 @@ def main() -> int:
         return 2
     if sim is not None:  # the simulated arms start where the real ones would: gripping the handle
         sim.set_positions(load_robot().psi_to_q(CENTRED_PSI))
-    motors = ArmMotors(bus, config)
+    motors = ArmMotors(bus, config, simulated=sim)
     motors.configure()
     try:
         motors.activate(0.0)
         runtime, base = make_runtime(config, motors)
         runtime.start()
-        t_end = time.monotonic() + args.seconds
-        while time.monotonic() < t_end:
+        t0 = time.monotonic()
+        while time.monotonic() < t0 + args.seconds:
             runtime.set_plan(CENTRED_PSI[:3], CENTRED_PSI[3], 0.05, 0.0)
             time.sleep(0.05)
+            if args.simulate_fault is not None and time.monotonic() >= t0 + args.simulate_fault:
+                sim.inject(1, "error_code", error_code=5)
         runtime.stop()
         print(runtime.stats)
         motors.raise_on_fault()  # a fault the bus thread latched while the runtime ran

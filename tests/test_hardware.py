@@ -1,6 +1,8 @@
 """The motor driver from Python: codec, typed faults, configuration files, the runtime."""
 
 import ast
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -32,7 +34,7 @@ def test_example_configuration_loads():
     config = load_config(EXAMPLE)
     assert config.interface == "can0" and config.bitrate == 1_000_000
     assert [m["name"] for m in config.motors][:3] == ["left_shoulder", "left_elbow", "left_wrist"]
-    assert config.runtime == {"control_hz": 3000.0, "can_hz": 500.0, "plan_timeout_s": 0.3}
+    assert config.runtime == {"control_hz": 3000.0, "can_hz": 500.0, "plan_timeout_s": 0.3, "thread_priority": 50}
 
 
 @pytest.mark.parametrize(
@@ -53,6 +55,8 @@ def test_example_configuration_loads():
         (('reply_timeout_us = 1500', 'reply_timeout_us = 1500.0'), "[safety]: reply_timeout_us must be an integer, got 1500.0"),
         (('reply_timeout_us = 1500', 'reply_timeout_us = 100000000000000000000'), "motor group: reply_timeout_us must be in 1..1000000, got 100000000000000000000"),
         (('activation_attempts = 3', 'activation_attempts = 0'), "motor group: activation_attempts must be in 1..100, got 0"),
+        (('thread_priority = 50', 'thread_priority = 50.0'), "[rates]: thread_priority must be an integer, got 50.0"),
+        (('thread_priority = 50', 'thread_priority = 120'), "runtime: thread_priority must be in 0..99, got 120"),
         (('master_id = 0', 'master_id = 4'), "master_id 4 is also a motor's id"),
         (('t_min = -15.0', 't_min = 15.0'), "[models.AK60-6]: t_min must be below t_max, got 15.0 and 15.0"),
         (('t_min = -15.0\n', ''), "[models.AK60-6]: t_min is missing (the firmware's value ranges are required)"),
@@ -95,10 +99,10 @@ def test_real_interface_needs_af_can():
 
 @pytest.fixture
 def rig():
-    config = load_config(EXAMPLE)
-    config.group["reply_timeout_us"] = 200_000  # logic, not timing: a loaded CI box stalls
+    config = load_config(EXAMPLE)  # as shipped: the simulated motors answer in the bus cycle
     bus, sim = open_bus(config, simulate=True)
-    motors = ArmMotors(bus, config)
+    motors = ArmMotors(bus, config, simulated=sim)
+    assert sim.in_cycle
     motors.configure()
     motors.activate(0.0)
     return config, motors, sim
@@ -157,6 +161,34 @@ def test_runtime_closed_loop_and_stale_plan_stop(rig):
     assert not stats["stopped_for_fault"] and motors.lifecycle == "active"
     for key in ("control_misses", "can_misses", "max_lateness_us", "missed_replies"):
         assert key in stats
+
+
+def _may_use_sched_fifo() -> bool:
+    """Whether a process of this user may run a thread under SCHED_FIFO (asked of a child)."""
+    probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))"
+    return subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
+
+
+@pytest.mark.parametrize("priority", [0, 50])
+def test_the_runtime_threads_run_real_time_where_configured_and_allowed(rig, priority):
+    config, motors, sim = rig
+    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))
+    config.runtime["thread_priority"] = priority
+    runtime, _ = make_runtime(config, motors)
+    runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.0, 0.0)
+    runtime.run_for(0.2)
+    stats = runtime.stats
+    assert stats["realtime"] == (priority > 0 and _may_use_sched_fifo())
+    assert stats["control_ticks"] > 100 and not stats["stopped_for_fault"]
+
+
+def test_serving_in_cycle_is_refused_for_motors_on_another_bus_or_once_active(rig):
+    config, motors, sim = rig
+    _, other = open_bus(config, simulate=True)
+    with pytest.raises(ValueError, match=r"^the simulated motors are not on this group's bus$"):
+        motors.serve_in_cycle(other)
+    with pytest.raises(ValueError, match=r"^serve_in_cycle must come before the motors are activated$"):
+        motors.serve_in_cycle(sim)
 
 
 EXIT = b"\xff" * 7 + b"\xfd"
@@ -246,9 +278,6 @@ def test_group_configuration_types_are_checked_at_the_boundary():
 
 
 def _robot_run(*args):
-    import subprocess
-    import sys
-
     script = Path(__file__).resolve().parents[1] / "examples" / "robot_run.py"
     return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=60)
 
@@ -262,29 +291,25 @@ def test_robot_script_refuses_a_bad_configuration_in_one_line(tmp_path):
 
 
 
-def test_robot_script_runs_clean_on_simulated_motors(tmp_path):
-    # The simulated arms start gripping the handle, as the real ones do (at q = 0 the free
+def test_robot_script_runs_clean_on_simulated_motors():
+    # The shipped configuration as it is (1.5 ms reply timeout, 3 missed replies latch). The
+    # simulated arms start gripping the handle, as the real ones do (at q = 0 the free
     # inertias overspeed under the controller and the group latched code 130 in every run).
-    # The reply timeout is generous here: a loaded CI machine must not miss replies.
-    config = tmp_path / "robot.toml"
-    config.write_text(EXAMPLE.read_text().replace("reply_timeout_us = 1500", "reply_timeout_us = 200000"))
-    res = _robot_run("--config", str(config), "--simulate", "--seconds", "2")
+    res = _robot_run("--config", str(EXAMPLE), "--simulate", "--seconds", "2")
     assert res.returncode == 0, res.stderr
     assert res.stderr == ""
     stats = ast.literal_eval(res.stdout.strip().splitlines()[-1])  # the runtime's stats, printed
-    assert not stats["stopped_for_fault"] and stats["can_cycles"] > 500
+    assert not stats["stopped_for_fault"] and stats["missed_replies"] == 0 and stats["can_cycles"] > 500, stats
 
 
 def test_robot_script_reports_a_fault_latched_while_it_ran():
-    # With the shipped 1.5 ms reply timeout a loaded machine may miss replies until the group
-    # latches 0x81: whichever way the run goes, a fault must be said and fail the script,
-    # never end in exit 0 with the group in error.
-    res = _robot_run("--config", str(EXAMPLE), "--simulate", "--seconds", "1")
-    if res.returncode == 0:
-        assert res.stderr == ""
-    else:
-        assert res.returncode == 1
-        assert res.stderr.startswith("robot_run: motor fault on ") and res.stderr.count("\n") == 1
+    # A fault the bus thread latched must be said and fail the script, never end in exit 0
+    # with the group in error.
+    res = _robot_run("--config", str(EXAMPLE), "--simulate", "--seconds", "2", "--simulate-fault", "0.5")
+    assert res.returncode == 1, res.stderr
+    assert res.stderr == "robot_run: motor fault on left_elbow (code 5): motor 'left_elbow' fault code 5\n"
+    stats = ast.literal_eval(res.stdout.strip().splitlines()[-1])
+    assert stats["stopped_for_fault"] and stats["fault_motor"] == "left_elbow", stats
 
 
 def _started_runtime(rig):

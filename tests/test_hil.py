@@ -35,7 +35,7 @@ def test_external_motors_apply_their_impedance_law_at_the_state_they_are_given()
     q = np.asarray(load_robot().psi_to_q(CENTRED_PSI))
     dq = np.full(6, 0.05)
     np.testing.assert_array_equal(sim.exchange(q, dq), np.zeros(6))  # not in motor mode: no torque
-    motors = ArmMotors(sim.bus, config)
+    motors = ArmMotors(sim.bus, config, simulated=sim)
     motors.configure()
     motors.activate(0.0)
     cmd = np.column_stack([q + 0.1, np.full(6, 0.2), np.full(6, 5.0), np.full(6, 0.3), np.full(6, 0.4)])
@@ -94,7 +94,7 @@ def test_kinematic_mujoco_and_hil_runs_agree():
                           ("mujoco", robot_factory("mujoco", occupancy)),
                           ("hil", robot_factory("mujoco", occupancy, robot_config=load_config(EXAMPLE)))):
         m, run, used, _ = run_navigation(occupancy, SCENARIO.start, SCENARIO.goal, robot=factory)
-        assert m["ok"] and m["replans"] == 0, (name, m)
+        assert m["ok"] and m["replans"] == 0, (name, m["failure"], m["replans"], m.get("runtime"), m)
         np.testing.assert_array_equal(used, path)
         runs[name] = run
     ref = runs["kinematic"]
@@ -111,7 +111,7 @@ def test_the_arm_actuators_apply_the_motors_impedance_law_at_every_physics_step(
     sim = _core.SimulatedMotors(config.group_config(), external=True)
     world = SimWorld(SCENARIO.start, lambda: (0.0, 0.0), wall_boxes(load_map(SCENARIO.map_path)))
     world.attach(sim)
-    motors = ArmMotors(sim.bus, config)
+    motors = ArmMotors(sim.bus, config, simulated=sim)
     motors.configure()
     motors.activate(0.0)
     q0, _ = world.arm_state

@@ -2,7 +2,8 @@
 
 The arms' six motors are simulated MIT motors (``_core.SimulatedMotors``, external) whose
 positions, velocities and torques are MuJoCo's joints: they answer the motor group's frames
-over a socket of ``can_frame``s, and the torque each applies is its impedance law on the last
+over a socket of ``can_frame``s, in the group's own bus cycle (as a motor's microcontroller
+would, however loaded the machine; see ``ArmMotors``), and the torque each applies is its impedance law on the last
 command, evaluated at every physics step. Above them everything is what runs on the robot
 (``cartpush.runtime_robot``): the C++ motor group with its safety, and the runtime with the
 arm controller at control_hz and the bus at can_hz, in real time, on their own threads. The
@@ -191,7 +192,7 @@ class HilRobot(RuntimeRobot):
         self.world = SimWorld(cart_pose, lambda: self.base_driver.last_command, world, lidar, payload_kg, geom)
         self.motors = _core.SimulatedMotors(config.group_config(), external=True)
         self.world.attach(self.motors)
-        super().__init__("hil", config, self.motors.bus, self.world, geom=geom)
+        super().__init__("hil", config, self.motors.bus, self.world, geom=geom, simulated=self.motors)
         self.world.start()
 
     def execute(self, plan) -> None:

@@ -125,11 +125,12 @@ GroupConfig group_config_from(const py::handle& obj) {
 
 RuntimeConfig runtime_config_from(const py::handle& obj) {
   const py::dict config = dict_arg(obj, "runtime");
-  reject_unknown(config, {"control_hz", "can_hz", "plan_timeout_s"}, "runtime");
+  reject_unknown(config, {"control_hz", "can_hz", "plan_timeout_s", "thread_priority"}, "runtime");
   RuntimeConfig rc;
   rc.control_hz = real_or(config, "control_hz", rc.control_hz, "runtime");
   rc.can_hz = real_or(config, "can_hz", rc.can_hz, "runtime");
   rc.plan_timeout_s = real_or(config, "plan_timeout_s", rc.plan_timeout_s, "runtime");
+  rc.thread_priority = static_cast<int>(integer_or(config, "thread_priority", rc.thread_priority, 0, 99, "runtime"));
   const std::string problem = rc.validate();
   if (!problem.empty()) throw py::value_error(problem);
   return rc;
@@ -360,25 +361,22 @@ void bind_hardware(py::module_& m) {
           [](SimulatedMotors& s, int index, const std::string& fault, int64_t late_us, int error_code) {
             const Fault f = fault_from(fault);
             if (error_code < 0 || error_code > 255) throw py::value_error("error_code must be in 0..255");
-            s.sim->stop();
-            if (index < 0 || index >= static_cast<int>(s.sim->motors().size())) {
-              s.sim->start();
-              throw py::value_error("index must be in 0.." + std::to_string(s.sim->motors().size() - 1));
-            }
-            auto& mo = s.sim->motors()[index];
-            mo.fault = f;
-            mo.late_us = late_us;
-            mo.error_code = static_cast<uint8_t>(error_code);
-            s.sim->start();
+            const int n = static_cast<int>(s.sim->motors().size());
+            if (index < 0 || index >= n) throw py::value_error("index must be in 0.." + std::to_string(n - 1));
+            s.sim->edit([&](std::vector<SimulatedMotor>& motors) {
+              motors[index].fault = f;
+              motors[index].late_us = late_us;
+              motors[index].error_code = static_cast<uint8_t>(error_code);
+            });
           },
           py::arg("index"), py::arg("fault"), py::arg("late_us") = 0, py::arg("error_code") = 1,
           "Injects a fault into motor `index`: none, no_reply, late_reply, corrupt_frame, wrong_id, error_code.")
       .def(
           "drop_replies",
           [](SimulatedMotors& s, int n) {
-            s.sim->stop();
-            for (auto& mo : s.sim->motors()) mo.drop_next = n;
-            s.sim->start();
+            s.sim->edit([&](std::vector<SimulatedMotor>& motors) {
+              for (auto& mo : motors) mo.drop_next = n;
+            });
           },
           py::arg("n"), "Every motor leaves its next n frames unanswered (a transient loss), then answers again.")
       .def(
@@ -390,30 +388,37 @@ void bind_hardware(py::module_& m) {
               throw py::value_error("positions must have shape (" + std::to_string(n) + ",), got " + shape_str(a));
             }
             check_finite(a, "positions");
-            s.sim->stop();
-            for (size_t i = 0; i < n; ++i) s.sim->motors()[i].p = a.data()[i], s.sim->motors()[i].v = 0.0;
-            s.sim->start();
+            s.sim->edit([&](std::vector<SimulatedMotor>& motors) {
+              for (size_t i = 0; i < n; ++i) motors[i].p = a.data()[i], motors[i].v = 0.0;
+            });
           },
           py::arg("positions"), "Puts the motors at rest at these joint positions (rad), e.g. a push pose.")
       .def("positions", [](SimulatedMotors& s) {
-        std::vector<double> p;
-        for (const auto& mo : s.sim->motors()) p.push_back(mo.p);
-        return p;
+        return s.sim->edit([](const std::vector<SimulatedMotor>& motors) {
+          std::vector<double> p;
+          for (const auto& mo : motors) p.push_back(mo.p);
+          return p;
+        });
       })
       .def("enabled", [](SimulatedMotors& s) {
-        s.sim->stop();
-        std::vector<bool> e;
-        for (const auto& mo : s.sim->motors()) e.push_back(mo.enabled);
-        s.sim->start();
-        return e;
+        return s.sim->edit([](const std::vector<SimulatedMotor>& motors) {
+          std::vector<bool> e;
+          for (const auto& mo : motors) e.push_back(mo.enabled);
+          return e;
+        });
       }, "Whether each motor is in motor mode.")
       .def("last_frames", [](SimulatedMotors& s) {
-        s.sim->stop();
+        const std::vector<can_frame> frames = s.sim->edit([](const std::vector<SimulatedMotor>& motors) {
+          std::vector<can_frame> f;
+          for (const auto& mo : motors) f.push_back(mo.last_frame);
+          return f;
+        });
         py::list out;
-        for (const auto& mo : s.sim->motors()) out.append(py::make_tuple(mo.last_frame.can_id, frame_bytes(mo.last_frame)));
-        s.sim->start();
+        for (const can_frame& f : frames) out.append(py::make_tuple(f.can_id, frame_bytes(f)));
         return out;
-      }, "(can_id, payload) of the last frame each motor received.");
+      }, "(can_id, payload) of the last frame each motor received.")
+      .def_property_readonly("in_cycle", [](SimulatedMotors& s) { return s.sim->in_cycle(); },
+                             "Whether the motors answer in a motor group's own bus cycle (MotorGroup.serve_in_cycle).");
 
   py::class_<GroupHandle>(m, "MotorGroup",
                           "The arm motors on one bus with the lifecycle, watchdog, e-stop, limits and latched\n"
@@ -424,6 +429,24 @@ void bind_hardware(py::module_& m) {
              return h;
            }),
            py::arg("bus"), py::arg("config"))
+      .def(
+          "serve_in_cycle",
+          [](GroupHandle& h, SimulatedMotors& s) {
+            if (s.bus == nullptr || s.bus.get() != h.bus_keep.get()) {
+              throw py::value_error("the simulated motors are not on this group's bus");
+            }
+            if (h.group->lifecycle() != Lifecycle::kUnconfigured && h.group->lifecycle() != Lifecycle::kInactive) {
+              throw py::value_error("serve_in_cycle must come before the motors are activated");
+            }
+            SimulatedMotorBus* sim = s.sim.get();
+            sim->set_in_cycle(true);
+            h.group->set_after_send([sim] { sim->serve_pending(); });
+          },
+          py::arg("motors"), py::keep_alive<1, 2>(),
+          "The simulated motors on this group's bus answer in the group's own bus cycle, on its\n"
+          "thread, between the send and the read (late replies still come late): a loaded machine\n"
+          "without a real-time kernel then cannot make them miss a reply, as a motor's own\n"
+          "microcontroller never does. Before activate().")
       .def("configure", [](GroupHandle& h) { return h.group->configure(); })
       .def("activate", [](GroupHandle& h, const py::handle& now) { return h.group->activate(scalar_arg(now, "now")); },
            py::arg("now"))
@@ -496,8 +519,9 @@ void bind_hardware(py::module_& m) {
         std::vector<MitCommand> c(h.group->config().motors.size());
         {
           py::gil_scoped_release release;
+          const bool was_in_cycle = sim.sim->in_cycle();
           if (synchronous) {
-            sim.sim->stop();
+            sim.sim->set_in_cycle(true);
             h.group->set_after_send([&sim] { sim.sim->serve_pending(); });
           }
           const auto t0 = std::chrono::steady_clock::now();
@@ -508,9 +532,9 @@ void bind_hardware(py::module_& m) {
             h.group->cycle(now);
             us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - a).count());
           }
-          if (synchronous) {
+          if (synchronous && !was_in_cycle) {
             h.group->set_after_send(nullptr);
-            sim.sim->start();
+            sim.sim->set_in_cycle(false);
           }
         }
         return us;
@@ -553,11 +577,12 @@ void bind_hardware(py::module_& m) {
           "run_for",
           [](Runtime& r, const py::handle& seconds_arg) {
             const double seconds = scalar_arg(seconds_arg, "seconds");
+            if (!(seconds > 0.0 && seconds <= 3600.0)) throw py::value_error("seconds must be in (0, 3600]");
             py::gil_scoped_release release;
             r.run_for(seconds);
           },
-          py::arg("seconds"), "Runs the loops on this thread (GIL released).")
-      .def("start", &Runtime::start, "Runs the loops on a thread of their own.")
+          py::arg("seconds"), "Runs the loops for `seconds` on threads of their own (GIL released meanwhile).")
+      .def("start", &Runtime::start, "Runs the loops on threads of their own, until stop().")
       .def("estop", &Runtime::estop,
            "E-stop from any thread: the bus thread stops the motors (latched) and commands the base to zero.")
       .def("stop", [](Runtime& r) {
@@ -589,7 +614,7 @@ void bind_hardware(py::module_& m) {
         d["max_lateness_us"] = s.max_lateness_us, d["stale_plan_stops"] = s.stale_plan_stops;
         d["max_can_lateness_us"] = s.max_can_lateness_us;
         d["stopped_for_stale_plan"] = s.stopped_for_stale_plan, d["missed_replies"] = s.missed_replies;
-        d["elapsed_s"] = s.elapsed_s;
+        d["elapsed_s"] = s.elapsed_s, d["realtime"] = s.realtime;
         d["stopped_for_fault"] = s.stopped_for_fault, d["fault"] = s.fault;
         d["fault_motor"] = s.fault_motor, d["fault_code"] = s.fault_code;
         d["fault_cycle"] = s.fault_cycle, d["base_stop_cycle"] = s.base_stop_cycle;

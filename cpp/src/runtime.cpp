@@ -1,5 +1,7 @@
 #include "cartpush/runtime.hpp"
 
+#include <pthread.h>
+#include <sched.h>
 #include <time.h>
 
 #include <cmath>
@@ -36,6 +38,7 @@ std::string RuntimeConfig::validate() const {
   const double ratio = control_hz / can_hz;
   if (std::abs(ratio - std::round(ratio)) > 1e-9) return "control_hz must be a whole multiple of can_hz";
   if (!(plan_timeout_s > 0.0 && plan_timeout_s <= 10.0)) return "plan_timeout_s must be in (0, 10] s";
+  if (thread_priority < 0 || thread_priority > 99) return "thread_priority must be in 0..99";
   return "";
 }
 
@@ -62,7 +65,16 @@ void Runtime::set_plan(Plan plan) {
 
 RuntimeStats Runtime::stats() const {
   std::lock_guard<std::mutex> lock(stats_mutex_);
-  return stats_;
+  RuntimeStats s = stats_;
+  s.realtime = realtime_threads_.load() == 2;
+  return s;
+}
+
+void Runtime::enter_realtime() {
+  if (config_.thread_priority <= 0) return;
+  sched_param param{};
+  param.sched_priority = config_.thread_priority;
+  if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &param) == 0) ++realtime_threads_;
 }
 
 namespace {
@@ -82,6 +94,7 @@ double sleep_until(std::chrono::steady_clock::time_point next) {
 }  // namespace
 
 void Runtime::control_loop(double until_s) {
+  enter_realtime();
   using clock = std::chrono::steady_clock;
   const auto period = std::chrono::nanoseconds(static_cast<int64_t>(std::llround(1e9 / config_.control_hz)));
   const double dt = 1.0 / config_.control_hz;
@@ -143,6 +156,7 @@ void Runtime::control_loop(double until_s) {
 }
 
 void Runtime::can_loop(double until_s) {
+  enter_realtime();
   using clock = std::chrono::steady_clock;
   const auto period = std::chrono::nanoseconds(static_cast<int64_t>(std::llround(1e9 / config_.can_hz)));
   std::vector<can::MitCommand> commands(6);
@@ -205,15 +219,20 @@ void Runtime::can_loop(double until_s) {
   }
 }
 
-RuntimeStats Runtime::run_for(double seconds) {
-  if (running_.exchange(true)) throw std::runtime_error("the runtime is already running");
-  const double until = now_s() + seconds;
+void Runtime::launch(double until_s) {
   {
     std::lock_guard<std::mutex> lock(io_mutex_);
     for (int i = 0; i < 6; ++i) q_[i] = group_.states()[i].p, dq_[i] = group_.states()[i].v;
   }
-  can_thread_ = std::thread([this, until] { can_loop(until); });
-  control_loop(until);
+  realtime_threads_ = 0;
+  can_thread_ = std::thread([this, until_s] { can_loop(until_s); });
+  thread_ = std::thread([this, until_s] { control_loop(until_s); });
+}
+
+RuntimeStats Runtime::run_for(double seconds) {
+  if (running_.exchange(true)) throw std::runtime_error("the runtime is already running");
+  launch(now_s() + seconds);
+  thread_.join();
   can_thread_.join();
   running_ = false;
   return stats();
@@ -221,12 +240,7 @@ RuntimeStats Runtime::run_for(double seconds) {
 
 void Runtime::start() {
   if (running_.exchange(true)) return;
-  {
-    std::lock_guard<std::mutex> lock(io_mutex_);
-    for (int i = 0; i < 6; ++i) q_[i] = group_.states()[i].p, dq_[i] = group_.states()[i].v;
-  }
-  can_thread_ = std::thread([this] { can_loop(INFINITY); });
-  thread_ = std::thread([this] { control_loop(INFINITY); });
+  launch(INFINITY);
 }
 
 void Runtime::controller_state(Eigen::Vector3d& error, Eigen::Vector3d& disturbance) const {

@@ -297,6 +297,39 @@ void test_wrong_id_corrupt_and_late_replies_are_not_taken() {
   }
 }
 
+// In cycle the motors answer on the host's thread between its send and its read: every reply
+// is there at a 1 us reply timeout, which no thread hand-off meets; an injected late reply
+// still comes late (the bus's thread sends it when due), three of them latch the timeout
+// fault, and the fault's exit-motor-mode frames are answered too (the motors leave motor mode).
+void test_in_cycle_motors_answer_within_the_hosts_cycle() {
+  Rig rig(true, [](GroupConfig& c, std::vector<SimulatedMotor>&) { c.reply_timeout_us = 1; });
+  rig.sim->set_in_cycle(true);
+  rig.group->set_after_send([&rig] { rig.sim->serve_pending(); });
+  CHECK(rig.up());
+  double t = 0.0;
+  for (int k = 0; k < 200; ++k, t += 0.002) {
+    rig.group->set_commands(hold(20.0, 0.5), t);
+    const CycleReport r = rig.group->cycle(t);
+    CHECK(r.received == 6 && r.missed == 0);
+  }
+  for (const MotorState& s : rig.group->states()) CHECK(std::abs(s.p) > 0.05);  // moving towards 0.5
+  rig.sim->edit([](std::vector<SimulatedMotor>& m) { m[2].fault = Fault::kLateReply, m[2].late_us = 50000; });
+  for (int k = 0; k < 3; ++k, t += 0.002) {
+    rig.group->set_commands(hold(20.0, 0.5), t);
+    const CycleReport r = rig.group->cycle(t);
+    CHECK(r.missed == 1 && r.received == 5);
+    std::this_thread::sleep_for(std::chrono::milliseconds(60));  // the late reply comes meanwhile
+  }
+  CHECK(rig.group->lifecycle() == Lifecycle::kError && rig.group->states()[2].fault == kFaultReplyTimeout);
+  CHECK(rig.group->states()[2].late >= 2);  // seen, late, at the start of the next cycles
+  const bool any_enabled = rig.sim->edit([](std::vector<SimulatedMotor>& m) {
+    bool e = false;
+    for (const SimulatedMotor& mo : m) e = e || mo.enabled;
+    return e;
+  });
+  CHECK(!any_enabled);
+}
+
 void test_config_validated() {
   auto problem = [](auto edit) {
     GroupConfig cfg;
@@ -489,6 +522,7 @@ int main() {
   test_motor_fault_latched_and_second_error_finalizes();
   test_lost_replies_become_a_timeout_fault();
   test_wrong_id_corrupt_and_late_replies_are_not_taken();
+  test_in_cycle_motors_answer_within_the_hosts_cycle();
   test_config_validated();
   test_group_at_the_range_tops_keeps_motor_mode();
   test_late_replies_latch();

@@ -53,6 +53,10 @@ struct RuntimeConfig {
   double control_hz = 3000.0;
   double can_hz = 500.0;
   double plan_timeout_s = 0.3;
+  // SCHED_FIFO priority of both loops' threads (1..99), where the process may (root,
+  // CAP_SYS_NICE, or an rtprio limit); else, and with 0, the normal scheduler. Without it a
+  // busy machine can hold the control loop off for milliseconds while the bus goes on.
+  int thread_priority = 0;
   std::string validate() const;
 };
 
@@ -65,6 +69,7 @@ struct RuntimeStats {
   bool stopped_for_stale_plan = false;
   uint64_t missed_replies = 0;
   double elapsed_s = 0.0;
+  bool realtime = false;  // both loops ran under SCHED_FIFO at thread_priority
   // The motor group left `active` (a latched fault) or stopped the motors (e-stop, watchdog):
   // the base was commanded to zero in the same bus cycle and is held there for good.
   bool stopped_for_fault = false;
@@ -84,9 +89,9 @@ class Runtime {
 
   double now_s() const;  // seconds since construction, monotonic
   void set_plan(Plan plan);  // thread-safe; stamp_s < 0 means "now"
-  // Runs the loops on the calling thread for `seconds` (the binding releases the GIL).
+  // Runs the loops for `seconds` and returns (the binding releases the GIL).
   RuntimeStats run_for(double seconds);
-  void start();  // on a thread of its own
+  void start();  // the loops on threads of their own, until stop()
   void stop();
   // Thread-safe e-stop: the bus thread stops the motors (latched in the group) and the base.
   void estop() { estop_request_.store(true); }
@@ -100,6 +105,9 @@ class Runtime {
  private:
   void control_loop(double until_s);
   void can_loop(double until_s);
+  void launch(double until_s);  // both loops' threads
+  // Called first on each loop's thread: real-time scheduling where configured and allowed.
+  void enter_realtime();
 
   const DualArmModel& model_;
   can::MotorGroup& group_;
@@ -117,6 +125,7 @@ class Runtime {
   RuntimeStats stats_;
   std::atomic<bool> running_{false};
   std::atomic<bool> estop_request_{false};
+  std::atomic<int> realtime_threads_{0};
   std::thread thread_, can_thread_;
 };
 

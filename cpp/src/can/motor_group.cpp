@@ -66,6 +66,7 @@ void MotorGroup::fail(const std::string& why) {
     encode_special(m.id, Special::kExitMotorMode, f);
     bus_.send(f);
   }
+  if (after_send_) after_send_();
   bus_.drain();
   lifecycle_ = errors_ >= 2 ? Lifecycle::kFinalized : Lifecycle::kError;
 }

@@ -136,23 +136,48 @@ void SimulatedMotorBus::start() {
   thread_ = std::thread([this] {
     can_frame f;
     while (running_.load(std::memory_order_relaxed)) {
-      if (bus_.receive(f, pending_.empty() ? 2000 : 200) == 1) serve_one(f);
+      if (in_cycle_.load(std::memory_order_relaxed)) {  // the host serves: only the late replies
+        std::unique_lock<std::mutex> lock(mutex_);
+        auto wake = std::chrono::steady_clock::now() + std::chrono::milliseconds(2);
+        for (const auto& p : pending_) wake = std::min(wake, p.first);
+        late_reply_.wait_until(lock, wake);
+        flush_due();
+        continue;
+      }
+      bool waiting;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        waiting = !pending_.empty();
+      }
+      const bool got = bus_.receive(f, waiting ? 200 : 2000) == 1;
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (got) serve_one(f);
       flush_due();
     }
   });
   // The simulated motors stand for microcontrollers of their own, which answer whatever the
   // host is doing: where allowed (root or CAP_SYS_NICE) their thread preempts the host's
-  // threads. It sleeps in ppoll between frames, so it never starves them. Else: as it is.
+  // threads, the runtime's real-time ones included. It sleeps between frames, so it never
+  // starves them. Else: as it is.
   sched_param param{};
-  param.sched_priority = 20;
+  param.sched_priority = 60;
   pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &param);
 }
 
+void SimulatedMotorBus::set_in_cycle(bool on) {
+  in_cycle_.store(on);
+  late_reply_.notify_all();
+}
+
 void SimulatedMotorBus::stop() {
-  if (running_.exchange(false) && thread_.joinable()) thread_.join();
+  if (running_.exchange(false) && thread_.joinable()) {
+    late_reply_.notify_all();
+    thread_.join();
+  }
 }
 
 int SimulatedMotorBus::serve_pending() {
+  std::lock_guard<std::mutex> lock(mutex_);
   can_frame f;
   int n = 0;
   while (bus_.receive(f, 0) == 1) {
@@ -160,6 +185,7 @@ int SimulatedMotorBus::serve_pending() {
     ++n;
   }
   flush_due();
+  if (!pending_.empty()) late_reply_.notify_one();
   return n;
 }
 

@@ -106,8 +106,9 @@ class MotorGroup {
   bool watchdog_tripped() const { return watchdog_; }
   bool estopped() const { return estop_; }
   std::string last_error() const { return last_error_; }
-  // Called between sending a cycle's frames and reading the replies: lets a benchmark or a
-  // test serve simulated motors on the same thread (no thread hand-off in the measurement).
+  // Called after every batch of frames sent (a cycle's, or the exit-motor-mode frames of a
+  // fault) and before the replies are read: simulated motors served on this thread
+  // (SimulatedMotorBus::set_in_cycle) answer there, with no thread hand-off.
   void set_after_send(std::function<void()> hook) { after_send_ = std::move(hook); }
 
  private:

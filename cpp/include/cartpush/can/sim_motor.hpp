@@ -8,8 +8,10 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -52,15 +54,31 @@ struct SimulatedMotor {
   double impedance_torque() const;
 };
 
-// Serves a set of motors on one bus end, on its own thread.
+// Serves a set of motors on one bus end, on its own thread; or, in cycle, on the host's.
 class SimulatedMotorBus {
  public:
   SimulatedMotorBus(int fd, std::vector<SimulatedMotor> motors);
   ~SimulatedMotorBus();
   void start();
   void stop();
-  // Handles every frame already queued, on the caller's thread (deterministic tests).
+  // Handles every frame already queued, on the caller's thread (deterministic tests, and the
+  // host's bus cycle in cycle).
   int serve_pending();
+  // In cycle: the host's motor group calls serve_pending() between sending its frames and
+  // reading the replies (MotorGroup::set_after_send), and this bus's thread only sends the
+  // injected late replies when they are due. A motor's microcontroller answers in ~0.1 ms
+  // whatever the host does; a thread standing in for it on a loaded machine without a
+  // real-time kernel is sometimes not scheduled for milliseconds, and the host then sees
+  // missed replies no motor would have caused. Set it before the motors are activated.
+  void set_in_cycle(bool on);
+  bool in_cycle() const { return in_cycle_.load(); }
+  // Runs f(motors) with the serving paused: the way to inject faults or read the motors'
+  // state while the bus is served (by this bus's thread or a host's).
+  template <class F>
+  auto edit(F&& f) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return f(motors_);
+  }
   // For external motors: sets positions and velocities (n each) and writes the torques the
   // motors apply at that state. Lock-free against the serving thread (atomics per motor): a
   // physics thread descheduled mid-call must not hold up the motors' replies.
@@ -69,9 +87,11 @@ class SimulatedMotorBus {
   // v_cmd, tau_ff), n rows; zeros out of motor mode. A physics simulation that evaluates the
   // law itself at every step (MuJoCo: an affine actuator) reads it once per many steps.
   void impedance(double* law, size_t n) const;
+  // Unguarded: with the thread stopped and no host serving in cycle (tests), else use edit().
   std::vector<SimulatedMotor>& motors() { return motors_; }
 
  private:
+  // Both with mutex_ held.
   void serve_one(const can_frame& f);
   void flush_due();
   CanBus bus_;
@@ -85,6 +105,9 @@ class SimulatedMotorBus {
   };
   std::unique_ptr<Port[]> ports_;
   std::atomic<bool> running_{false};
+  std::atomic<bool> in_cycle_{false};
+  std::mutex mutex_;  // motors_ and pending_, between the thread, a host in cycle and edit()
+  std::condition_variable late_reply_;  // in cycle: a late reply was queued
   std::thread thread_;
 };
 
