@@ -25,6 +25,10 @@ from cartpush.planning.ocp import Ocp
 
 QP_MAX_ITER = 50
 QP_TOL = 1e-7
+# The multipliers start at QP_MU0 / slack. A tick's QP starts at the shifted plan, near its
+# solution, where starting the barrier low saves iterations: on 40 QPs captured from the
+# benchmark's run 4.6 a QP at 1e-2 against 5.9 at 1 (4.3 at 1e-3, max 6), all solved.
+QP_MU0 = 1e-2
 
 
 def _stage_rows(ocp: Ocp) -> tuple[list[np.ndarray], np.ndarray]:
@@ -133,7 +137,7 @@ class RealTimeIteration:
             q["x0"], q["A"].reshape(n, nx, nx), q["B"].reshape(n, nx, nu), q["b"].reshape(n, nx),
             q["H"].reshape(n, nz, nz), q["h"].reshape(n, nz), q["HN"].reshape(nx, nx), q["hN"],
             q["G"].reshape(-1, nz), q["lg"], q["ug"], q["GN"].reshape(-1, nx), q["lgN"], q["ugN"],
-            self._z0, self._zn0, max_iter=QP_MAX_ITER, tol=QP_TOL)
+            self._z0, self._zn0, max_iter=QP_MAX_ITER, tol=QP_TOL, mu0=QP_MU0)
         w = np.asarray(x0, dtype=float) + np.concatenate([res["z"].ravel(), res["zN"]])
         self._stats = {"success": bool(res["success"]), "return_status": res["status"],
                        "iter_count": int(res["iterations"])}

@@ -19,98 +19,77 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kFractionToBoundary = 0.995;  // of the largest step that keeps t, lambda >= 0
 
 // One stage's inequality rows: bounds, slacks t and multipliers lambda of each finite side,
-// their steps, and what an iteration derives from them.
+// their steps, and what an iteration derives from them. A side with an infinite bound keeps
+// t = 1, lambda = 0 and zero steps (its has_ mask is 0), so that every formula runs on whole
+// arrays, branch-free, and such a side adds nothing: no curvature, no step limit.
 struct Rows {
-  Eigen::VectorXd lg, ug, has_l, has_u, tl, tu, ll, lu, dtl, dtu, dll, dlu;
-  Eigen::VectorXd itl, itu, sl, su, d, w, gz, gdz, rl, ru, target_l, target_u;
+  Eigen::ArrayXd lg, ug, has_l, has_u, lo, up, tl, tu, ll, lu, dtl, dtu, dll, dlu;
+  Eigen::ArrayXd itl, itu, sl, su, d, w, rl, ru, target_l, target_u;
+  Eigen::VectorXd gz, gdz;
   void resize(int g) {
-    for (Eigen::VectorXd* v : {&lg, &ug, &has_l, &has_u, &tl, &tu, &ll, &lu, &dtl, &dtu, &dll, &dlu, &itl, &itu,
-                               &sl, &su, &d, &w, &gz, &gdz, &rl, &ru, &target_l, &target_u})
-      *v = Eigen::VectorXd::Zero(g);
+    for (Eigen::ArrayXd* v : {&lg, &ug, &has_l, &has_u, &lo, &up, &tl, &tu, &ll, &lu, &dtl, &dtu, &dll, &dlu, &itl,
+                              &itu, &sl, &su, &d, &w, &rl, &ru, &target_l, &target_u})
+      *v = Eigen::ArrayXd::Zero(g);
+    gz = gdz = Eigen::VectorXd::Zero(g);
   }
   int size() const { return static_cast<int>(lg.size()); }
 
   // Slacks from G z (at least slack_min), multipliers mu0 / slack; the number of finite sides.
   int start(const QpOptions& opt) {
-    int sides = 0;
-    for (int i = 0; i < size(); ++i) {
-      has_l[i] = std::isfinite(lg[i]) ? 1.0 : 0.0, has_u[i] = std::isfinite(ug[i]) ? 1.0 : 0.0;
-      tl[i] = has_l[i] > 0 ? std::max(gz[i] - lg[i], opt.slack_min) : 0.0;
-      tu[i] = has_u[i] > 0 ? std::max(ug[i] - gz[i], opt.slack_min) : 0.0;
-      ll[i] = has_l[i] > 0 ? opt.mu0 / tl[i] : 0.0, lu[i] = has_u[i] > 0 ? opt.mu0 / tu[i] : 0.0;
-      dtl[i] = dtu[i] = dll[i] = dlu[i] = 0.0;
-      sides += static_cast<int>(has_l[i] + has_u[i]);
-    }
-    return sides;
+    has_l = lg.isFinite().cast<double>(), has_u = ug.isFinite().cast<double>();
+    lo = (has_l > 0).select(lg, 0.0), up = (has_u > 0).select(ug, 0.0);  // finite stand-ins
+    tl = (has_l > 0).select((gz.array() - lo).max(opt.slack_min), 1.0);
+    tu = (has_u > 0).select((up - gz.array()).max(opt.slack_min), 1.0);
+    ll = has_l * opt.mu0 / tl, lu = has_u * opt.mu0 / tu;
+    dtl.setZero(), dtu.setZero(), dll.setZero(), dlu.setZero();
+    return static_cast<int>(has_l.sum() + has_u.sum());
   }
   // Adds sum t * lambda to `sum` and the largest slack residual (gz = G z) to `residual`.
   void measure(double& sum, double& residual) const {
-    for (int i = 0; i < size(); ++i) {
-      if (has_l[i] > 0) sum += tl[i] * ll[i], residual = std::max(residual, std::abs(gz[i] - lg[i] - tl[i]));
-      if (has_u[i] > 0) sum += tu[i] * lu[i], residual = std::max(residual, std::abs(ug[i] - gz[i] - tu[i]));
-    }
+    if (size() == 0) return;
+    sum += (tl * ll).sum() + (tu * lu).sum();
+    residual = std::max(residual, (has_l * (gz.array() - lo - tl)).abs().maxCoeff());
+    residual = std::max(residual, (has_u * (up - gz.array() - tu)).abs().maxCoeff());
   }
   // 1 / t and sigma = lambda / t once an iteration, so that the sweeps do not divide.
   void curvature() {
-    for (int i = 0; i < size(); ++i) {
-      itl[i] = has_l[i] > 0 ? 1.0 / tl[i] : 0.0, itu[i] = has_u[i] > 0 ? 1.0 / tu[i] : 0.0;
-      sl[i] = ll[i] * itl[i], su[i] = lu[i] * itu[i];
-      d[i] = sl[i] + su[i];
-    }
+    itl = tl.inverse(), itu = tu.inverse();
+    sl = ll * itl, su = lu * itu;
+    d = sl + su;
   }
   // Newton's step in delta form: the slacks' residuals r_l = G z - l - t_l, r_u = u - G z - t_u
   // (gz = G z at the iterate), and the complementarity targets t lambda = target (zero: the
   // predictor) give dlambda = target / t - lambda - sigma dt with dt_l = G dz + r_l,
   // dt_u = r_u - G dz; w is what that adds to the stationarity residual, G' w.
   void weights(bool corrector) {
-    for (int i = 0; i < size(); ++i) {
-      double v = 0.0;
-      if (has_l[i] > 0) {
-        rl[i] = gz[i] - lg[i] - tl[i];
-        v += ll[i] - (corrector ? target_l[i] : 0.0) * itl[i] + sl[i] * rl[i];
-      }
-      if (has_u[i] > 0) {
-        ru[i] = ug[i] - gz[i] - tu[i];
-        v += (corrector ? target_u[i] : 0.0) * itu[i] - lu[i] - su[i] * ru[i];
-      }
-      w[i] = v;
-    }
+    rl = has_l * (gz.array() - lo - tl), ru = has_u * (up - gz.array() - tu);
+    w = ll + sl * rl - lu - su * ru;
+    if (corrector) w += target_u * itu - target_l * itl;
   }
   // The slacks' and multipliers' steps that go with the step dz (gdz = G dz).
-  void steps(bool corrector, const Eigen::VectorXd& gdz) {
-    for (int i = 0; i < size(); ++i) {
-      if (has_l[i] > 0) {
-        dtl[i] = gdz[i] + rl[i];
-        dll[i] = (corrector ? target_l[i] : 0.0) * itl[i] - ll[i] - sl[i] * dtl[i];
-      }
-      if (has_u[i] > 0) {
-        dtu[i] = ru[i] - gdz[i];
-        dlu[i] = (corrector ? target_u[i] : 0.0) * itu[i] - lu[i] - su[i] * dtu[i];
-      }
-    }
+  void steps(bool corrector, const Eigen::VectorXd& gdz_) {
+    dtl = has_l * (gdz_.array() + rl), dtu = has_u * (ru - gdz_.array());
+    dll = -ll - sl * dtl, dlu = -lu - su * dtu;
+    if (corrector) dll += target_l * itl, dlu += target_u * itu;
   }
+  // The largest a (at most `a`) that keeps t + a dt and lambda + a dlambda non-negative.
   void max_step(double& a) const {
-    auto limit = [&a](double v, double dv) {
-      if (v + a * dv < 0) a = -v / dv;  // divides only where the step shortens
-    };
-    for (int i = 0; i < size(); ++i) {
-      if (has_l[i] > 0) limit(tl[i], dtl[i]), limit(ll[i], dll[i]);
-      if (has_u[i] > 0) limit(tu[i], dtu[i]), limit(lu[i], dlu[i]);
+    if (size() == 0) return;
+    for (const auto& [v, dv] : {std::pair{&tl, &dtl}, {&tu, &dtu}, {&ll, &dll}, {&lu, &dlu}}) {
+      if ((*v + a * *dv).minCoeff() >= 0) continue;  // a whole-array test first: divisions are rare
+      for (Eigen::Index i = 0; i < v->size(); ++i)
+        if ((*v)[i] + a * (*dv)[i] < 0) a = -(*v)[i] / (*dv)[i];
     }
   }
   double complementarity_after(double a) const {
-    double sum = 0.0;
-    for (int i = 0; i < size(); ++i) {
-      if (has_l[i] > 0) sum += (tl[i] + a * dtl[i]) * (ll[i] + a * dll[i]);
-      if (has_u[i] > 0) sum += (tu[i] + a * dtu[i]) * (lu[i] + a * dlu[i]);
-    }
-    return sum;
+    return ((tl + a * dtl) * (ll + a * dll)).sum() + ((tu + a * dtu) * (lu + a * dlu)).sum();
   }
   void set_targets(double sigma_mu) {
-    for (int i = 0; i < size(); ++i) target_l[i] = sigma_mu - dtl[i] * dll[i], target_u[i] = sigma_mu - dtu[i] * dlu[i];
+    target_l = has_l * (sigma_mu - dtl * dll), target_u = has_u * (sigma_mu - dtu * dlu);
   }
   void step(double a) {
     tl += a * dtl, tu += a * dtu, ll += a * dll, lu += a * dlu;
+    gz += a * gdz;  // G z at the new iterate, without another product
   }
 };
 
@@ -125,6 +104,12 @@ class Fixed final : public RiccatiQp::Kernel {
   using MatZZ = Eigen::Matrix<double, NZ, NZ>;
   using MatGZ = Eigen::Matrix<double, Dynamic, NZ>;
   using MatGX = Eigen::Matrix<double, Dynamic, NX>;
+  // The lower triangle of an NZ x NZ (or NX x NX) matrix, column by column, as a vector.
+  static constexpr int tri(int n) { return n == Dynamic ? Dynamic : n * (n + 1) / 2; }
+  using MatTZ = Eigen::Matrix<double, tri(NZ), Dynamic>;
+  using MatTX = Eigen::Matrix<double, tri(NX), Dynamic>;
+  using VecTZ = Eigen::Matrix<double, tri(NZ), 1>;
+  using VecTX = Eigen::Matrix<double, tri(NX), 1>;
   using VecX = Eigen::Matrix<double, NX, 1>;
   using VecU = Eigen::Matrix<double, NU, 1>;
   using VecZ = Eigen::Matrix<double, NZ, 1>;
@@ -141,13 +126,17 @@ class Fixed final : public RiccatiQp::Kernel {
     VecU kff, rbar;
     MatZZ H, Ht;
     VecZ h, ht, z, znew;
-    MatGZ G, DG;
+    MatGZ G;
+    MatTZ GG;  // column i: the lower triangle of g_i g_i' (g_i the i-th row of G), once a solve
+    VecTZ gdg;
     Rows rows;
   };
   struct Last {
     MatXX H, Ht, P;
     VecX h, ht, z, znew, p, pi, pinew, rd;
-    MatGX G, DG;
+    MatGX G;
+    MatTX GG;
+    VecTX gdg;
     Rows rows;
   };
 
@@ -163,13 +152,14 @@ class Fixed final : public RiccatiQp::Kernel {
       s.rdyn.setZero(nx), s.kff.setZero(nu), s.rbar.setZero(nu);
       s.rd.setZero(nz), s.H.setZero(nz, nz), s.Ht.setZero(nz, nz), s.h.setZero(nz), s.ht.setZero(nz);
       s.z.setZero(nz), s.znew.setZero(nz);
-      s.G.setZero(ng[k], nz), s.DG.setZero(ng[k], nz);
+      s.G.setZero(ng[k], nz), s.GG.setZero(nz * (nz + 1) / 2, ng[k]), s.gdg.setZero(nz * (nz + 1) / 2);
       s.rows.resize(ng[k]);
     }
     last_.H.setZero(nx, nx), last_.Ht.setZero(nx, nx), last_.P.setZero(nx, nx);
     last_.h.setZero(nx), last_.ht.setZero(nx), last_.z.setZero(nx), last_.znew.setZero(nx), last_.p.setZero(nx);
     last_.pi.setZero(nx), last_.pinew.setZero(nx), last_.rd.setZero(nx);
-    last_.G.setZero(ng.back(), nx), last_.DG.setZero(ng.back(), nx);
+    last_.G.setZero(ng.back(), nx), last_.GG.setZero(nx * (nx + 1) / 2, ng.back());
+    last_.gdg.setZero(nx * (nx + 1) / 2);
     last_.rows.resize(ng.back());
   }
 
@@ -184,10 +174,7 @@ class Fixed final : public RiccatiQp::Kernel {
     QpResult result;
     for (int it = 0;; ++it) {
       double sum = 0.0, residual = kkt_residual();
-      for_rows([&](auto& s) {
-        s.rows.gz.noalias() = s.G * s.z;
-        s.rows.measure(sum, residual);
-      });
+      for_rows([&](auto& s) { s.rows.measure(sum, residual); });
       const double mu = sides > 0 ? sum / sides : 0.0;
       result.iterations = it, result.mu = mu, result.residual = residual;
       if ((mu < opt.tol && residual < opt.tol) || it == opt.max_iter) {
@@ -198,9 +185,14 @@ class Fixed final : public RiccatiQp::Kernel {
       // the Newton system's curvature: H + G' (sigma_l + sigma_u) G
       for_rows([&](auto& s) {
         s.rows.curvature();
-        s.DG.noalias() = s.rows.d.asDiagonal() * s.G;
-        s.Ht = s.H;
-        s.Ht.noalias() += s.G.transpose().lazyProduct(s.DG);  // coefficient-wise: GEMM's packing costs more here
+        // G' D G = sum_i d_i g_i g_i': one matrix-vector product with the outer products
+        // made once a solve (G does not change between iterations, only D). Fewer
+        // instructions than the dot products of G's columns or than GEMM, whose packing
+        // costs more at these sizes.
+        s.gdg.noalias() = s.GG * s.rows.d.matrix();
+        Eigen::Index t = 0;
+        for (Eigen::Index j = 0; j < s.Ht.cols(); ++j)
+          for (Eigen::Index i = j; i < s.Ht.rows(); ++i, ++t) s.Ht(i, j) = s.Ht(j, i) = s.H(i, j) + s.gdg[t];
       });
       factor(opt.reg);
       // predictor: complementarity to zero
@@ -239,11 +231,20 @@ class Fixed final : public RiccatiQp::Kernel {
       const QpStage& d = data[k];
       Stage& s = stages_[k];
       s.A = d.A, s.B = d.B, s.b = d.b, s.H = d.H, s.h = d.h, s.G = d.G, s.z = d.z;
-      s.rows.lg = d.lg, s.rows.ug = d.ug;
+      s.rows.lg = d.lg.array(), s.rows.ug = d.ug.array();
     }
     const QpStage& d = data.back();
-    last_.H = d.H, last_.h = d.h, last_.G = d.G, last_.z = d.z, last_.rows.lg = d.lg, last_.rows.ug = d.ug;
+    last_.H = d.H, last_.h = d.h, last_.G = d.G, last_.z = d.z, last_.rows.lg = d.lg.array(), last_.rows.ug = d.ug.array();
     stages_[0].z.head(nx_) = x0;
+    for_rows([](auto& s) {  // the rows' outer products, for G' D G in every iteration
+      const Eigen::Index n = s.G.cols();
+      for (Eigen::Index r = 0; r < s.G.rows(); ++r) {
+        const auto g = s.G.row(r).transpose().eval();
+        double* out = s.GG.col(r).data();
+        for (Eigen::Index j = 0; j < n; ++j)
+          for (Eigen::Index i = j; i < n; ++i) *out++ = g[i] * g[j];
+      }
+    });
   }
 
   // The largest violation of the dynamics and of stationarity, H z + h + G'(lambda_u -
@@ -261,7 +262,7 @@ class Fixed final : public RiccatiQp::Kernel {
       r = std::max(r, s.rdyn.template lpNorm<Eigen::Infinity>());
       s.rd = s.h;
       s.rd.noalias() += s.H * s.z;
-      s.rd.noalias() += s.G.transpose() * (s.rows.lu - s.rows.ll);
+      s.rd.noalias() += s.G.transpose() * (s.rows.lu - s.rows.ll).matrix();
       s.rd.head(nx_).noalias() += s.A.transpose() * pi_next;
       s.rd.head(nx_) -= s.pi;
       s.rd.tail(nu_).noalias() += s.B.transpose() * pi_next;
@@ -270,7 +271,7 @@ class Fixed final : public RiccatiQp::Kernel {
     }
     last_.rd = last_.h;
     last_.rd.noalias() += last_.H * last_.z;
-    last_.rd.noalias() += last_.G.transpose() * (last_.rows.lu - last_.rows.ll);
+    last_.rd.noalias() += last_.G.transpose() * (last_.rows.lu - last_.rows.ll).matrix();
     last_.rd -= last_.pi;
     return std::max(r, last_.rd.template lpNorm<Eigen::Infinity>());
   }
@@ -292,6 +293,8 @@ class Fixed final : public RiccatiQp::Kernel {
       s.Rbar.diagonal().array() += reg;
       s.Sbar = s.Ht.bottomLeftCorner(nu_, nx_);
       s.Sbar.noalias() += s.B.transpose() * s.PA;
+      // Solves with the Cholesky factor, not an explicit inverse: Rbar's condition grows
+      // with the barrier's curvature, and the random QPs of the tests stalled with one.
       s.chol.compute(s.Rbar);
       s.K = s.Sbar;
       s.chol.solveInPlace(s.K);
@@ -311,7 +314,7 @@ class Fixed final : public RiccatiQp::Kernel {
     for_rows([&](auto& s) {
       s.rows.weights(corrector);
       s.ht = s.rd;
-      s.ht.noalias() += s.G.transpose() * s.rows.w;
+      s.ht.noalias() += s.G.transpose() * s.rows.w.matrix();
     });
     last_.p = last_.ht;
     const VecX* p_next = &last_.p;
