@@ -9,9 +9,13 @@ the same problem, its QP solved by cartpush's Riccati interior-point solver; see
 planning/rti.py). Every row solves the paper's cost (r_reverse = 0): with LF-MPC's reversal
 penalty the cart is trapped among these posts (sharp sine, 10 points per capsule: 225 of 540
 solves fail and the mean error is 5.2 against 0.03), which would time failing solves, not
-the solver. Prints one JSON object.
+the solver. Ours are measured `--repeats` times (3), interleaved (fatrop, its short CBF
+horizon, rti, fatrop, ...), and each row reports the median of the runs' medians beside every
+run's: the 2-core machine's speed drifts by up to 1.7x within minutes (the same RTI run took
+1.6 and 2.7 ms median an hour apart), and one run of ours lasts about a second. The paper's
+IPOPT, minutes a run, is measured once. Prints one JSON object.
 
-    python benchmarks/planner_speed.py [--reference sharp_sine] [--n-obs 5,10]
+    python benchmarks/planner_speed.py [--reference sharp_sine] [--n-obs 5,10] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -50,19 +54,35 @@ def measure(solver: str, ref, obstacles, horizon: int, n_obs: int, cbf_horizon) 
     }
 
 
+def repeated(runs: list[dict]) -> dict:
+    """One row of ours from interleaved runs: the median of their medians, each run's beside."""
+    first = runs[0]
+    assert all(np.isclose(r["mean_error"], first["mean_error"], rtol=1e-9) for r in runs), "the runs differ"
+    return {**first, "median_ms": round(float(np.median([r["median_ms"] for r in runs])), 3),
+            "p95_ms": round(float(np.median([r["p95_ms"] for r in runs])), 3),
+            "runs_median_ms": [r["median_ms"] for r in runs]}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--reference", default="sharp_sine", choices=list(GENERATORS))
     parser.add_argument("--horizon", type=int, default=50)
     parser.add_argument("--n-obs", default="5,10", help="CBF points per capsule, one row each")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved runs of each of ours (at least 1)")
     args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
     ref = GENERATORS[args.reference]()
     rows = []
     for n_obs in (int(v) for v in args.n_obs.split(",")):
         obstacles = posts_along(ref, count=POSTS.get(n_obs, 4 * n_obs))
-        ours = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, OcpConfig.cbf_horizon)
-        ours_short = measure(DEFAULT_SOLVER, ref, obstacles, args.horizon, n_obs, SHORT_CBF_HORIZON)
-        ours_rti = measure("rti", ref, obstacles, args.horizon, n_obs, OcpConfig.cbf_horizon)
+        variants = {"ours": (DEFAULT_SOLVER, OcpConfig.cbf_horizon), "short": (DEFAULT_SOLVER, SHORT_CBF_HORIZON),
+                    "rti": ("rti", OcpConfig.cbf_horizon)}
+        runs = {k: [] for k in variants}
+        for _ in range(args.repeats):
+            for k, (solver, cbf_horizon) in variants.items():
+                runs[k].append(measure(solver, ref, obstacles, args.horizon, n_obs, cbf_horizon))
+        ours, ours_short, ours_rti = (repeated(runs[k]) for k in variants)
         paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon, n_obs, None)
         rows.append({
             "cbf_points_per_capsule": n_obs,

@@ -276,7 +276,7 @@ def cmd_navigate(args) -> int:
             metrics, run, path, peds = run_navigation(
                 occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
                 robot=robot, status=_tty_status("navigate"), truth=truth, record=recorder,
-                plan_timeout_s=_plan_timeout(args), inflation=_inflation(args))
+                plan_timeout_s=_plan_timeout(args), inflation=_inflation(args), solver=args.solver)
         except ValueError as err:  # the start or goal in collision, outside the map
             raise InputError(str(err)) from None
         except NoPathError as err:
@@ -423,6 +423,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the cart's start pose in the map frame (not on a robot: it starts where it is)")
     nav.add_argument("--goal", required=True, metavar="X,Y,TH")
     nav.add_argument("--planner", default="lf-mpc", choices=list(PLANNERS))
+    nav.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES),
+                     help=f"the local planner's solver (default {DEFAULT_SOLVER}; rti: one SQP step a tick)")
     nav.add_argument("--controller", default=None, choices=list(CONTROLLER_NAMES), help="arm controller (default gob)")
     nav.add_argument("--simulation", default=None, choices=list(SIMULATIONS),
                      help="mujoco (default): controller + physics + simulated LiDAR; kinematic: the planner's "

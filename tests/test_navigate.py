@@ -38,6 +38,18 @@ def test_navigate_kinematic_simulation(tmp_path, pgm_map, room, cli):
     assert m["global_plan_ms"] > 0.0  # the search was timed
 
 
+def test_navigate_with_the_real_time_iteration(tmp_path, pgm_map, room, cli):
+    """--solver rti: one SQP step a tick (our Riccati QP solver) past the wall, on MuJoCo."""
+    out = tmp_path / "out"
+    res = cli("navigate", "--map", str(nav_map(pgm_map, room)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
+              "--solver", "rti", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["solver"] == "rti" and m["simulation"] == "mujoco"
+    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["min_clearance_m"] > 0.05, m
+    assert m["solver_failures"] == 0, m
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

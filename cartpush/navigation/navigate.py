@@ -35,6 +35,7 @@ from cartpush.planning.geometry import GEOMETRY
 from cartpush.planning.kinematic_sim import KinematicFactory
 from cartpush.planning.mpc import REAL_TIME_MAX_ITER, MpcPlanner
 from cartpush.planning.obstacles import ObstacleSet
+from cartpush.planning.solvers import DEFAULT_SOLVER
 from cartpush.planning.tracking import run_tracking
 
 GOAL_TOLERANCE_M, GOAL_TOLERANCE_RAD = 0.3, 0.35
@@ -69,7 +70,8 @@ def map_obstacle_points(costmap: Costmap, scanner: bool) -> np.ndarray:
 def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
                    seed: int = 0, progress=None, robot=None, path: np.ndarray | None = None, status=None,
                    truth: OccupancyMap | None = None, record=None, observer=None,
-                   plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation = INFLATION):
+                   plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation = INFLATION,
+                   solver: str = DEFAULT_SOLVER):
     """One navigation run on the robot `robot(start_cart_pose)` makes (a factory with `name`,
     `controller` and `scanner`; the kinematic simulator if None). `path` reuses a global
     path already planned for start and goal; `status(text)` hears when the (slow) global
@@ -78,7 +80,8 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
     measured on it; `record` (a cartpush.recording.Recorder) gets the run as ROS 2 messages,
     `observer` sees every planning tick (see run_tracking); each global search (the first and
     every re-plan) has `plan_timeout_s`; `inflation` is the costmap's inflation layer (one
-    costmap for the global search, the local planner's map points and the metrics).
+    costmap for the global search, the local planner's map points and the metrics); `solver`
+    is the local planner's (planning.solvers.SOLVER_NAMES).
     Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
     robot = robot if robot is not None else KinematicFactory()
     costmap = Costmap.inflate(occupancy, 0.0, inflation)
@@ -94,7 +97,8 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
     points = map_obstacle_points(costmap, robot.scanner)
     obstacles = ObstacleSet(points=points) if len(points) else None
     # a real-time robot (on the bus, not stepped by the loop) gets a solve that fits the tick
-    mpc = MpcPlanner(planner, max_iter=REAL_TIME_MAX_ITER) if getattr(robot, "real_time", False) else MpcPlanner(planner)
+    real_time = {"max_iter": REAL_TIME_MAX_ITER} if getattr(robot, "real_time", False) else {}
+    mpc = MpcPlanner(planner, solver, **real_time)
     walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
     replanner = Replanner(occupancy, goal, path, plan_timeout_s=plan_timeout_s, inflation=inflation)
     replanner.follow(reference)
