@@ -51,7 +51,9 @@ class RuntimeRobot:
         self.group.activate(0.0)
         self.runtime, self.base_driver = make_runtime(config, self.group)
         self.z_ref = np.array(CENTRED_PSI[:3], dtype=float)
-        self.runtime.set_plan(self.z_ref, CENTRED_PSI[3], 0.0, 0.0)
+        self.max_plan_gap_s = 0.0  # the longest the runtime went without a plan from here
+        self._last_plan_t: float | None = None
+        self._send(0.0, 0.0)
         self.tick_overruns = 0  # planning ticks that ended after their period
         self.max_input_age_s_seen: dict[str, float] = {}  # the oldest each input was when read
         self._next_tick: float | None = None
@@ -144,7 +146,7 @@ class RuntimeRobot:
             step = min(period, self._next_tick - now)
             self.z_ref[0] = np.clip(self.z_ref[0] + w1 * step, -THETA1_MAX, THETA1_MAX)
             self.z_ref[1] = np.clip(self.z_ref[1] + w2 * step, -THETA2_MAX, THETA2_MAX)
-            self.runtime.set_plan(self.z_ref, CENTRED_PSI[3], float(v0), float(w0))
+            self._send(float(v0), float(w0))
             time.sleep(step)
 
     def _safe_stop(self, why: str) -> None:
@@ -152,7 +154,16 @@ class RuntimeRobot:
         self.stop()
 
     def stop(self) -> None:
-        self.runtime.set_plan(self.z_ref, CENTRED_PSI[3], 0.0, 0.0)
+        self._send(0.0, 0.0)
+
+    def _send(self, v0: float, w0: float) -> None:
+        """The runtime's plan: the arm reference and the base twist. A gap longer than the
+        runtime's plan timeout is a safe stop there; the longest gap says why one came."""
+        now = time.monotonic()
+        if self._last_plan_t is not None:
+            self.max_plan_gap_s = max(self.max_plan_gap_s, now - self._last_plan_t)
+        self._last_plan_t = now
+        self.runtime.set_plan(self.z_ref, CENTRED_PSI[3], v0, w0)
 
     def close(self) -> None:
         """Stops the base, then the runtime, and takes the motors out of motor mode."""
@@ -170,5 +181,6 @@ class RuntimeRobot:
 
     @property
     def stats(self) -> dict:
-        return {**self.runtime.stats, "tick_overruns": self.tick_overruns, "input_dropouts": self.input_dropouts,
+        return {**self.runtime.stats, "tick_overruns": self.tick_overruns, "max_plan_gap_s": self.max_plan_gap_s,
+                "input_dropouts": self.input_dropouts,
                 "max_input_age_s": dict(self.max_input_age_s_seen)}

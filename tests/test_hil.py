@@ -57,6 +57,7 @@ def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli):
     res = cli("navigate", "--map", SCENARIO.map_path, "--start", _pose(SCENARIO.start), "--goal", _pose(SCENARIO.goal),
               "--robot", EXAMPLE, "--simulate", "--out", out)
     m = json.loads((out / "metrics.json").read_text())
+    print(json.dumps(m["runtime"]))  # whole, in the captured output of a failure (the message is cut short)
     why = (m["failure"], m["runtime"], m.get("replans"), res.stderr[-400:])  # what a failed run says first
     assert res.returncode == 0, why
     assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None, why
