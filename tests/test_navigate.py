@@ -28,23 +28,24 @@ def test_navigates_past_a_wall(tmp_path, pgm_map, room, cli):
     assert (out / "navigation.png").exists() and (out / "navigation.gif").exists()
 
 
-def test_navigate_kinematic_simulation(tmp_path, pgm_map, room, cli):
+def _past_the_wall(tmp_path, pgm_map, room, cli, *options):
+    """navigate past nav_map's wall with `options`: its metrics, the run having exited 0."""
     out = tmp_path / "out"
     res = cli("navigate", "--map", str(nav_map(pgm_map, room)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
-              "--simulation", "kinematic", "--out", str(out))
+              *options, "--out", str(out))
     assert res.returncode == 0, res.stderr
-    m = json.loads((out / "metrics.json").read_text())
+    return json.loads((out / "metrics.json").read_text())
+
+
+def test_navigate_kinematic_simulation(tmp_path, pgm_map, room, cli):
+    m = _past_the_wall(tmp_path, pgm_map, room, cli, "--simulation", "kinematic")
     assert m["ok"] and m["simulation"] == "kinematic" and m["controller"] is None
     assert m["global_plan_ms"] > 0.0  # the search was timed
 
 
 def test_navigate_with_the_real_time_iteration(tmp_path, pgm_map, room, cli):
     """--solver rti: one SQP step a tick (our Riccati QP solver) past the wall, on MuJoCo."""
-    out = tmp_path / "out"
-    res = cli("navigate", "--map", str(nav_map(pgm_map, room)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",
-              "--solver", "rti", "--out", str(out))
-    assert res.returncode == 0, res.stderr
-    m = json.loads((out / "metrics.json").read_text())
+    m = _past_the_wall(tmp_path, pgm_map, room, cli, "--solver", "rti")
     assert m["solver"] == "rti" and m["simulation"] == "mujoco"
     assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["min_clearance_m"] > 0.05, m
     assert m["solver_failures"] == 0, m

@@ -184,6 +184,12 @@ struct GroupHandle {
   std::unique_ptr<MotorGroup> group;
 };
 
+// The simulated motors answer on the group's thread, between its send and its read.
+void serve_in_cycle(MotorGroup& group, SimulatedMotorBus* sim) {
+  sim->set_in_cycle(true);
+  group.set_after_send([sim] { sim->serve_pending(); });
+}
+
 }  // namespace
 
 void bind_hardware(py::module_& m) {
@@ -438,9 +444,7 @@ void bind_hardware(py::module_& m) {
             if (h.group->lifecycle() != Lifecycle::kUnconfigured && h.group->lifecycle() != Lifecycle::kInactive) {
               throw py::value_error("serve_in_cycle must come before the motors are activated");
             }
-            SimulatedMotorBus* sim = s.sim.get();
-            sim->set_in_cycle(true);
-            h.group->set_after_send([sim] { sim->serve_pending(); });
+            serve_in_cycle(*h.group, s.sim.get());
           },
           py::arg("motors"), py::keep_alive<1, 2>(),
           "The simulated motors on this group's bus answer in the group's own bus cycle, on its\n"
@@ -521,8 +525,7 @@ void bind_hardware(py::module_& m) {
           py::gil_scoped_release release;
           const bool was_in_cycle = sim.sim->in_cycle();
           if (synchronous) {
-            sim.sim->set_in_cycle(true);
-            h.group->set_after_send([&sim] { sim.sim->serve_pending(); });
+            serve_in_cycle(*h.group, sim.sim.get());
           }
           const auto t0 = std::chrono::steady_clock::now();
           for (int k = 0; k < cycles && h.group->lifecycle() == Lifecycle::kActive; ++k) {

@@ -67,8 +67,8 @@ struct Rows {
     if (corrector) w += target_u * itu - target_l * itl;
   }
   // The slacks' and multipliers' steps that go with the step dz (gdz = G dz).
-  void steps(bool corrector, const Eigen::VectorXd& gdz_) {
-    dtl = has_l * (gdz_.array() + rl), dtu = has_u * (ru - gdz_.array());
+  void steps(bool corrector) {
+    dtl = has_l * (gdz.array() + rl), dtu = has_u * (ru - gdz.array());
     dll = -ll - sl * dtl, dlu = -lu - su * dtu;
     if (corrector) dll += target_l * itl, dlu += target_u * itu;
   }
@@ -356,7 +356,7 @@ class Fixed final : public RiccatiQp::Kernel {
     }
     for_rows([&](auto& s) {
       s.rows.gdz.noalias() = s.G * s.znew;
-      s.rows.steps(corrector, s.rows.gdz);
+      s.rows.steps(corrector);
     });
   }
 
