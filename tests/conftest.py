@@ -1,11 +1,50 @@
+import faulthandler
+import os
+import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 
 import numpy as np
 import pytest
 
 import cartpush
+
+# A test still running after this long is hung (the longest runs take a few minutes): the run
+# stops with every thread's stack, Python's and the native one, instead of running into CI's limit.
+HANG_LIMIT_S = float(os.environ.get("CARTPUSH_TEST_HANG_S", "900"))
+HANG_EXIT_CODE = 70
+
+
+def _report_hang(config, nodeid: str) -> None:
+    capman = config.pluginmanager.getplugin("capturemanager")
+    if capman is not None:
+        capman.suspend_global_capture(in_=False)  # the report must reach the real stderr
+    err = sys.stderr
+    err.write(f"\n{nodeid} still running after {HANG_LIMIT_S:g} s: hung; the threads' stacks follow\n")
+    err.flush()
+    faulthandler.dump_traceback(file=err, all_threads=True)
+    if shutil.which("gdb"):
+        try:
+            r = subprocess.run(["gdb", "-p", str(os.getpid()), "-batch", "-nx", "-ex", "thread apply all bt 30"],
+                               capture_output=True, text=True, timeout=120)
+            err.write(r.stdout)
+        except subprocess.TimeoutExpired:
+            err.write("gdb did not finish in 120 s\n")
+    err.flush()
+    os._exit(HANG_EXIT_CODE)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    timer = threading.Timer(HANG_LIMIT_S, _report_hang, args=(item.config, item.nodeid))
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
 
 
 @pytest.fixture(scope="session")
