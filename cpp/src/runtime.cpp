@@ -1,8 +1,9 @@
 #include "cartpush/runtime.hpp"
 
+#include "cartpush/loop_tick.hpp"
+
 #include <pthread.h>
 #include <sched.h>
-#include <time.h>
 
 #include <cmath>
 #include <stdexcept>
@@ -77,21 +78,6 @@ void Runtime::enter_realtime() {
   if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &param) == 0) ++realtime_threads_;
 }
 
-namespace {
-timespec to_timespec(std::chrono::steady_clock::time_point t) {
-  const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
-  return {static_cast<time_t>(ns / 1000000000), static_cast<long>(ns % 1000000000)};
-}
-}  // namespace
-
-namespace {
-// Sleeps until `next`, then returns how late it woke (us).
-double sleep_until(std::chrono::steady_clock::time_point next) {
-  const timespec ts = to_timespec(next);
-  clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
-  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - next).count();
-}
-}  // namespace
 
 void Runtime::control_loop(double until_s) {
   enter_realtime();
@@ -143,9 +129,8 @@ void Runtime::control_loop(double until_s) {
       applied = sent_tau_;
     }
     controller_->observe(applied, dt);
-    double late;
     const bool missed = clock::now() > next;
-    late = sleep_until(next);
+    const double late = wait_next_tick(next, period);
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.control_ticks;
     stats_.control_misses += missed;
@@ -210,7 +195,7 @@ void Runtime::can_loop(double until_s) {
       if (stats_.base_stop_cycle < 0) stats_.base_stop_cycle = static_cast<int64_t>(stats_.can_cycles);
     }
     const bool missed = clock::now() > next;
-    const double late = sleep_until(next);
+    const double late = wait_next_tick(next, period);
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.can_cycles;
     stats_.missed_replies += r.missed;

@@ -330,6 +330,21 @@ void test_in_cycle_motors_answer_within_the_hosts_cycle() {
   CHECK(!any_enabled);
 }
 
+// The host closes its end of the bus (the robot process exits; ros-sim's motors stay): the
+// motors' thread ends instead of polling a closed socket, which returns at once, in a loop,
+// at a real-time priority above every host thread on the machine.
+void test_the_motors_thread_ends_when_the_host_closes_the_bus() {
+  Rig rig;
+  CHECK(rig.up());
+  CHECK(rig.sim->serving() && !rig.host->peer_closed());
+  delete rig.group;
+  delete rig.host;
+  rig.group = nullptr, rig.host = nullptr;
+  for (int k = 0; k < 500 && rig.sim->serving(); ++k) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  CHECK(!rig.sim->serving());
+  rig.sim->stop();  // joins the ended thread
+}
+
 void test_config_validated() {
   auto problem = [](auto edit) {
     GroupConfig cfg;
@@ -523,6 +538,7 @@ int main() {
   test_lost_replies_become_a_timeout_fault();
   test_wrong_id_corrupt_and_late_replies_are_not_taken();
   test_in_cycle_motors_answer_within_the_hosts_cycle();
+  test_the_motors_thread_ends_when_the_host_closes_the_bus();
   test_config_validated();
   test_group_at_the_range_tops_keeps_motor_mode();
   test_late_replies_latch();

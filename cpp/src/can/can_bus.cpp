@@ -67,6 +67,7 @@ int CanBus::receive(can_frame& f, int64_t timeout_us) {
       return -1;
     }
     const ssize_t n = ::read(fd_, &f, sizeof f);
+    if (n == 0) peer_closed_ = true;
     if (n != static_cast<ssize_t>(sizeof f)) {
       ++counters_.rx_errors;
       return -1;

@@ -133,6 +133,7 @@ void SimulatedMotorBus::flush_due() {
 
 void SimulatedMotorBus::start() {
   if (running_.exchange(true)) return;
+  serving_ = true;
   thread_ = std::thread([this] {
     can_frame f;
     while (running_.load(std::memory_order_relaxed)) {
@@ -150,10 +151,14 @@ void SimulatedMotorBus::start() {
         waiting = !pending_.empty();
       }
       const bool got = bus_.receive(f, waiting ? 200 : 2000) == 1;
+      // The host is gone: without this the thread would spin on the closed end (poll
+      // returns at once), at the real-time priority above the host's loops.
+      if (!got && bus_.peer_closed()) break;
       std::lock_guard<std::mutex> lock(mutex_);
       if (got) serve_one(f);
       flush_due();
     }
+    serving_ = false;
   });
   // The simulated motors stand for microcontrollers of their own, which answer whatever the
   // host is doing: where allowed (root or CAP_SYS_NICE) their thread preempts the host's

@@ -36,6 +36,10 @@ class CanBus {
   // Reads and drops whatever is queued (stale replies from a timed-out cycle).
   int drain();
 
+  // The other end of a socket bus has closed (read at end of file): nothing will come again.
+  // A SocketCAN interface never reports this; a socketpair or Unix-socket bus does.
+  bool peer_closed() const { return peer_closed_; }
+
   const BusCounters& counters() const { return counters_; }
   int fd() const { return fd_; }
 
@@ -44,6 +48,7 @@ class CanBus {
   int fd_;
   bool owns_;
   bool filtered_ = false;
+  bool peer_closed_ = false;
   uint32_t filter_id_ = 0, filter_mask_ = 0;
   BusCounters counters_;
 };

@@ -72,6 +72,9 @@ class SimulatedMotorBus {
   // missed replies no motor would have caused. Set it before the motors are activated.
   void set_in_cycle(bool on);
   bool in_cycle() const { return in_cycle_.load(); }
+  // Whether this bus's thread runs: from start() until stop(), or until the host closes its
+  // end of a socket bus (the thread then ends rather than poll a closed socket).
+  bool serving() const { return serving_.load(); }
   // Runs f(motors) with the serving paused: the way to inject faults or read the motors'
   // state while the bus is served (by this bus's thread or a host's).
   template <class F>
@@ -106,6 +109,7 @@ class SimulatedMotorBus {
   std::unique_ptr<Port[]> ports_;
   std::atomic<bool> running_{false};
   std::atomic<bool> in_cycle_{false};
+  std::atomic<bool> serving_{false};
   std::mutex mutex_;  // motors_ and pending_, between the thread, a host in cycle and edit()
   std::condition_variable late_reply_;  // in cycle: a late reply was queued
   std::thread thread_;
