@@ -5,6 +5,7 @@ the motor; the three robots (kinematic, MuJoCo, HIL) give the same global path a
 local plans."""
 
 import json
+import time
 from pathlib import Path
 
 import mujoco
@@ -132,3 +133,22 @@ def test_the_arm_actuators_apply_the_motors_impedance_law_at_every_physics_step(
         np.testing.assert_allclose(d.actuator_force[world.sim.arm_act], expected, atol=1e-9)
     assert abs(expected[5]) == limit[5] == 9.0  # the last joint's 30 N m saturates at its effort
     motors.deactivate()
+
+
+def test_a_stalled_physics_skips_ahead_instead_of_running_faster_than_real_time():
+    """Held off for 0.2 s (here by the lock a sensor read takes), the physics skips all but
+    one bus period of the stall, counted: it does not run the plant several times faster than
+    the wall clock against a controller that runs in real time."""
+    world = SimWorld(SCENARIO.start, lambda: (0.0, 0.0), wall_boxes(load_map(SCENARIO.map_path)))
+    world.start()
+    try:
+        time.sleep(0.1)
+        with world.lock:
+            t0 = time.monotonic()
+            time.sleep(0.2)
+            held = time.monotonic() - t0
+        time.sleep(0.1)
+    finally:
+        world.stop()
+    assert world.physics_skipped_s >= held - 0.005, (world.physics_skipped_s, held)
+    assert world.t > 0.1  # it ran before and after the stall

@@ -31,7 +31,11 @@ from cartpush.sim.push_plant import WHEEL_SEPARATION, place_chain, planar_pose
 PHYSICS_HZ = 3000.0
 CHUNK_STEPS = 3  # physics steps per command update: 1 ms, twice the bus's rate (500 Hz)
 DIVERGENCE_CHECK_CHUNKS = 10  # a blow-up is caught within 10 ms
-MAX_CATCH_UP_S = 0.05  # physics further behind the wall clock than this skips ahead (counted)
+# Physics further behind the wall clock than this skips ahead (counted in physics_skipped_s)
+# rather than catch up: a burst of chunks runs the plant several times faster than real time
+# against a controller that runs in real time, as if its bus rate had dropped for that while,
+# which can shake a stiff loop (an overspeed). Two chunks: one bus period.
+MAX_CATCH_UP_S = 2 * CHUNK_STEPS / PHYSICS_HZ
 
 
 def _as_slice(index: np.ndarray) -> slice:
