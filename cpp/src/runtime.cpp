@@ -11,7 +11,7 @@
 namespace cartpush {
 
 void SimulatedBase::command(double v, double w, double now_s) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  std::lock_guard<PiMutex> lock(mutex_);
   if (t_ >= 0.0) {  // integrate the previous command up to now
     const double dt = now_s - t_;
     pose_[0] += dt * cmd_[0] * std::cos(pose_[2]);
@@ -23,12 +23,12 @@ void SimulatedBase::command(double v, double w, double now_s) {
 }
 
 Eigen::Vector3d SimulatedBase::pose() const {
-  std::lock_guard<std::mutex> lock(mutex_);
+  std::lock_guard<PiMutex> lock(mutex_);
   return pose_;
 }
 
 Eigen::Vector2d SimulatedBase::last_command() const {
-  std::lock_guard<std::mutex> lock(mutex_);
+  std::lock_guard<PiMutex> lock(mutex_);
   return cmd_;
 }
 
@@ -60,12 +60,12 @@ double Runtime::now_s() const {
 
 void Runtime::set_plan(Plan plan) {
   if (plan.stamp_s < 0.0) plan.stamp_s = now_s();
-  std::lock_guard<std::mutex> lock(plan_mutex_);
+  std::lock_guard<PiMutex> lock(plan_mutex_);
   plan_ = plan;
 }
 
 RuntimeStats Runtime::stats() const {
-  std::lock_guard<std::mutex> lock(stats_mutex_);
+  std::lock_guard<PiMutex> lock(stats_mutex_);
   RuntimeStats s = stats_;
   s.realtime = realtime_threads_.load() == 2;
   return s;
@@ -89,7 +89,7 @@ void Runtime::control_loop(double until_s) {
   bool held = false;
   Eigen::Vector3d hold_z = Eigen::Vector3d::Zero();
   {
-    std::lock_guard<std::mutex> lock(io_mutex_);
+    std::lock_guard<PiMutex> lock(io_mutex_);
     m.q = q_, m.dq = dq_;
   }
   controller_->reset(m);
@@ -99,18 +99,18 @@ void Runtime::control_loop(double until_s) {
     next += period;
     const double t = now_s();
     {
-      std::lock_guard<std::mutex> lock(io_mutex_);
+      std::lock_guard<PiMutex> lock(io_mutex_);
       m.q = q_, m.dq = dq_;
     }
     Plan plan;
     {
-      std::lock_guard<std::mutex> lock(plan_mutex_);
+      std::lock_guard<PiMutex> lock(plan_mutex_);
       plan = plan_;
     }
     const bool stale = plan.stamp_s < 0.0 || t - plan.stamp_s > config_.plan_timeout_s;
     if (stale && !held) {  // safe stop: hold the arms where they are (the base stops in can_loop)
       hold_z = controller_->local_state().valid ? Eigen::Vector3d(controller_->local_state().psi.head<3>()) : plan.z;
-      std::lock_guard<std::mutex> lock(stats_mutex_);
+      std::lock_guard<PiMutex> lock(stats_mutex_);
       ++stats_.stale_plan_stops;
     }
     held = stale;
@@ -121,7 +121,7 @@ void Runtime::control_loop(double until_s) {
     Vector6d applied;
     const LocalState& local = controller_->local_state();
     {
-      std::lock_guard<std::mutex> lock(io_mutex_);
+      std::lock_guard<PiMutex> lock(io_mutex_);
       tau_ = tau;
       if (local.valid) error_ = ref.z - local.psi.head<3>();
       disturbance_ = controller_->disturbance_estimate();
@@ -131,7 +131,7 @@ void Runtime::control_loop(double until_s) {
     controller_->observe(applied, dt);
     const bool missed = clock::now() > next;
     const double late = wait_next_tick(next, period);
-    std::lock_guard<std::mutex> lock(stats_mutex_);
+    std::lock_guard<PiMutex> lock(stats_mutex_);
     ++stats_.control_ticks;
     stats_.control_misses += missed;
     stats_.stopped_for_stale_plan = held;
@@ -152,30 +152,30 @@ void Runtime::can_loop(double until_s) {
     Vector6d tau, q;
     bool held;
     {
-      std::lock_guard<std::mutex> lock(io_mutex_);
+      std::lock_guard<PiMutex> lock(io_mutex_);
       tau = tau_, q = q_, held = held_;
     }
     for (int i = 0; i < 6; ++i) commands[i] = {q[i], 0.0, 0.0, 0.0, tau[i]};  // torque mode
     if (estop_request_.load()) group_.estop(t);  // the group is this thread's alone
     group_.set_commands(commands, t);
     {
-      std::lock_guard<std::mutex> lock(io_mutex_);
+      std::lock_guard<PiMutex> lock(io_mutex_);
       sent_tau_ = tau;
     }
     const can::CycleReport r = group_.cycle(t);
     {
-      std::lock_guard<std::mutex> lock(io_mutex_);
+      std::lock_guard<PiMutex> lock(io_mutex_);
       for (int i = 0; i < 6; ++i) q_[i] = group_.states()[i].p, dq_[i] = group_.states()[i].v;
     }
     Plan plan;
     {
-      std::lock_guard<std::mutex> lock(plan_mutex_);
+      std::lock_guard<PiMutex> lock(plan_mutex_);
       plan = plan_;
     }
     // A group that is no longer driving the arms must not leave the base driving the cart.
     if (!base_stopped_ && (group_.lifecycle() != can::Lifecycle::kActive || r.estop || r.watchdog)) {
       base_stopped_ = true;
-      std::lock_guard<std::mutex> lock(stats_mutex_);
+      std::lock_guard<PiMutex> lock(stats_mutex_);
       stats_.stopped_for_fault = true;
       stats_.fault_cycle = static_cast<int64_t>(stats_.can_cycles);
       stats_.fault = group_.lifecycle() != can::Lifecycle::kActive ? group_.last_error()
@@ -191,12 +191,12 @@ void Runtime::can_loop(double until_s) {
     const bool stop_base = held || base_stopped_;
     base_.command(stop_base ? 0.0 : plan.v0, stop_base ? 0.0 : plan.w0, t);
     if (base_stopped_) {
-      std::lock_guard<std::mutex> lock(stats_mutex_);
+      std::lock_guard<PiMutex> lock(stats_mutex_);
       if (stats_.base_stop_cycle < 0) stats_.base_stop_cycle = static_cast<int64_t>(stats_.can_cycles);
     }
     const bool missed = clock::now() > next;
     const double late = wait_next_tick(next, period);
-    std::lock_guard<std::mutex> lock(stats_mutex_);
+    std::lock_guard<PiMutex> lock(stats_mutex_);
     ++stats_.can_cycles;
     stats_.missed_replies += r.missed;
     stats_.can_misses += missed;
@@ -206,7 +206,7 @@ void Runtime::can_loop(double until_s) {
 
 void Runtime::launch(double until_s) {
   {
-    std::lock_guard<std::mutex> lock(io_mutex_);
+    std::lock_guard<PiMutex> lock(io_mutex_);
     for (int i = 0; i < 6; ++i) q_[i] = group_.states()[i].p, dq_[i] = group_.states()[i].v;
   }
   realtime_threads_ = 0;
@@ -229,12 +229,12 @@ void Runtime::start() {
 }
 
 void Runtime::controller_state(Eigen::Vector3d& error, Eigen::Vector3d& disturbance) const {
-  std::lock_guard<std::mutex> lock(io_mutex_);
+  std::lock_guard<PiMutex> lock(io_mutex_);
   error = error_, disturbance = disturbance_;
 }
 
 void Runtime::joint_state(Vector6d& q, Vector6d& dq) const {
-  std::lock_guard<std::mutex> lock(io_mutex_);
+  std::lock_guard<PiMutex> lock(io_mutex_);
   q = q_, dq = dq_;
 }
 

@@ -19,6 +19,7 @@
 #include "cartpush/can/motor_group.hpp"
 #include "cartpush/controllers.hpp"
 #include "cartpush/dual_arm.hpp"
+#include "cartpush/pi_mutex.hpp"
 
 namespace cartpush {
 
@@ -36,7 +37,7 @@ class SimulatedBase final : public BaseDriver {
   Eigen::Vector2d last_command() const;
 
  private:
-  mutable std::mutex mutex_;
+  mutable PiMutex mutex_;
   Eigen::Vector3d pose_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d cmd_ = Eigen::Vector2d::Zero();
   double t_ = -1.0;
@@ -115,7 +116,8 @@ class Runtime {
   std::unique_ptr<Controller> controller_;
   RuntimeConfig config_;
   std::chrono::steady_clock::time_point t0_;
-  mutable std::mutex plan_mutex_, stats_mutex_, io_mutex_;
+  // Shared with the planner's (ordinary) threads: priority inheritance (pi_mutex.hpp).
+  mutable PiMutex plan_mutex_, stats_mutex_, io_mutex_;
   Plan plan_;
   Vector6d q_ = Vector6d::Zero(), dq_ = Vector6d::Zero(), tau_ = Vector6d::Zero();  // io buffers
   Vector6d sent_tau_ = Vector6d::Zero();  // the torque the motors hold: the last one sent
