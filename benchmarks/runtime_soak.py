@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cartpush.hardware import ArmMotors, load_config, make_runtime, open_bus
-from cartpush.robot import CENTRED_PSI, load_robot
+from cartpush.hardware import ArmMotors, load_config, make_runtime
+from cartpush.sim.hil import simulated_arms
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
 
@@ -42,18 +42,23 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0)
     args = parser.parse_args()
     config = load_config(EXAMPLE)
-    bus, sim = open_bus(config, simulate=True)
-    sim.set_positions(load_robot().psi_to_q(CENTRED_PSI))  # gripping the handle, as on the robot
-    motors = ArmMotors(bus, config)
+    # The MuJoCo arms gripping the cart's handle behind the simulated motors, which answer on
+    # their own thread here (the motors' side of a real bus); free motor inertias would let
+    # the grasp width drift until a joint overspeeds.
+    base = None
+    world, sim = simulated_arms(config, lambda: base.last_command)
+    motors = ArmMotors(sim.bus, config)
     motors.configure()
     motors.activate(0.0)
     runtime, base = make_runtime(config, motors)
+    world.start()
     runtime.start()
     end = time.monotonic() + args.seconds
     while time.monotonic() < end:
         runtime.set_plan([0.0, 0.0, 0.45], 0.4, 0.1, 0.0)
         time.sleep(0.05)
     runtime.stop()
+    world.stop()
     stats = runtime.stats
     baseline = bare_timer(config.runtime["control_hz"], min(10.0, args.seconds))
     print(

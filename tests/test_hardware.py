@@ -1,6 +1,7 @@
 """The motor driver from Python: codec, typed faults, configuration files, the runtime."""
 
 import ast
+import re
 import subprocess
 import sys
 import time
@@ -279,7 +280,7 @@ def test_group_configuration_types_are_checked_at_the_boundary():
 
 def _robot_run(*args):
     script = Path(__file__).resolve().parents[1] / "examples" / "robot_run.py"
-    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=60)
+    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120)
 
 
 def test_robot_script_refuses_a_bad_configuration_in_one_line(tmp_path):
@@ -292,14 +293,19 @@ def test_robot_script_refuses_a_bad_configuration_in_one_line(tmp_path):
 
 
 def test_robot_script_runs_clean_on_simulated_motors():
-    # The shipped configuration as it is (1.5 ms reply timeout, 3 missed replies latch). The
-    # simulated arms start gripping the handle, as the real ones do (at q = 0 the free
-    # inertias overspeed under the controller and the group latched code 130 in every run).
-    res = _robot_run("--config", str(EXAMPLE), "--simulate", "--seconds", "2")
+    # The shipped configuration as it is (1.5 ms reply timeout, 3 missed replies latch), for
+    # 30 s: the simulated motors are the MuJoCo arms gripping the cart's handle. (On free motor
+    # inertias the grasp width drifted until a joint overspeeded, 13-26 s into every run.)
+    res = _robot_run("--config", str(EXAMPLE), "--simulate", "--seconds", "30")
     assert res.returncode == 0, res.stderr
     assert res.stderr == ""
-    stats = ast.literal_eval(res.stdout.strip().splitlines()[-1])  # the runtime's stats, printed
-    assert not stats["stopped_for_fault"] and stats["missed_replies"] == 0 and stats["can_cycles"] > 500, stats
+    lines = res.stdout.strip().splitlines()
+    stats = ast.literal_eval(lines[-1])  # the runtime's stats, printed
+    assert not stats["stopped_for_fault"] and stats["missed_replies"] == 0 and stats["can_cycles"] > 7500, stats
+    moved, grasp = (float(w) for w in re.fullmatch(
+        r"simulated: the cart moved (\S+) m, grasp width (\S+) m", lines[-2]).groups())
+    assert moved == pytest.approx(0.05 * 30, rel=0.1)  # the script's creep, 0.05 m/s
+    assert grasp == pytest.approx(0.4, abs=0.01)  # the plan's grasp width, held
 
 
 def test_robot_script_reports_a_fault_latched_while_it_ran():

@@ -188,14 +188,24 @@ class SimWorld:
         return self.t / max(time.monotonic() - self._t0, 1e-9)
 
 
+def simulated_arms(config: RobotConfig, base_command, cart_pose=(0.0, 0.0, 0.0), world=(),
+                   lidar: LidarConfig | None = None, payload_kg: float = 0.0, geom: ChainGeometry = GEOMETRY):
+    """(world, motors): the MuJoCo robot gripping the cart's handle, its arms behind simulated
+    MIT motors on a socketpair (``motors.bus``), which start at the arms' state. The base
+    follows `base_command()` -> (v, w). Start the world when the runtime starts."""
+    motors = _core.SimulatedMotors(config.group_config(), external=True)
+    sim_world = SimWorld(cart_pose, base_command, world, lidar, payload_kg, geom)
+    sim_world.attach(motors)
+    return sim_world, motors
+
+
 class HilRobot(RuntimeRobot):
     """A robot of the robot interface: the simulated world, the real driver path."""
 
     def __init__(self, cart_pose, config: RobotConfig, world=(), lidar: LidarConfig | None = LidarConfig(),
                  payload_kg: float = 0.0, geom: ChainGeometry = GEOMETRY):
-        self.world = SimWorld(cart_pose, lambda: self.base_driver.last_command, world, lidar, payload_kg, geom)
-        self.motors = _core.SimulatedMotors(config.group_config(), external=True)
-        self.world.attach(self.motors)
+        self.world, self.motors = simulated_arms(config, lambda: self.base_driver.last_command, cart_pose, world,
+                                                 lidar, payload_kg, geom)
         super().__init__("hil", config, self.motors.bus, self.world, geom=geom, simulated=self.motors)
         self.world.start()
 
