@@ -33,7 +33,7 @@ def main() -> int:
         parser.error("--simulate-fault needs --simulate")
     try:
         config = load_config(args.config)
-        world, sim = None, None
+        world, sim, base = None, None, None  # base: the runtime's, once made (the world follows it)
         if args.simulate:
             # The arms' motors must close the chain through the cart's handle, as on the robot:
             # free motor inertias leave the grasp width to drift (0.4 m to 1.3 m in 10 s) until
@@ -49,7 +49,6 @@ def main() -> int:
         return 2
     motors = ArmMotors(bus, config, simulated=sim)
     motors.configure()
-    base = None
     try:
         motors.activate(0.0)
         runtime, base = make_runtime(config, motors)

@@ -78,7 +78,6 @@ void Runtime::enter_realtime() {
   if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &param) == 0) ++realtime_threads_;
 }
 
-
 void Runtime::control_loop(double until_s) {
   enter_realtime();
   using clock = std::chrono::steady_clock;
@@ -129,14 +128,13 @@ void Runtime::control_loop(double until_s) {
       applied = sent_tau_;
     }
     controller_->observe(applied, dt);
-    const bool missed = clock::now() > next;
-    const double late = wait_next_tick(next, period);
+    const TickEnd tick = wait_next_tick(next, period);
     std::lock_guard<PiMutex> lock(stats_mutex_);
     ++stats_.control_ticks;
-    stats_.control_misses += missed;
+    stats_.control_misses += tick.missed;
     stats_.stopped_for_stale_plan = held;
     stats_.elapsed_s = now_s() - start;
-    if (late > stats_.max_lateness_us) stats_.max_lateness_us = late;
+    if (tick.late_us > stats_.max_lateness_us) stats_.max_lateness_us = tick.late_us;
   }
 }
 
@@ -194,13 +192,12 @@ void Runtime::can_loop(double until_s) {
       std::lock_guard<PiMutex> lock(stats_mutex_);
       if (stats_.base_stop_cycle < 0) stats_.base_stop_cycle = static_cast<int64_t>(stats_.can_cycles);
     }
-    const bool missed = clock::now() > next;
-    const double late = wait_next_tick(next, period);
+    const TickEnd tick = wait_next_tick(next, period);
     std::lock_guard<PiMutex> lock(stats_mutex_);
     ++stats_.can_cycles;
     stats_.missed_replies += r.missed;
-    stats_.can_misses += missed;
-    if (late > stats_.max_can_lateness_us) stats_.max_can_lateness_us = late;
+    stats_.can_misses += tick.missed;
+    if (tick.late_us > stats_.max_can_lateness_us) stats_.max_can_lateness_us = tick.late_us;
   }
 }
 

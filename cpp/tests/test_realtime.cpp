@@ -29,9 +29,9 @@ void test_on_schedule_it_sleeps_to_the_tick() {
   const auto period = std::chrono::nanoseconds(2000000);  // 2 ms
   auto next = clock_type::now() + period;
   const auto due = next;
-  const double late = wait_next_tick(next, period);
+  const TickEnd tick = wait_next_tick(next, period);
   CHECK(clock_type::now() >= due && next == due);  // not before the tick; the schedule kept
-  CHECK(late >= 0.0);
+  CHECK(tick.late_us >= 0.0 && !tick.missed);
 }
 
 void test_after_a_stall_it_resumes_from_now() {
@@ -39,8 +39,8 @@ void test_after_a_stall_it_resumes_from_now() {
   auto next = clock_type::now();
   std::this_thread::sleep_for(std::chrono::milliseconds(20));  // a 20 ms stall: 20 ticks missed
   const auto before = clock_type::now();
-  const double late = wait_next_tick(next, period);
-  CHECK(late >= 20000.0);  // reported
+  const TickEnd tick = wait_next_tick(next, period);
+  CHECK(tick.missed && tick.late_us >= 20000.0);  // reported
   CHECK(next >= before);  // the schedule restarts from now, not from the missed ticks
   // The next ticks are a period apart again: five of them end five periods on, not at once.
   const auto resumed = next;
