@@ -78,7 +78,7 @@ def timed(fn, costmap) -> dict:
     try:
         path = np.array(fn())
         found, length, why = True, float(np.hypot(*np.diff(path[:, :2], axis=0).T).sum()), None
-        clearance = round(float(capsule_clearance(costmap, path[:, :3], GEOMETRY.cart_cap_radius).min()), 3)
+        clearance = round(float(capsule_clearance(costmap, path[:, :3], GEOMETRY.cart_capsule).min()), 3)
     except NoPathError as err:
         found, length, why = False, None, str(err)
     return {"ms": round((time.perf_counter() - t0) * 1e3, 1), "found": found, "length_m": length,

@@ -182,8 +182,11 @@ class ChainShape:
     l1: float
     radius: float
     r_f: float
-    cap_half_length: float
+    cart_cap_half_length: float
+    cart_cap_offset: float
     cart_cap_radius: float
+    base_cap_half_length: float
+    base_cap_offset: float
     cap_radius: float
     theta1_max: float
     def __init__(self) -> None: ...

@@ -91,6 +91,50 @@ def _finish(out: Path, stage: Path, metrics: dict, write_figures, summary: str) 
     return 0 if metrics["ok"] else 1
 
 
+# ---------------------------------------------------------------------- profiles
+def _activate_profile(args) -> None:
+    """``--profile NAME|FILE.toml`` (or the robot configuration's ``profile``) made the
+    process's profile before any work; one line naming the problem otherwise."""
+    from cartpush.profile import DEFAULT_PROFILE, ProfileError, activate, load_profile
+
+    given = getattr(args, "profile", None)
+    configured = _configured_profile(args)
+    if given is not None and configured is not None and load_key(given) != load_key(configured):
+        raise InputError(f"--profile {given} contradicts the robot configuration's profile '{configured}'")
+    try:
+        activate(load_profile(given or configured or DEFAULT_PROFILE))
+    except ProfileError as err:
+        raise InputError(str(err)) from None
+
+
+def load_key(name_or_path: str) -> str:
+    """A profile's name or its file's resolved path, to compare two references to one."""
+    return str(Path(name_or_path).resolve()) if name_or_path.endswith(".toml") else name_or_path
+
+
+def _configured_profile(args) -> str | None:
+    """The ``profile`` a ``--robot CONFIG.toml`` names (a path relative to the file), or None."""
+    robot = getattr(args, "robot", None)
+    if robot is None:
+        return None
+    from cartpush.hardware import ConfigError, configured_profile
+
+    try:
+        return configured_profile(robot)
+    except ConfigError as err:
+        raise InputError(str(err)) from None
+
+
+def cmd_profiles(args) -> int:
+    from cartpush.profile import load_profile, shipped_profiles
+
+    for name in shipped_profiles():
+        p = load_profile(name)
+        print(f"{p.name:14s} cart {p.cart_length:g} x {p.cart_width:g} m, axle {p.axle_offset:g} m ahead of the "
+              f"handle, {p.cart_mass:g} kg; robot {p.urdf.name}, base {p.base_length:g} x {p.base_width:g} m")
+    return 0
+
+
 # ---------------------------------------------------------------------- track
 def cmd_track(args) -> int:
     from cartpush.planning.mpc import MpcPlanner
@@ -481,6 +525,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--out", required=True, metavar="DIR")
     bench.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES))
     bench.set_defaults(run=cmd_bench)
+
+    profiles = sub.add_parser("profiles", help="the shipped cart and robot profiles (for --profile)")
+    profiles.set_defaults(run=cmd_profiles)
+    for command in (demo, track, nav, control, ros, ros_sim, bench):
+        command.add_argument("--profile", default=None, metavar="NAME|FILE.toml",
+                             help="the cart and robot (a shipped profile, see 'cartpush profiles', or a TOML "
+                                  "file; default: the robot configuration's, else paper)")
     return parser
 
 
@@ -508,6 +559,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command is None:
             parser.print_help()
             return 0
+        if hasattr(args, "profile"):
+            _activate_profile(args)
         return args.run(args)
     except InputError as err:
         print(f"cartpush {args.command}: error: {err}", file=sys.stderr)

@@ -59,6 +59,7 @@ class RobotConfig:
     runtime: dict = field(default_factory=dict)
     controller: str = "gob"
     models: dict = field(default_factory=dict)  # model name -> {"firmware": ..., ranges}
+    profile: str | None = None  # the cart and robot profile it names (cartpush.profile), if any
 
     def group_config(self) -> dict:
         return {"motors": self.motors, **self.group}
@@ -131,13 +132,24 @@ def _models(data: dict, path: Path) -> dict:
     return out
 
 
+def configured_profile(path: str | Path) -> str | None:
+    """The profile a robot configuration names (a shipped name or an absolute FILE.toml)."""
+    return load_config(path).profile
+
+
 def load_config(path: str | Path) -> RobotConfig:
     """Reads and validates a robot configuration (see examples/robot.toml). Every problem is
     a ConfigError with one line naming the file, the table and the key."""
     path = Path(path)
     data = read_document(path, tomllib.loads, (tomllib.TOMLDecodeError,), "TOML", ConfigError, "robot configuration",
                          "robot configuration")
-    _known(data, {*_TABLES, "models", "motors"}, str(path))
+    _known(data, {*_TABLES, "models", "motors", "profile"}, str(path))
+    profile = data.get("profile")
+    if profile is not None:
+        if not isinstance(profile, str) or not profile.strip():
+            raise ConfigError(f"{path}: profile must name a shipped profile or a FILE.toml, got {profile!r}")
+        if profile.endswith(".toml"):  # relative to the configuration's folder
+            profile = str((path.parent / profile).resolve())
     tables = {}
     for name, known in _TABLES.items():
         tables[name] = _table(data, name, str(path))
@@ -191,7 +203,7 @@ def load_config(path: str | Path) -> RobotConfig:
     controller = tables["controller"].get("name", "gob")
     if controller not in _core.CONTROLLER_NAMES:
         raise ConfigError(f"{path}: [controller] name must be one of {', '.join(_core.CONTROLLER_NAMES)}")
-    config = RobotConfig(interface, bitrate, motors, group, runtime, controller, models)
+    config = RobotConfig(interface, bitrate, motors, group, runtime, controller, models, profile)
     try:  # what the C++ core checks as well: limits within the ranges, ids, the rate relation, ...
         _core.validate_robot_config(config.group_config(), config.runtime)
     except ValueError as err:

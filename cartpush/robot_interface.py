@@ -19,7 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
-from cartpush.planning.geometry import GEOMETRY, ChainGeometry, cart_from_base
+from cartpush.planning.geometry import GEOMETRY, ChainGeometry, cart_from_base, resolve
 from cartpush.planning.models import ReducedModel
 
 
@@ -80,7 +80,7 @@ def chain_state(obs: Observation, arm, geom: ChainGeometry = GEOMETRY) -> ChainS
     base pose and the virtual arm's angles. ValueError when the arms are out of reach."""
     psi = np.asarray(arm.q_to_psi(obs.arm_q), dtype=float)
     base = np.asarray(obs.base_pose, dtype=float)
-    measured = replace(geom, radius=float(psi[2]))  # link 1 as the arms hold it now
+    measured = replace(resolve(geom), radius=float(psi[2]))  # link 1 as the arms hold it now
     return ChainState(cart_from_base(base, psi[0], psi[1], measured), base, psi)
 
 

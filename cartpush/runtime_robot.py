@@ -15,7 +15,7 @@ import numpy as np
 from cartpush.hardware import ArmMotors, RobotConfig, make_runtime
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry
 from cartpush.planning.models import THETA1_MAX, THETA2_MAX
-from cartpush.robot import CENTRED_PSI, load_robot
+from cartpush.robot import centred_psi, load_robot
 from cartpush.robot_interface import LocalPlan, Observation, chain_state, controller_readout
 
 COMMAND_HZ = 100.0  # the chain commands re-evaluated from the measured state within a tick
@@ -50,7 +50,8 @@ class RuntimeRobot:
         self.group.configure()
         self.group.activate(0.0)
         self.runtime, self.base_driver = make_runtime(config, self.group)
-        self.z_ref = np.array(CENTRED_PSI[:3], dtype=float)
+        self.z_ref = np.array(centred_psi()[:3], dtype=float)
+        self.grasp_width = centred_psi()[3]
         self.max_plan_gap_s = 0.0  # the longest the runtime went without a plan from here
         self._last_plan_t: float | None = None
         self._send(0.0, 0.0)
@@ -163,7 +164,7 @@ class RuntimeRobot:
         if self._last_plan_t is not None:
             self.max_plan_gap_s = max(self.max_plan_gap_s, now - self._last_plan_t)
         self._last_plan_t = now
-        self.runtime.set_plan(self.z_ref, CENTRED_PSI[3], v0, w0)
+        self.runtime.set_plan(self.z_ref, self.grasp_width, v0, w0)
 
     def close(self) -> None:
         """Stops the base, then the runtime, and takes the motors out of motor mode."""

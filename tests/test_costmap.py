@@ -59,7 +59,7 @@ def test_a_path_down_an_aisle_keeps_to_its_middle_with_the_cost_and_hugs_the_wal
     middle = {w: p[(p[:, 0] > 5.0) & (p[:, 0] < 9.0)] for w, p in paths.items()}
     assert np.all(np.abs(middle[0.0][:, 1] - mid) > 1.0)  # the paper's search: straight along the wall
     assert np.all(np.abs(middle[2.0][:, 1] - mid) < 0.45), middle[2.0][:, 1]  # the costmap's: the aisle's middle
-    clear = {w: capsule_clearance(Costmap.inflate(occ), p[:, :3], GEOMETRY.cart_cap_radius) for w, p in paths.items()}
+    clear = {w: capsule_clearance(Costmap.inflate(occ), p[:, :3], GEOMETRY.cart_capsule) for w, p in paths.items()}
     assert np.median(clear[2.0]) > np.median(clear[0.0]) + 0.8
 
 
@@ -69,7 +69,7 @@ def test_a_door_narrower_than_the_inflation_is_squeezed_through():
     path = np.array(plan_clear(cm, (2.0, 2.0, 0.0), (12.0, 2.0, 0.0)))
     at_door = path[np.abs(path[:, 0] - 7.0) < 0.1]
     assert len(at_door) and np.all(at_door[:, 1] < 1.0)  # through the door
-    assert capsule_clearance(cm, path[:, :3], GEOMETRY.cart_cap_radius).min() > 0.0
+    assert capsule_clearance(cm, path[:, :3], GEOMETRY.cart_capsule).min() > 0.0
 
 
 def test_unknown_space_is_lethal_by_default_and_free_when_allowed():
@@ -101,4 +101,4 @@ def test_the_clearance_metric_reads_the_same_costmap():
     cm = Costmap.inflate(occ)
     # a capsule along the corridor 1 m from the wall y = 0 (its surface at y = 0)
     r = GEOMETRY.cart_cap_radius
-    assert capsule_clearance(cm, [[5.0, 1.0, 0.0]], r)[0] == pytest.approx(1.0 - r, abs=RES)
+    assert capsule_clearance(cm, [[5.0, 1.0, 0.0]], GEOMETRY.cart_capsule)[0] == pytest.approx(1.0 - r, abs=RES)

@@ -49,10 +49,10 @@ def test_a_maneuver_with_the_arms_turns_round_in_3_2_m(dead_end_3m2):
     assert np.all(np.abs(th1 + th2) <= HEADING_MAX + 1e-6)
     assert np.abs(th2).max() > 0.5  # the second joint does the work the truck-trailer model lacks
     base = np.array([base_from_cart(p[:3], p[3], p[4]) for p in path])
-    r_cart, r_base = GEOMETRY.capsule_radii
+    cart_capsule, base_capsule = GEOMETRY.capsules
     # both bodies keep the local planner's d_safe from the walls (the navigation's own measure)
-    assert capsule_clearance(costmap, path[:, :3], r_cart).min() >= GEOMETRY.d_safe
-    assert capsule_clearance(costmap, base, r_base).min() >= GEOMETRY.d_safe
+    assert capsule_clearance(costmap, path[:, :3], cart_capsule).min() >= GEOMETRY.d_safe
+    assert capsule_clearance(costmap, base, base_capsule).min() >= GEOMETRY.d_safe
     # cart and base roll on their wheels (to the discretisation); the straight guess slides
     guess = np.linspace([*start], [goal[0], goal[1], np.pi], len(path))
     assert _slip(path[:, :3]) < 0.05 and _slip(base) < 0.05 and _slip(guess) > 0.5

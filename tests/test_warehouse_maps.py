@@ -51,7 +51,7 @@ def test_down_a_narrow_aisle_round_the_shelf_end_and_back_up_the_wide_one_on_muj
     # centre stays within 0.6 m of the aisle's middle (y = 6.3) once out of the turn
     back = path[(path[:, 0] < 11.5) & (path[:, 1] > 3.8)]
     assert len(back) and np.all(np.abs(back[:, 1] - 6.3) < 0.6), back[:, 1]
-    assert capsule_clearance(Costmap.inflate(occupancy), path[:, :3], GEOMETRY.cart_cap_radius).min() > GEOMETRY.d_safe
+    assert capsule_clearance(Costmap.inflate(occupancy), path[:, :3], GEOMETRY.cart_capsule).min() > GEOMETRY.d_safe
 
 
 def test_a_heading_reversal_across_the_nav2_depot_on_mujoco():

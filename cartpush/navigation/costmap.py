@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
@@ -32,7 +32,8 @@ from cartpush.planning.geometry import GEOMETRY
 class Inflation:
     """The inflation layer's parameters, in one place."""
 
-    inscribed_radius: float = GEOMETRY.cart_cap_radius  # m: where the cart's capsule touches (its centre's cost)
+    # m: where the cart's capsule touches (its centre's cost); the active profile's cart
+    inscribed_radius: float = field(default_factory=lambda: GEOMETRY.cart_capsule.radius)
     inflation_radius: float = 2.5  # m: cost reaches 0 here (the middle of a 5 m aisle)
     cost_scaling_factor: float = 1.5  # 1/m
     weight: float = 2.0  # the global search's extra cost per metre at cost 1

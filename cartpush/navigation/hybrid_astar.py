@@ -33,7 +33,7 @@ import numpy as np
 
 from cartpush import _core
 from cartpush.navigation.costmap import Costmap
-from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart, wrap
+from cartpush.planning.geometry import GEOMETRY, PAPER_GEOMETRY, ChainGeometry, base_from_cart, resolve, wrap
 from cartpush.planning.models import THETA1_MAX
 from cartpush.planning.references import Reference
 
@@ -45,7 +45,12 @@ REVERSE_COST = 2.0
 GEAR_CHANGE_COST = 0.5
 STEER_COST = 0.2
 SHOT_EVERY = 20
-MIN_TURN_RADIUS = GEOMETRY.l1 / math.tan(ALPHAS[-1])  # of the cart at full virtual steering
+MIN_TURN_RADIUS = PAPER_GEOMETRY.l1 / math.tan(ALPHAS[-1])  # the paper cart's at full virtual steering
+
+
+def min_turn_radius(geom: ChainGeometry = GEOMETRY) -> float:
+    """The cart's turning radius at full virtual steering (w_c = v tan(alpha) / L1)."""
+    return geom.l1 / math.tan(ALPHAS[-1])
 
 
 class NoPathError(RuntimeError):
@@ -148,12 +153,14 @@ def footprints_clear(costmap: Costmap, states, geom: ChainGeometry = GEOMETRY, m
     st = np.atleast_2d(np.asarray(states, dtype=float))
     x, y, thc, th1 = st.T[:4]
     bx, by, th0 = base_from_cart((x, y, thc), th1, st[:, 4] if st.shape[1] > 4 else 0.0, geom)
-    s = np.linspace(-geom.cap_half_length, geom.cap_half_length, 5)
     keep = margin + 0.5 * costmap.map.resolution
-    r_cart, r_base = geom.capsule_radii
-    cart = costmap.clearance((x[:, None] + s * np.cos(thc)[:, None]).ravel(), (y[:, None] + s * np.sin(thc)[:, None]).ravel())
-    base = costmap.clearance((bx[:, None] + s * np.cos(th0)[:, None]).ravel(), (by[:, None] + s * np.sin(th0)[:, None]).ravel())
-    return bool(np.all(cart > r_cart + keep) and np.all(base > r_base + keep))
+    for (px, py, th), cap in zip(((x, y, thc), (bx, by, th0)), geom.capsules):
+        s = cap.offset + np.linspace(-cap.half_length, cap.half_length, 5)  # along the axis from the axle
+        d = costmap.clearance((px[:, None] + s * np.cos(th)[:, None]).ravel(),
+                              (py[:, None] + s * np.sin(th)[:, None]).ravel())
+        if not np.all(d > cap.radius + keep):
+            return False
+    return True
 
 
 def footprint_clear(costmap: Costmap, state, geom: ChainGeometry = GEOMETRY, margin: float = 0.0) -> bool:
@@ -163,7 +170,7 @@ def footprint_clear(costmap: Costmap, state, geom: ChainGeometry = GEOMETRY, mar
 
 def _dijkstra(costmap: Costmap, goal_xy) -> np.ndarray:
     """Obstacle-aware distance (m) from every cell to the goal's cell, 8-connected."""
-    blocked = costmap.distance <= GEOMETRY.cart_cap_radius  # the cart's centre line
+    blocked = costmap.distance <= GEOMETRY.cart_capsule.radius  # the cart's centre line
     rows, cols = blocked.shape
     dist = np.full(blocked.shape, np.inf)
     r0, c0 = (int(v) for v in costmap.map.world_to_cell(*goal_xy))
@@ -186,8 +193,8 @@ def _dijkstra(costmap: Costmap, goal_xy) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=None)
-def _primitive_table(motions: tuple) -> PrimitiveTable:
-    return PrimitiveTable(motions)
+def _primitive_table(motions: tuple, geom: ChainGeometry) -> PrimitiveTable:
+    return PrimitiveTable(motions, geom)
 
 
 def check_endpoints(costmap: Costmap, start, goal) -> None:
@@ -211,7 +218,7 @@ def search_params(margin: float = 0.0, goal_tol=(0.25, 0.25), max_expansions: in
     p.xy_res, p.th_res, p.hitch_res = XY_RES, TH_RES, HITCH_RES
     p.reverse_cost, p.gear_change_cost, p.steer_cost = REVERSE_COST, GEAR_CHANGE_COST, STEER_COST
     p.shot_every, p.margin = SHOT_EVERY, float(margin)
-    p.rs_radius = MIN_TURN_RADIUS if analytic else 0.0
+    p.rs_radius = min_turn_radius() if analytic else 0.0
     p.goal_tol_xy, p.goal_tol_th = float(goal_tol[0]), float(goal_tol[1])
     p.max_expansions, p.time_budget_s = int(max_expansions), float(time_budget_s)
     return p
@@ -219,9 +226,10 @@ def search_params(margin: float = 0.0, goal_tol=(0.25, 0.25), max_expansions: in
 
 def chain_shape(geom: ChainGeometry = GEOMETRY) -> "_core.ChainShape":
     c = _core.ChainShape()
-    c.l1, c.radius, c.r_f = geom.l1, geom.radius, geom.r_f
-    c.cap_half_length, c.theta1_max = geom.cap_half_length, THETA1_MAX
-    c.cart_cap_radius, c.cap_radius = geom.capsule_radii
+    c.l1, c.radius, c.r_f, c.theta1_max = geom.l1, geom.radius, geom.r_f, THETA1_MAX
+    cart, base = geom.capsules
+    c.cart_cap_half_length, c.cart_cap_offset, c.cart_cap_radius = cart.half_length, cart.offset, cart.radius
+    c.base_cap_half_length, c.base_cap_offset, c.cap_radius = base.half_length, base.offset, base.radius
     return c
 
 
@@ -258,7 +266,7 @@ def plan_python(costmap: Costmap, start, goal, max_expansions: int = 20000, goal
         r, c = (int(v) for v in costmap.map.world_to_cell(s[0], s[1]))
         inside = 0 <= r < h2d.shape[0] and 0 <= c < h2d.shape[1]
         # obstacle-aware distance, plus the arc the heading still has to turn through
-        turn = MIN_TURN_RADIUS * abs(wrap(goal[2] - s[2]))
+        turn = min_turn_radius() * abs(wrap(goal[2] - s[2]))
         return max(math.hypot(s[0] - goal[0], s[1] - goal[1]), h2d[r, c] if inside else math.inf) + 0.5 * turn
 
     def key(s):
@@ -268,7 +276,7 @@ def plan_python(costmap: Costmap, start, goal, max_expansions: int = 20000, goal
         return math.hypot(s[0] - goal[0], s[1] - goal[1]) < goal_tol[0] and abs(wrap(s[2] - goal[2])) < goal_tol[1]
 
     motions = [(d, a) for d in (1, -1) for a in ALPHAS]
-    primitives = _primitive_table(tuple(motions))
+    primitives = _primitive_table(tuple(motions), resolve(GEOMETRY))
 
     def expand(s):
         """Every primitive from s at once: (direction, alpha, states) of the admissible ones."""

@@ -23,14 +23,21 @@ import numpy as np
 
 from cartpush.navigation.costmap import Costmap
 from cartpush.navigation.hybrid_astar import NoPathError, footprints_clear
-from cartpush.planning.geometry import wrap
-from cartpush.planning.models import HEADING_MAX, V_MAX, W_BASE_MAX, make_model
+from cartpush.planning.geometry import GEOMETRY, wrap
+from cartpush.planning.models import make_model
 from cartpush.planning.ocp import capsule_poses
 
 MAX_DISTANCE_M = 6.0  # start to goal: beyond this a straight-line guess is no guide
 DISTANCE_CAP_M = 2.0  # the distance grid is clipped here: only what is near matters
 CROP_M = 4.0  # the distance grid is taken this far round start and goal
-CART_REACH_M = 2.0  # farther than this from the cart's centre no capsule point lies
+
+
+def cart_reach_m(geom) -> float:
+    """Farther than this from the cart's axle no point of either capsule lies (arms within
+    their limits: the chain at full length bounds it)."""
+    cart, base = geom.capsules
+    return max(abs(cart.offset) + cart.half_length + cart.radius,
+               geom.l1 + geom.radius + geom.r_f + abs(base.offset) + base.half_length + base.radius)
 
 
 @dataclass(frozen=True)
@@ -71,22 +78,22 @@ def plan_maneuver(costmap: Costmap, start, goal, time_budget_s: float = 10.0,
         lbg.extend(np.broadcast_to(low, expr.shape[0]).tolist())
         ubg.extend(np.broadcast_to(high, expr.shape[0]).tolist())
 
+    lim = model.limits
     cost = 0
     for k in range(n):
         bound(X[:, k + 1] - (X[:, k] + dt * model.f(X[:, k], U[:, k])), 0.0, 0.0)
         base = model.full_inputs(X[:, k], U[:, k])
-        bound(base[:2], [-V_MAX, -W_BASE_MAX], [V_MAX, W_BASE_MAX])
+        bound(base[:2], [-lim.v_max, -lim.w_base_max], [lim.v_max, lim.w_base_max])
         cost += ca.sumsqr(U[:, k]) + config.arm_weight * ca.sumsqr(X[3:, k])
         if k:
             cost += config.rate_weight * ca.sumsqr(U[:, k] - U[:, k - 1])
-    offsets = np.linspace(-geom.cap_half_length, geom.cap_half_length, 5)
     for k in range(n + 1):
         x = X[:, k]
-        bound(model.arm_inequality(x), -HEADING_MAX, HEADING_MAX)
-        for (centre, heading), radius in zip(capsule_poses(model, x), geom.capsule_radii):
+        bound(model.arm_inequality(x), -lim.heading_max, lim.heading_max)
+        for (centre, heading), cap in zip(capsule_poses(model, x), geom.capsules):
             axis = ca.vertcat(ca.cos(heading), ca.sin(heading))
-            for off in offsets:
-                bound(sdf(centre + off * axis), radius + config.margin_m, np.inf)
+            for off in np.linspace(-cap.half_length, cap.half_length, 5):
+                bound(sdf(centre + off * axis), cap.radius + config.margin_m, np.inf)
     end = [goal[0], goal[1], start[2] + _turn(start[2], goal[2])]
     # bounds: x0 fixed (arms centred), the final cart pose fixed, the arms within their limits
     x_lo = np.tile(np.asarray(lo, dtype=float)[:, None], (1, n + 1))
@@ -141,8 +148,9 @@ def _distance_function(costmap: Costmap, start, goal) -> tuple[ca.Function, np.n
     xs = m.origin[0] + (np.arange(c0, c1) + 0.5) * m.resolution
     ys = m.origin[1] + (np.arange(r0, r1) + 0.5) * m.resolution
     d = np.minimum(costmap.distance[r0:r1, c0:c1] - 0.5 * m.resolution, DISTANCE_CAP_M)  # centres -> surfaces
-    lo = np.where([c0 > 0, r0 > 0], [xs[0] + CART_REACH_M, ys[0] + CART_REACH_M], -np.inf)
-    hi = np.where([c1 < cols, r1 < rows], [xs[-1] - CART_REACH_M, ys[-1] - CART_REACH_M], np.inf)
+    reach = cart_reach_m(GEOMETRY)
+    lo = np.where([c0 > 0, r0 > 0], [xs[0] + reach, ys[0] + reach], -np.inf)
+    hi = np.where([c1 < cols, r1 < rows], [xs[-1] - reach, ys[-1] - reach], np.inf)
     return ca.interpolant("distance", "bspline", [xs, ys], d.T.ravel(order="F")), lo, hi
 
 

@@ -31,7 +31,7 @@ from cartpush.navigation.pedestrians import Pedestrians
 from cartpush.navigation.record import NavigationRecorder
 from cartpush.navigation.replanning import Replanner
 from cartpush.planning.cbf import capsule_sdf_batch
-from cartpush.planning.geometry import GEOMETRY
+from cartpush.planning.geometry import GEOMETRY, Capsule
 from cartpush.planning.kinematic_sim import KinematicFactory
 from cartpush.planning.mpc import REAL_TIME_MAX_ITER, MpcPlanner
 from cartpush.planning.obstacles import ObstacleSet
@@ -43,10 +43,12 @@ GOAL_TOLERANCE_M, GOAL_TOLERANCE_RAD = 0.3, 0.35
 FRAMEWORKS = {"lf-mpc+gob": ("lf-mpc", "gob"), "nmpc+pd": ("nmpc", "pd"), "wb-mpc+pd": ("wb-mpc", "pd")}
 
 
-def capsule_clearance(costmap: Costmap, centres_headings, radius: float) -> np.ndarray:
-    """Clearance (m) of capsules (x, y, heading) of `radius` to the map's obstacles, per row."""
-    s = np.linspace(-GEOMETRY.cap_half_length, GEOMETRY.cap_half_length, 7)
-    ch = np.asarray(centres_headings, dtype=float)
+def capsule_clearance(costmap: Costmap, poses, capsule: Capsule) -> np.ndarray:
+    """Clearance (m) of a body's capsule to the map's obstacles, per row of its body poses
+    (x, y, heading)."""
+    s = np.linspace(-capsule.half_length, capsule.half_length, 7)
+    ch = capsule.centres(poses)
+    radius = capsule.radius
     px = ch[:, 0:1] + s * np.cos(ch[:, 2:3])
     py = ch[:, 1:2] + s * np.sin(ch[:, 2:3])
     d = costmap.clearance(px.ravel(), py.ravel()).reshape(px.shape)
@@ -120,16 +122,16 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
                        supervisor=replanner, observer=observe if watchers else None)
     costmap = Costmap.inflate(truth, 0.0, inflation) if truth is not None else costmap
     n = len(run.t)
-    r_cart, r_base = GEOMETRY.capsule_radii
-    clear = np.minimum(capsule_clearance(costmap, run.cart, r_cart), capsule_clearance(costmap, run.base, r_base))
+    cart_cap, base_cap = GEOMETRY.capsules
+    clear = np.minimum(capsule_clearance(costmap, run.cart, cart_cap), capsule_clearance(costmap, run.base, base_cap))
     while len(log) < n:  # the last logged step has no planning tick after it: walkers as they are
         log.append(walkers.pos.copy())
     peds = np.array(log[:n]) if pedestrians else np.zeros((n, 0, 2))
     if pedestrians:
-        g = GEOMETRY
         for k, ped in enumerate(peds):  # the pedestrians as discs of RADIUS
-            for body, r in zip((run.cart[k], run.base[k]), g.capsule_radii):
-                d = capsule_sdf_batch(body[:2], body[2], ped, g.cap_half_length, r) - PED_RADIUS
+            for body, cap in zip((run.cart[k], run.base[k]), GEOMETRY.capsules):
+                c = cap.centre(body)
+                d = capsule_sdf_batch(c[:2], c[2], ped, cap.half_length, cap.radius) - PED_RADIUS
                 clear[k] = min(clear[k], float(d.min()))
     end = run.cart[-1]
     reached = bool(math.hypot(end[0] - goal[0], end[1] - goal[1]) < GOAL_TOLERANCE_M

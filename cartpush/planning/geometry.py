@@ -1,10 +1,16 @@
 """Planar geometry of the robot-cart chain, shared by the models and the simulator.
 
 World pose of the base axle p_0 (unicycle), Joint1 r_F ahead of it, Joint2 (the grippers'
-midpoint) at R along link 1 (heading phi = theta0 + theta1), the cart centre C at L1 along
-link 2 (heading theta_c = phi + theta2):
+midpoint) at R along link 1 (heading phi = theta0 + theta1), the cart's reference point C, the
+midpoint of its fixed-wheel axle, at L1 along link 2 (heading theta_c = phi + theta2):
 
     p_c = p_0 + r_F h(theta0) + R h(theta0 + theta1) + L1 h(theta0 + theta1 + theta2)
+
+Each body is covered by a capsule whose centre lies `offset` ahead of the body's reference
+point (the cart's axle midpoint, the base's axle midpoint) along its heading: on the paper's
+cart the axle is at the footprint's centre (offset 0), on a wheelchair behind it, on a cart
+pushed from its caster end ahead of it. The numbers come from the profile
+(`cartpush.profile`); the defaults here are the paper's cart and robot.
 """
 
 from __future__ import annotations
@@ -13,31 +19,109 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cartpush.robot import CENTRED_PSI, L1, L2
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """A body's capsule: its centre `offset` ahead of the body's reference point along the
+    body's heading, its axis along the heading."""
+
+    offset: float
+    half_length: float
+    radius: float
+
+    def centre(self, pose):
+        """(x, y, heading) of the capsule for body poses (x, y, heading): numbers, arrays of
+        them, or CasADi expressions (then (centre, heading) with the centre a 2-vector)."""
+        x, y, th = pose[0], pose[1], pose[2]
+        if hasattr(th, "is_symbolic") or type(th).__module__.startswith("casadi"):
+            import casadi as ca
+
+            return ca.vertcat(x + self.offset * ca.cos(th), y + self.offset * ca.sin(th)), th
+        return np.array([x + self.offset * np.cos(th), y + self.offset * np.sin(th), th], dtype=float)
+
+    def centres(self, poses) -> np.ndarray:
+        """(n, 3) capsule poses for (n, 3) body poses."""
+        p = np.atleast_2d(np.asarray(poses, dtype=float))
+        return np.column_stack([p[:, 0] + self.offset * np.cos(p[:, 2]), p[:, 1] + self.offset * np.sin(p[:, 2]),
+                                p[:, 2]])
+
+
+# The paper's: the cart 0.7 x 0.5 m with its axle at the centre, the base 0.7 x 0.4 m (r_cap 0.2).
+PAPER_CART_CAPSULE = Capsule(offset=0.0, half_length=0.35, radius=0.25)
+PAPER_BASE_CAPSULE = Capsule(offset=0.0, half_length=0.35, radius=0.2)
 
 
 @dataclass(frozen=True)
 class ChainGeometry:
-    l1: float = L1  # Joint2 -> cart centre (link 2), also the capsules' half length
-    radius: float = CENTRED_PSI[2]  # R, link 1 (held constant by the planners)
-    r_f: float = L2 / 2  # base axle -> Joint1 (the follower's front point)
-    cap_half_length: float = L1
-    cap_radius: float = L2  # the base's capsule: the paper's r_cap (the base is 0.7 x 0.4 m)
-    cart_cap_radius: float = 0.25  # the cart's capsule: urdf/cart.urdf's cart is 0.7 x 0.5 m
+    l1: float = 0.35  # Joint2 -> the cart's axle midpoint (link 2; the paper's L1)
+    radius: float = 0.45  # R, link 1 (held constant by the planners)
+    r_f: float = 0.1  # base axle -> Joint1 (the follower's front point)
+    cart_capsule: Capsule = PAPER_CART_CAPSULE
+    base_capsule: Capsule = PAPER_BASE_CAPSULE
     d_safe: float = 0.1
 
     @property
+    def capsules(self) -> tuple[Capsule, Capsule]:
+        """(cart, base)."""
+        return self.cart_capsule, self.base_capsule
+
+    @property
     def capsule_radii(self) -> tuple[float, float]:
-        """(cart, base): the capsules' radii, each covering its body (half length L_cap)."""
-        return self.cart_cap_radius, self.cap_radius
+        """(cart, base): the capsules' radii."""
+        return self.cart_capsule.radius, self.base_capsule.radius
+
+    @property
+    def cart_cap_radius(self) -> float:
+        return self.cart_capsule.radius
+
+    @property
+    def cap_radius(self) -> float:
+        """The base's capsule radius (the paper's r_cap)."""
+        return self.base_capsule.radius
+
+    @property
+    def cap_half_length(self) -> float:
+        """The capsules' half length where both bodies share it (the paper's L_cap)."""
+        if self.cart_capsule.half_length != self.base_capsule.half_length:
+            raise ValueError("the cart's and the base's capsules differ in length: read geom.capsules")
+        return self.cart_capsule.half_length
 
     @property
     def rigid_offset(self) -> float:
-        """Base axle -> cart centre in the centred pose."""
+        """Base axle -> the cart's axle in the centred pose."""
         return self.r_f + self.radius + self.l1
 
 
-GEOMETRY = ChainGeometry()
+PAPER_GEOMETRY = ChainGeometry()
+
+
+def active_geometry() -> ChainGeometry:
+    """The active profile's geometry (``cartpush.profile.activate``)."""
+    from cartpush.profile import geometry
+
+    return geometry()
+
+
+class _ActiveGeometry:
+    """Stands for the active profile's ChainGeometry wherever a geometry is read, so that the
+    defaults of the functions below (``geom=GEOMETRY``) follow ``--profile``; ``resolve`` gives
+    the ChainGeometry itself (to hash, compare or ``dataclasses.replace``)."""
+
+    def __getattr__(self, name):
+        return getattr(active_geometry(), name)
+
+    def __repr__(self) -> str:
+        return f"GEOMETRY -> {active_geometry()!r}"
+
+
+#: The active profile's geometry (the paper's unless another profile is active).
+GEOMETRY = _ActiveGeometry()
+
+
+def resolve(geom) -> ChainGeometry:
+    """A concrete ChainGeometry for `geom` (GEOMETRY: the active profile's)."""
+    return active_geometry() if isinstance(geom, _ActiveGeometry) else geom
 
 
 def wrap(a):

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry, cart_from_base, wrap
-from cartpush.robot import CENTRED_PSI, load_robot
+from cartpush.robot import centred_psi, load_robot
 from cartpush.robot_interface import LocalPlan, Observation
 
 
@@ -36,12 +36,12 @@ class KinematicSimulator:
         return cart_from_base(self.base, self.theta1, self.theta2, self.geom)
 
     def observe(self) -> Observation:
-        psi = (self.theta1, self.theta2, self.geom.radius, CENTRED_PSI[3])
+        psi = (self.theta1, self.theta2, self.geom.radius, centred_psi()[3])
         try:
             q = np.asarray(self._arm.psi_to_q(psi))
         except ValueError as err:  # the planner's arm bounds keep it in reach; say so if not
             self.failure = self.failure or f"arms out of reach at t = {self.t:.2f} s: {err}"
-            q = np.asarray(self._arm.psi_to_q(CENTRED_PSI))
+            q = np.asarray(self._arm.psi_to_q(centred_psi()))
         return Observation(self.t, self.base.copy(), q)
 
     def truth(self):

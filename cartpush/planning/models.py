@@ -28,17 +28,20 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart, cart_from_base
+from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart, cart_from_base, resolve
+from cartpush.profile import Limits, active
 
-# Hardware bounds of the robot (m/s, rad/s, rad).
-V_MAX = 0.6
-W_BASE_MAX = 1.2
-W_CART_MAX = 1.5
-W_ARM_MAX = 1.5
-ALPHA_MAX = 1.0
-THETA1_MAX = 0.6
-THETA2_MAX = 0.8
-HEADING_MAX = 0.9  # |theta1 + theta2|: cart heading relative to the base (arm reach)
+# The paper robot's bounds (m/s, rad/s, rad); a model takes its robot's from the profile
+# (cartpush.profile.Limits: the base's speed and turn rate are the profile's).
+_PAPER = Limits()
+V_MAX = _PAPER.v_max
+W_BASE_MAX = _PAPER.w_base_max
+W_CART_MAX = _PAPER.w_cart_max
+W_ARM_MAX = _PAPER.w_arm_max
+ALPHA_MAX = _PAPER.alpha_max
+THETA1_MAX = _PAPER.theta1_max
+THETA2_MAX = _PAPER.theta2_max
+HEADING_MAX = _PAPER.heading_max  # |theta1 + theta2|: cart heading relative to the base (arm reach)
 
 
 def _h(a):
@@ -57,6 +60,7 @@ class ReducedModel:
     u_lower: np.ndarray
     u_upper: np.ndarray
     geom: ChainGeometry
+    limits: Limits
     # CasADi functions, built in make_model
     f: ca.Function = field(repr=False)  # (x, u) -> x'
     full_inputs: ca.Function = field(repr=False)  # (x, u) -> (v0, w0, theta1', theta2')
@@ -85,8 +89,9 @@ class ReducedModel:
 
     def x_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         inf = np.inf
-        lo = [-inf, -inf, -inf, -THETA1_MAX, -THETA2_MAX][: self.nx]
-        hi = [inf, inf, inf, THETA1_MAX, THETA2_MAX][: self.nx]
+        lim = self.limits
+        lo = [-inf, -inf, -inf, -lim.theta1_max, -lim.theta2_max][: self.nx]
+        hi = [inf, inf, inf, lim.theta1_max, lim.theta2_max][: self.nx]
         return np.array(lo), np.array(hi)
 
     def state_from_chain(self, base, theta1: float, theta2: float) -> np.ndarray:
@@ -103,8 +108,13 @@ def _cart_velocity_from_unicycle_cart(v_c, w_c, thc):
     return ca.vertcat(v_c * ca.cos(thc), v_c * ca.sin(thc), w_c)
 
 
-def make_model(name: str, geom: ChainGeometry = GEOMETRY) -> ReducedModel:
-    """Builds one of ``unicycle``, ``whole_body``, ``truck_trailer``, ``leader_follower``."""
+def make_model(name: str, geom: ChainGeometry = GEOMETRY, limits: Limits | None = None) -> ReducedModel:
+    """Builds one of ``unicycle``, ``whole_body``, ``truck_trailer``, ``leader_follower`` for a
+    chain geometry and the robot's limits (both the active profile's unless given)."""
+    geom = resolve(geom)
+    lim = limits if limits is not None else active().limits
+    V_MAX, W_BASE_MAX, W_ARM_MAX = lim.v_max, lim.w_base_max, lim.w_arm_max
+    W_CART_MAX, ALPHA_MAX = lim.w_cart_max, lim.alpha_max
     L1, R, rF = geom.l1, geom.radius, geom.r_f
     if name == "unicycle":
         x = ca.SX.sym("x", 3)
@@ -168,6 +178,7 @@ def make_model(name: str, geom: ChainGeometry = GEOMETRY) -> ReducedModel:
         u_lower=np.array(lo, dtype=float),
         u_upper=np.array(hi, dtype=float),
         geom=geom,
+        limits=lim,
         f=ca.Function(f"f_{name}", [x, u], [xdot]),
         full_inputs=ca.Function(f"full_{name}", [x, u], [full]),
         arm_inequality=ca.Function(f"ineq_{name}", [x], [ineq]),

@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 
 from cartpush.planning.cbf import GAMMA, capsule_sdf
-from cartpush.planning.models import HEADING_MAX, V_MAX, W_BASE_MAX, ReducedModel
+from cartpush.planning.models import ReducedModel
 
 FAR = 1.0e3  # where unused obstacle slots are parked (h is large there)
 # Each stage's reference: the pose (x, y, theta) and its direction of travel (+1 forward, -1
@@ -171,7 +171,8 @@ def _slots(points, n) -> np.ndarray:
 
 
 def capsule_poses(model: ReducedModel, x):
-    """(centre, heading) of the cart and base capsules for a symbolic state."""
+    """(centre, heading) of the cart and base capsules for a symbolic state: each capsule's
+    centre its offset ahead of its body's axle midpoint."""
     g = model.geom
     th1, th2 = model.arms(x)
     thc = x[2]
@@ -181,7 +182,8 @@ def capsule_poses(model: ReducedModel, x):
         x[0] - g.l1 * ca.cos(thc) - g.radius * ca.cos(phi) - g.r_f * ca.cos(th0),
         x[1] - g.l1 * ca.sin(thc) - g.radius * ca.sin(phi) - g.r_f * ca.sin(th0),
     )
-    return (x[:2], thc), (base, th0)
+    cart_capsule, base_capsule = g.capsules
+    return cart_capsule.centre((x[0], x[1], thc)), base_capsule.centre((base[0], base[1], th0))
 
 
 def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
@@ -202,12 +204,13 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     (cc, hc), (cb, hb) = capsule_poses(model, x)
     (cc1, hc1), (cb1, hb1) = capsule_poses(model, xn)
     rows = []
-    r_cart, r_base = g.capsule_radii
+    cart_capsule, base_capsule = g.capsules
     for j in range(config.n_obs):
-        for (c0, h0), (c1, h1), pts, r in (((cc, hc), (cc1, hc1), pc, r_cart), ((cb, hb), (cb1, hb1), pb, r_base)):
+        for (c0, h0), (c1, h1), pts, cap in (((cc, hc), (cc1, hc1), pc, cart_capsule),
+                                             ((cb, hb), (cb1, hb1), pb, base_capsule)):
             p = pts[j, :].T
-            h_now = capsule_sdf(c0, h0, p, g.cap_half_length, r, g.d_safe)
-            h_next = capsule_sdf(c1, h1, p, g.cap_half_length, r, g.d_safe)
+            h_now = capsule_sdf(c0, h0, p, cap.half_length, cap.radius, g.d_safe)
+            h_next = capsule_sdf(c1, h1, p, cap.half_length, cap.radius, g.d_safe)
             rows.append(h_next - (1.0 - config.gamma) * h_now)
     cbf = ca.Function("cbf", [x, u, pc, pb], [ca.vertcat(*rows)])
 
@@ -228,14 +231,14 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     path, path_lo, path_hi = [], [], []
     if model.arm_inequality.size1_out(0):
         path.append(model.arm_inequality(x))
-        path_lo.append(-HEADING_MAX)
-        path_hi.append(HEADING_MAX)
+        path_lo.append(-model.limits.heading_max)
+        path_hi.append(model.limits.heading_max)
     if model.derived_base_velocity:
         # the paper's intermediate variables (v0_bar, w0_bar), eliminated: bounded and penalised
         base_vel = model.full_inputs(x, u)[:2]
         path.append(base_vel)
-        path_lo += [-V_MAX, -W_BASE_MAX]
-        path_hi += [V_MAX, W_BASE_MAX]
+        path_lo += [-model.limits.v_max, -model.limits.w_base_max]
+        path_hi += [model.limits.v_max, model.limits.w_base_max]
         stage_cost += config.r_input * ca.sumsqr(base_vel)
     cbf_lo, cbf_hi = [0.0] * (2 * config.n_obs), [np.inf] * (2 * config.n_obs)  # close a stage's path block
     L = ca.Function("stage_cost", [x, u, xref], [stage_cost])
@@ -290,7 +293,7 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     cost += terminal(xs[n], ref[REF_WIDTH * n : REF_WIDTH * (n + 1)])
     if arm_ineq.size1_out(0):
         heading_rows.append(len(lbg))
-        add(arm_ineq(xs[n]), [-HEADING_MAX], [HEADING_MAX])
+        add(arm_ineq(xs[n]), [-model.limits.heading_max], [model.limits.heading_max])
 
     nlp = {
         "x": ca.vertcat(*w),
@@ -322,8 +325,10 @@ def _cbf_jacobian(model: ReducedModel, config: OcpConfig, x, u, F, pc, pb):
     q = ca.SX.sym("q", 3)
     pt = ca.SX.sym("pt", 2)
     # the gradient does not depend on the radius (the SDF is the axis distance minus it)
-    sdf = capsule_sdf(q[:2], q[2], pt, g.cap_half_length, 0.0, g.d_safe)
-    dh = ca.Function("capsule_sdf_grad", [q, pt], [ca.jacobian(sdf, q)])
+    dh_cart, dh_base = (
+        ca.Function("capsule_sdf_grad", [q, pt],
+                    [ca.jacobian(capsule_sdf(q[:2], q[2], pt, cap.half_length, 0.0, g.d_safe), q)])
+        for cap in g.capsules)
     c0, b0, jc0, jb0 = poses(x)
     c1, b1, jc1, jb1 = poses(xn)
     jf = ca.jacobian(xn, xu)
@@ -332,7 +337,7 @@ def _cbf_jacobian(model: ReducedModel, config: OcpConfig, x, u, F, pc, pb):
     jc1, jb1 = ca.mtimes(jc1, jf), ca.mtimes(jb1, jf)
     rows = []
     for j in range(config.n_obs):  # the order of the cbf rows: per point, cart then base
-        for p0, j0, p1, j1, pts in ((c0, jc0, c1, jc1, pc), (b0, jb0, b1, jb1, pb)):
+        for p0, j0, p1, j1, pts, dh in ((c0, jc0, c1, jc1, pc, dh_cart), (b0, jb0, b1, jb1, pb, dh_base)):
             p = pts[j, :].T
             rows.append(ca.mtimes(dh(p1, p), j1) - (1.0 - config.gamma) * ca.mtimes(dh(p0, p), j0))
     return ca.vertcat(*rows)

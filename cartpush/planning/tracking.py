@@ -175,10 +175,10 @@ def run_tracking(
                                 ObstacleSet(points=moving(t, state.cart, state.base)) if moving is not None else None)
                     if o is not None and len(o)]
             if sets:
-                base_pose = model.base_pose(x)
-                r_cart, r_base = geom.capsule_radii
-                cart_pts = _nearest(sets, x[:2], x[2], geom.cap_half_length, r_cart, planner.config.n_obs)
-                base_pts = _nearest(sets, base_pose[:2], base_pose[2], geom.cap_half_length, r_base, planner.config.n_obs)
+                (cart_cap, cc), (base_cap, bc) = zip(geom.capsules, (x[:3], model.base_pose(x)))
+                cc, bc = cart_cap.centre(cc), base_cap.centre(bc)
+                cart_pts = _nearest(sets, cc[:2], cc[2], cart_cap.half_length, cart_cap.radius, planner.config.n_obs)
+                base_pts = _nearest(sets, bc[:2], bc[2], base_cap.half_length, base_cap.radius, planner.config.n_obs)
             result = planner.plan(x, reference.window(t - t_ref, n, dt), cart_pts, base_pts)
             solve_ms.append(result.solve_ms)
             actions.append(result.action)

@@ -45,6 +45,11 @@ def write_json_atomic(path: str | Path, data: dict) -> None:
 
 
 def write_metrics(out_dir: str | Path, metrics: dict) -> Path:
+    """metrics.json, with the active profile's name and hash (cartpush.profile)."""
+    from cartpush.profile import active
+
+    for key, value in active().metrics().items():
+        metrics.setdefault(key, value)
     path = Path(out_dir) / "metrics.json"
     write_json_atomic(path, metrics)
     return path

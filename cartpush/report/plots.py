@@ -36,8 +36,10 @@ def push_pose_outlines(base, arms, geom=GEOMETRY) -> tuple[np.ndarray, np.ndarra
     j2 = j1 + geom.radius * np.array([np.cos(th0 + th1), np.sin(th0 + th1)])
     thc = th0 + th1 + th2
     c = j2 + geom.l1 * np.array([np.cos(thc), np.sin(thc)])
-    return (_box_outline(base, th0, 0.7, 0.4), capsule_outline(c, thc, geom.cap_half_length, geom.cart_cap_radius),
-            np.array([j1, j2, c]))
+    cart_cap, base_cap = geom.capsules
+    box = _box_outline(base_cap.centre(base), th0, 2 * base_cap.half_length, 2 * base_cap.radius)
+    cc = cart_cap.centre((c[0], c[1], thc))
+    return box, capsule_outline(cc[:2], thc, cart_cap.half_length, cart_cap.radius), np.array([j1, j2, c])
 
 
 def draw_push_pose(ax, base, arms, colour, alpha=0.6, geom=GEOMETRY, **line) -> list:

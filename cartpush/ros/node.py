@@ -259,7 +259,9 @@ class CartpushNode:
             m.scale.x = 0.02
             m.color.r, m.color.g, m.color.b, m.color.a = (0.1, 0.7, 0.9, 1.0) if i == 0 else (0.4, 0.4, 0.4, 1.0)
             m.pose.orientation.w = 1.0
-            for x, y in capsule_outline(body[:2], body[2], g.cap_half_length, g.capsule_radii[i]):
+            cap = g.capsules[i]
+            c = cap.centre(np.asarray(body, dtype=float))
+            for x, y in capsule_outline(c[:2], c[2], cap.half_length, cap.radius):
                 m.points.append(Point(x=float(x), y=float(y), z=0.0))
             markers.markers.append(m)
         return markers

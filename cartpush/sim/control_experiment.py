@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from cartpush.robot import CENTRED_PSI, L1
+from cartpush.robot import centred_psi
+from cartpush.planning.geometry import GEOMETRY
 from cartpush.sim.arm_drive import CAN_HZ, CONTROL_HZ, ArmDrive
 from cartpush.sim.mujoco_model import IMPACT_AT_S, IMPACT_DURATION_S, CartPushSim, Scenario, apply_impact
 
@@ -27,7 +28,8 @@ YAW_STEP = 0.3  # rad of cart yaw
 
 def z_for_cart_yaw(alpha: float) -> np.ndarray:
     """Local coordinates that turn the cart by alpha about its axle centre, base fixed."""
-    d = CENTRED_PSI[2] + L1  # Joint1 -> cart centre in the centred pose
+    L1 = GEOMETRY.l1
+    d = centred_psi()[2] + L1  # Joint1 -> the cart's axle in the centred pose
     jx, jy = d - L1 * math.cos(alpha), -L1 * math.sin(alpha)  # Joint2
     theta1 = math.atan2(jy, jx)
     return np.array([theta1, alpha - theta1, math.hypot(jx, jy)])
@@ -145,7 +147,7 @@ def run_control(
             mass = max(payload_schedule(t), 1e-3)
             model.body_mass[payload] = mass
             model.body_inertia[payload] = unit_inertia * mass
-        data.ctrl[sim.arm_act] = drive.torque(q, dq, z_ref, CENTRED_PSI[3])
+        data.ctrl[sim.arm_act] = drive.torque(q, dq, z_ref, centred_psi()[3])
         apply_impact(model, data, cart, impact_n if IMPACT_AT_S <= t < IMPACT_AT_S + IMPACT_DURATION_S else 0.0)
         mujoco.mj_step(model, data)
         t_log[k], th[k], th_ref[k] = t, drive.controller.local_state["psi"][0], z_ref[0]

@@ -1,7 +1,9 @@
-"""The MuJoCo model of the robot pushing the cart, built from the two URDFs (one source of
-truth) with MjSpec: a free base on wheels, the linear stage held at the handle's height,
-the two SCARA arms driven by joint torques, the grippers welded to the cart's handle, a
-cart on two fixed wheels and two casters, and an optional payload with a CoM offset.
+"""The MuJoCo model of the robot pushing the cart, built with MjSpec from the active profile
+(cartpush.profile): the robot from its URDF (a free base on wheels, the linear stage held at
+the handle's height, Joint1 the profile's offset ahead of the base axle, the two SCARA arms
+driven by joint torques), the grippers welded to the cart's handle, the cart generated from
+the profile (cartpush.sim.cart_model: fixed wheels on its axle, casters elsewhere), and an
+optional payload with a CoM offset.
 """
 
 from __future__ import annotations
@@ -11,18 +13,23 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from cartpush.robot import CART_URDF, CENTRED_PSI, L1, ROBOT_URDF, load_robot
+from cartpush.profile import active
+from cartpush.robot import load_robot
+from cartpush.sim.cart_model import add_cart
 from cartpush.sim.world import SENSED_GROUP
 
 WHEEL_RADIUS = 0.08
-CART_WHEEL_RADIUS = 0.06
-HANDLE_HEIGHT = 0.74 + CART_WHEEL_RADIUS  # above the floor
 ARM_BASE_HEIGHT = WHEEL_RADIUS + 0.35 + 0.05  # with the stage at 0
-R_F = 0.1  # base axle -> Joint1 (the URDF's lift joint origin)
 ARM_JOINTS = ("left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist")
 TIMESTEP = 0.0005  # s: 2 kHz physics
 IMPACT_AT_S, IMPACT_DURATION_S = 3.0, 0.05  # the lateral impact on the cart: when, how long
-IMPACT_POINT = (0.35, 0.0, 0.25)  # where it strikes, in the cart frame: the front of the deck
+
+
+def impact_point() -> tuple[float, float, float]:
+    """Where the impact strikes, in the cart frame: the middle of the deck's front edge (the
+    paper cart's (0.35, 0, 0.25))."""
+    p = active()
+    return (p.cart_length - p.axle_offset, 0.0, max(0.31, p.cart_wheel_radius + 0.2) - p.cart_wheel_radius)
 
 
 def apply_impact(model, data, cart_body: int, force_n: float) -> None:
@@ -34,7 +41,7 @@ def apply_impact(model, data, cart_body: int, force_n: float) -> None:
         return
     rot = data.xmat[cart_body].reshape(3, 3)
     force = rot @ np.array([0.0, force_n, 0.0])
-    point = data.xpos[cart_body] + rot @ np.asarray(IMPACT_POINT)
+    point = data.xpos[cart_body] + rot @ np.asarray(impact_point())
     data.xfrc_applied[cart_body, :3] = force
     data.xfrc_applied[cart_body, 3:] = np.cross(point - data.xipos[cart_body], force)  # about the CoM
 
@@ -42,13 +49,15 @@ def apply_impact(model, data, cart_body: int, force_n: float) -> None:
 @dataclass(frozen=True)
 class Scenario:
     payload_kg: float = 0.0
-    payload_offset: tuple[float, float, float] = (0.1, 0.05, 0.35)  # CoM in the cart frame (m)
+    # the payload's CoM from the footprint's centre at the axle's height (m; the paper cart's
+    # frame: its axle is at the centre)
+    payload_offset: tuple[float, float, float] = (0.1, 0.05, 0.35)
     rolling_resistance: float = 0.02
     world: tuple = ()  # boxes around the robot (cartpush.sim.world.Box): walls, unmapped obstacles
 
 
 def _robot_spec() -> mujoco.MjSpec:
-    spec = mujoco.MjSpec.from_file(str(ROBOT_URDF))
+    spec = mujoco.MjSpec.from_file(str(active().urdf))
     spec.compiler.fusestatic = False  # keep arm_base and the grippers as bodies
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -81,24 +90,21 @@ def build_spec(scenario: Scenario = Scenario()) -> mujoco.MjSpec:
     base = spec.body("base_link")
     base.pos = [0.0, 0.0, WHEEL_RADIUS]
     base.add_freejoint(name="base_free")
+    profile = active()
+    lift = spec.body("lift_link")  # Joint1 the profile's offset ahead of the base axle
+    lift.pos = [profile.joint1_offset, lift.pos[1], lift.pos[2]]
 
     # the cart, placed where the grippers hold its handle in the centred pose
-    cart_spec = mujoco.MjSpec.from_file(str(CART_URDF))
-    cart_spec.compiler.fusestatic = False
-    x_cart = R_F + CENTRED_PSI[2] + L1
-    frame = world.add_frame(pos=[x_cart, 0.0, CART_WHEEL_RADIUS])
-    for j in cart_spec.joints:  # rolling resistance of the cart's wheels and casters
-        j.damping = [scenario.rolling_resistance, 0.0, 0.0]
-    cart = frame.attach_body(cart_spec.body("cart_link"), "cart_", "")
-    for g in spec.body("cart_cart_handle").geoms:
-        g.contype = g.conaffinity = 0
-    cart.add_freejoint(name="cart_free")
+    cart = add_cart(world, profile, scenario.rolling_resistance)
+    cart.pos = [profile.joint1_offset + profile.link1_length + profile.axle_offset, 0.0, cart.pos[2]]
     if scenario.payload_kg > 0:
-        payload = cart.add_body(name="payload", pos=list(scenario.payload_offset))
+        dx, dy, dz = scenario.payload_offset
+        payload = cart.add_body(name="payload", pos=[0.5 * profile.cart_length - profile.axle_offset + dx, dy, dz])
         payload.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.15, 0.15, 0.1], mass=scenario.payload_kg,
                          rgba=[0.8, 0.5, 0.2, 1])
-    for side, y in (("left", 0.5 * CENTRED_PSI[3]), ("right", -0.5 * CENTRED_PSI[3])):
-        cart.add_site(name=f"grasp_{side}", pos=[-L1, y, HANDLE_HEIGHT - CART_WHEEL_RADIUS])
+    handle_z = profile.handle_height - profile.cart_wheel_radius
+    for side, y in (("left", 0.5 * profile.grasp_width), ("right", -0.5 * profile.grasp_width)):
+        cart.add_site(name=f"grasp_{side}", pos=[-profile.axle_offset, y, handle_z])
         spec.body(f"{side}_gripper").add_site(name=f"gripper_{side}")
         spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_SITE,
                           name1=f"gripper_{side}", name2=f"grasp_{side}", name=f"grasp_{side}")
@@ -119,7 +125,7 @@ def build_spec(scenario: Scenario = Scenario()) -> mujoco.MjSpec:
 
 
 def lift_for_handle() -> float:
-    return HANDLE_HEIGHT - ARM_BASE_HEIGHT
+    return active().handle_height - ARM_BASE_HEIGHT
 
 
 _BLOW_UPS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
@@ -142,7 +148,7 @@ class CartPushSim:
 
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
-        q0 = load_robot().psi_to_q(CENTRED_PSI)
+        q0 = load_robot().psi_to_q(active().centred_psi)
         self.data.qpos[self.arm_qpos] = q0
         self.data.qpos[self.model.joint("lift").qposadr[0]] = lift_for_handle()
         self.data.ctrl[self.lift_act] = lift_for_handle()

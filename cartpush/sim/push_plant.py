@@ -19,7 +19,7 @@ import numpy as np
 
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry, base_from_cart
 from cartpush.planning.models import THETA1_MAX, THETA2_MAX, ReducedModel
-from cartpush.robot import CENTRED_PSI
+from cartpush.robot import centred_psi
 from cartpush.robot_interface import LocalPlan, Observation, chain_state, controller_readout
 from cartpush.sim.arm_drive import CAN_HZ, CONTROL_HZ, ArmDrive
 from cartpush.sim.lidar import Lidar, LidarConfig
@@ -76,7 +76,8 @@ class MujocoPushPlant:
         self._cart_body = m.body("cart_cart_link").id
         place_chain(self.sim, cart_pose, geom)
         self.drive.reset(d.qpos[self.sim.arm_qpos].copy(), d.qvel[self.sim.arm_dof].copy())
-        self.z_ref = np.array(CENTRED_PSI[:3], dtype=float)
+        self.z_ref = np.array(centred_psi()[:3], dtype=float)
+        self.grasp_width = centred_psi()[3]
         self.t = 0.0
         self.commands = np.zeros(4)
         self.failure: str | None = None  # why the run stopped, if it did
@@ -171,7 +172,7 @@ class MujocoPushPlant:
             z[0] = min(max(float(z[0]) + step1, -THETA1_MAX), THETA1_MAX)
             z[1] = min(max(float(z[1]) + step2, -THETA2_MAX), THETA2_MAX)
             q, dq = d.qpos[sim.arm_qpos], d.qvel[sim.arm_dof]
-            d.ctrl[sim.arm_act] = self.drive.torque(q, dq, z, CENTRED_PSI[3])
+            d.ctrl[sim.arm_act] = self.drive.torque(q, dq, z, self.grasp_width)
             if self.impact_n:
                 push = IMPACT_AT_S <= self.t < IMPACT_AT_S + IMPACT_DURATION_S
                 apply_impact(m, d, self._cart_body, self.impact_n if push else 0.0)

@@ -85,8 +85,11 @@ void bind_planning(py::module_& m) {
       .def_readwrite("l1", &ChainShape::l1)
       .def_readwrite("radius", &ChainShape::radius)
       .def_readwrite("r_f", &ChainShape::r_f)
-      .def_readwrite("cap_half_length", &ChainShape::cap_half_length)
+      .def_readwrite("cart_cap_half_length", &ChainShape::cart_cap_half_length)
+      .def_readwrite("cart_cap_offset", &ChainShape::cart_cap_offset)
       .def_readwrite("cart_cap_radius", &ChainShape::cart_cap_radius)
+      .def_readwrite("base_cap_half_length", &ChainShape::base_cap_half_length)
+      .def_readwrite("base_cap_offset", &ChainShape::base_cap_offset)
       .def_readwrite("cap_radius", &ChainShape::cap_radius)
       .def_readwrite("theta1_max", &ChainShape::theta1_max);
 

@@ -196,12 +196,14 @@ bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtSta
   // The distances run between cell centres (1-Lipschitz there) and a point is looked up at its
   // cell's centre, within res / sqrt(2) of it: a body whose centre's cell is farther than
   // `whole` from every obstacle has all five of its points clear (one look-up instead of five).
-  auto capsule_clear = [&](double x, double y, double c, double s, double radius) {
+  auto capsule_clear = [&](double x, double y, double c, double s, double offset, double half_length,
+                           double radius) {
+    x += offset * c, y += offset * s;  // the capsule's centre
     const double need = radius + keep;
-    const double whole = need + g.cap_half_length + std::sqrt(2.0) * grid.resolution;
+    const double whole = need + half_length + std::sqrt(2.0) * grid.resolution;
     if (grid.clearance(x, y) > whole) return true;
     for (int j = 0; j < 5; ++j) {  // five points along the capsule's axis
-      const double a = -g.cap_half_length + j * (2.0 * g.cap_half_length / 4.0);
+      const double a = -half_length + j * (2.0 * half_length / 4.0);
       if (grid.clearance(x + a * c, y + a * s) <= need) return false;
     }
     return true;
@@ -210,9 +212,9 @@ bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtSta
     const TtState& s = states[i];
     const double thc = s[2], th0 = thc - s[3];  // theta2 = 0: link 1 along the cart
     const double cc = std::cos(thc), sc = std::sin(thc), c0 = std::cos(th0), s0 = std::sin(th0);
-    if (!capsule_clear(s[0], s[1], cc, sc, g.cart_cap_radius)) return false;
+    if (!capsule_clear(s[0], s[1], cc, sc, g.cart_cap_offset, g.cart_cap_half_length, g.cart_cap_radius)) return false;
     const double bx = s[0] - (g.l1 + g.radius) * cc - g.r_f * c0, by = s[1] - (g.l1 + g.radius) * sc - g.r_f * s0;
-    if (!capsule_clear(bx, by, c0, s0, g.cap_radius)) return false;
+    if (!capsule_clear(bx, by, c0, s0, g.base_cap_offset, g.base_cap_half_length, g.cap_radius)) return false;
   }
   return true;
 }

@@ -57,8 +57,10 @@ struct ChainShape {
   double l1 = 0.5;               // cart axle C to link-1 joint
   double radius = 0.3;           // R: link 1 (theta2 = 0)
   double r_f = 0.3;              // Joint1 to the base axle
-  double cap_half_length = 0.3;  // capsules
+  // Each body's capsule: its centre `offset` ahead of the body's axle midpoint along its heading.
+  double cart_cap_half_length = 0.35, cart_cap_offset = 0.0;
   double cart_cap_radius = 0.25;  // the cart's capsule
+  double base_cap_half_length = 0.35, base_cap_offset = 0.0;
   double cap_radius = 0.2;        // the base's
   double theta1_max = 1.0;
 };
