@@ -27,7 +27,7 @@ URDF_DIR = Path(__file__).resolve().parent / "urdf"
 DEFAULT_PROFILE = "paper"
 
 _CART_KEYS = {"length", "width", "grasp_width", "axle_offset", "mass", "handle_height", "wheel_radius",
-              "payloads"}
+              "payloads", "payload_position"}
 _ROBOT_KEYS = {"urdf", "base_length", "base_width", "base_centre_offset", "joint1_offset", "link1_length",
                "max_speed", "max_turn_rate", "joint_limits"}
 _REQUIRED_CART = ("length", "width", "grasp_width", "axle_offset", "mass", "handle_height")
@@ -71,6 +71,7 @@ class Profile:
     handle_height: float
     cart_wheel_radius: float
     payloads: tuple[float, ...]
+    payload_position: tuple[float, float, float]  # the payload's CoM from the axle midpoint (m)
     urdf: Path
     base_length: float
     base_width: float
@@ -92,6 +93,19 @@ class Profile:
             cart_capsule=covering_capsule(self.cart_length, self.cart_width, 0.5 * self.cart_length - self.axle_offset),
             base_capsule=covering_capsule(self.base_length, self.base_width, self.base_centre_offset),
         )
+
+    @property
+    def axle_ahead_of_centre(self) -> float:
+        """How far the axle's midpoint lies ahead of the footprint's centre (m; 0 on the paper's cart)."""
+        return self.axle_offset - 0.5 * self.cart_length
+
+    def axle_pose(self, centre_pose) -> tuple[float, float, float]:
+        """The cart pose (its axle midpoint, the models' reference point) whose footprint is
+        centred at `centre_pose` (x, y, heading): how a route drawn for the paper's cart (axle
+        at the centre) is driven by another."""
+        x, y, th = (float(v) for v in centre_pose)
+        d = self.axle_ahead_of_centre
+        return (x + d * math.cos(th), y + d * math.sin(th), th)
 
     def metrics(self) -> dict:
         """What metrics.json records of the profile."""
@@ -171,6 +185,12 @@ def _parse(data: dict, path: Path) -> Profile:
     if (not isinstance(payloads, list) or not payloads
             or not all(isinstance(p, (int, float)) and not isinstance(p, bool) and 0 <= p <= 200 for p in payloads)):
         raise ProfileError(f"{c}: payloads must be a list of masses between 0 and 200 kg, got {payloads!r}")
+    payload_at = cart.get("payload_position", [0.5 * length - axle + 0.1, 0.05, 0.35])
+    if (not isinstance(payload_at, list) or len(payload_at) != 3
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in payload_at)):
+        raise ProfileError(f"{c}: payload_position must be [x, y, z] in m from the axle's midpoint, got {payload_at!r}")
+    if not (-axle <= payload_at[0] <= length - axle and abs(payload_at[1]) <= 0.5 * width):
+        raise ProfileError(f"{c}: payload_position {payload_at} lies outside the footprint")
     r = f"{where}: [robot]"
     rb = {**_ROBOT_DEFAULTS, **robot}
     urdf = rb["urdf"]
@@ -205,6 +225,7 @@ def _parse(data: dict, path: Path) -> Profile:
         name=name.strip(), source=str(path), digest=hashlib.sha256(path.read_bytes()).hexdigest()[:16],
         cart_length=length, cart_width=width, grasp_width=grasp, axle_offset=axle, cart_mass=mass,
         handle_height=handle_height, cart_wheel_radius=wheel_radius, payloads=tuple(float(p) for p in payloads),
+        payload_position=tuple(float(v) for v in payload_at),
         urdf=urdf_path, base_length=base_length, base_width=base_width, base_centre_offset=base_centre,
         joint1_offset=joint1, link1_length=link1, joint_limits=joint_limits,
         limits=Limits(v_max=v_max, w_base_max=w_max),

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from cartpush.planning.geometry import base_from_cart, cart_from_base, wrap
+from cartpush.planning.geometry import ChainGeometry, base_from_cart, cart_from_base, wrap
 from cartpush.planning.models import MODEL_NAMES, make_model
 
 
@@ -19,9 +19,15 @@ def inputs(name, t):
     return [0.3 + 0.1 * np.sin(t), 0.6 * np.cos(0.7 * t)]
 
 
+# The cart's axle ahead of the handle: a wheelchair's (0.25 m), the paper cart's (0.35 m, at the
+# footprint's centre) and a long cart pushed from its caster end (1.05 m, at the far end).
+AXLE_OFFSETS = (0.25, 0.35, 1.05)
+
+
+@pytest.mark.parametrize("axle_offset", AXLE_OFFSETS)
 @pytest.mark.parametrize("name", MODEL_NAMES)
-def test_model_matches_the_chain_rebuilt_from_the_integrated_base(name):
-    model = make_model(name)
+def test_model_matches_the_chain_rebuilt_from_the_integrated_base(name, axle_offset):
+    model = make_model(name, ChainGeometry(l1=axle_offset))
     x0 = np.array([0.5, -0.3, 0.4, 0.2, -0.25][: model.nx])
     base0 = model.base_pose(x0)
 
@@ -42,11 +48,18 @@ def test_model_matches_the_chain_rebuilt_from_the_integrated_base(name):
         rebuilt = cart_from_base(base, th1, th2, model.geom)
         np.testing.assert_allclose(rebuilt[:2], x[:2], atol=1e-7)
         assert abs(wrap(rebuilt[2] - x[2])) < 1e-7
+        if name in ("truck_trailer", "leader_follower"):  # the cart rolls on its fixed wheels:
+            h = 1e-4  # the rebuilt axle midpoint never moves sideways
+            y0, y1 = sol.sol(max(t - h, 0.0)), sol.sol(t + h)
+            p0, p1 = (cart_from_base(y_[model.nx:], *model.arms(y_[: model.nx]), model.geom) for y_ in (y0, y1))
+            v = (p1[:2] - p0[:2]) / (t + h - max(t - h, 0.0))
+            assert abs(-np.sin(rebuilt[2]) * v[0] + np.cos(rebuilt[2]) * v[1]) < 1e-5
 
 
+@pytest.mark.parametrize("axle_offset", AXLE_OFFSETS)
 @pytest.mark.parametrize("name", ["whole_body", "truck_trailer", "leader_follower"])
-def test_arm_rates_integrate_to_the_model_arm_states(name):
-    model = make_model(name)
+def test_arm_rates_integrate_to_the_model_arm_states(name, axle_offset):
+    model = make_model(name, ChainGeometry(l1=axle_offset))
     x0 = np.array([0.0, 0.0, 0.1, 0.15, 0.2][: model.nx])
 
     def rhs(t, y):

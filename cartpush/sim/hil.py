@@ -25,8 +25,8 @@ from cartpush.hardware import RobotConfig
 from cartpush.planning.geometry import GEOMETRY, ChainGeometry
 from cartpush.runtime_robot import RuntimeRobot
 from cartpush.sim.lidar import Lidar, LidarConfig
-from cartpush.sim.mujoco_model import WHEEL_RADIUS, CartPushSim, Scenario
-from cartpush.sim.push_plant import WHEEL_SEPARATION, place_chain, planar_pose
+from cartpush.sim.mujoco_model import CartPushSim, Scenario
+from cartpush.sim.push_plant import place_chain, planar_pose
 
 PHYSICS_HZ = 3000.0
 CHUNK_STEPS = 3  # physics steps per command update: 1 ms, twice the bus's rate (500 Hz)
@@ -122,8 +122,8 @@ class SimWorld:
         else:
             d.ctrl[sim.arm_act] = 0.0
         v, w = self.base_command()
-        half = 0.5 * WHEEL_SEPARATION * w
-        self._wheel_ctrl[:] = (v - half) / WHEEL_RADIUS, (v + half) / WHEEL_RADIUS
+        half = 0.5 * self.sim.wheel_separation * w
+        self._wheel_ctrl[:] = (v - half) / self.sim.wheel_radius, (v + half) / self.sim.wheel_radius
 
     def _physics(self) -> None:
         """Steps the physics in chunks of CHUNK_STEPS with the commands of the chunk's start:

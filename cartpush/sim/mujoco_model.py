@@ -8,7 +8,7 @@ optional payload with a CoM offset.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -18,8 +18,19 @@ from cartpush.robot import load_robot
 from cartpush.sim.cart_model import add_cart
 from cartpush.sim.world import SENSED_GROUP
 
-WHEEL_RADIUS = 0.08
-ARM_BASE_HEIGHT = WHEEL_RADIUS + 0.35 + 0.05  # with the stage at 0
+
+
+def base_wheels(spec: mujoco.MjSpec) -> tuple[float, float]:
+    """(radius, separation) of the base's drive wheels, from the robot's URDF."""
+    left, right = spec.body("left_wheel"), spec.body("right_wheel")
+    return float(left.geoms[0].size[0]), float(abs(left.pos[1] - right.pos[1]))
+
+
+def arm_base_height(spec: mujoco.MjSpec) -> float:
+    """Joint1's height above the floor with the stage at 0: the wheels' radius, the stage's
+    origin on the base and the arm base's on the stage (the URDF's)."""
+    radius, _ = base_wheels(spec)
+    return radius + float(spec.body("lift_link").pos[2]) + float(spec.body("arm_base").pos[2])
 ARM_JOINTS = ("left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist")
 TIMESTEP = 0.0005  # s: 2 kHz physics
 IMPACT_AT_S, IMPACT_DURATION_S = 3.0, 0.05  # the lateral impact on the cart: when, how long
@@ -49,9 +60,8 @@ def apply_impact(model, data, cart_body: int, force_n: float) -> None:
 @dataclass(frozen=True)
 class Scenario:
     payload_kg: float = 0.0
-    # the payload's CoM from the footprint's centre at the axle's height (m; the paper cart's
-    # frame: its axle is at the centre)
-    payload_offset: tuple[float, float, float] = (0.1, 0.05, 0.35)
+    # the payload's CoM in the cart frame (m, from the axle's midpoint): the profile's
+    payload_offset: tuple[float, float, float] = field(default_factory=lambda: active().payload_position)
     rolling_resistance: float = 0.02
     world: tuple = ()  # boxes around the robot (cartpush.sim.world.Box): walls, unmapped obstacles
 
@@ -88,7 +98,7 @@ def build_spec(scenario: Scenario = Scenario()) -> mujoco.MjSpec:
                        size=[0.5 * b.size_x, 0.5 * b.size_y, 0.5 * b.height], contype=0, conaffinity=2,
                        group=SENSED_GROUP, rgba=[0.55, 0.55, 0.6, 1])
     base = spec.body("base_link")
-    base.pos = [0.0, 0.0, WHEEL_RADIUS]
+    base.pos = [0.0, 0.0, base_wheels(spec)[0]]
     base.add_freejoint(name="base_free")
     profile = active()
     lift = spec.body("lift_link")  # Joint1 the profile's offset ahead of the base axle
@@ -98,8 +108,7 @@ def build_spec(scenario: Scenario = Scenario()) -> mujoco.MjSpec:
     cart = add_cart(world, profile, scenario.rolling_resistance)
     cart.pos = [profile.joint1_offset + profile.link1_length + profile.axle_offset, 0.0, cart.pos[2]]
     if scenario.payload_kg > 0:
-        dx, dy, dz = scenario.payload_offset
-        payload = cart.add_body(name="payload", pos=[0.5 * profile.cart_length - profile.axle_offset + dx, dy, dz])
+        payload = cart.add_body(name="payload", pos=list(scenario.payload_offset))
         payload.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.15, 0.15, 0.1], mass=scenario.payload_kg,
                          rgba=[0.8, 0.5, 0.2, 1])
     handle_z = profile.handle_height - profile.cart_wheel_radius
@@ -124,8 +133,8 @@ def build_spec(scenario: Scenario = Scenario()) -> mujoco.MjSpec:
     return spec
 
 
-def lift_for_handle() -> float:
-    return active().handle_height - ARM_BASE_HEIGHT
+def lift_for_handle(spec: mujoco.MjSpec) -> float:
+    return active().handle_height - arm_base_height(spec)
 
 
 _BLOW_UPS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
@@ -144,14 +153,15 @@ class CartPushSim:
         self.arm_act = np.array([m.actuator(j).id for j in ARM_JOINTS])
         self.lift_act = m.actuator("lift").id
         self.wheel_act = np.array([m.actuator("left_wheel").id, m.actuator("right_wheel").id])
+        self.wheel_radius, self.wheel_separation = base_wheels(self.spec)
         self.reset()
 
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
         q0 = load_robot().psi_to_q(active().centred_psi)
         self.data.qpos[self.arm_qpos] = q0
-        self.data.qpos[self.model.joint("lift").qposadr[0]] = lift_for_handle()
-        self.data.ctrl[self.lift_act] = lift_for_handle()
+        self.data.qpos[self.model.joint("lift").qposadr[0]] = lift_for_handle(self.spec)
+        self.data.ctrl[self.lift_act] = lift_for_handle(self.spec)
         mujoco.mj_forward(self.model, self.data)
 
     def diverged(self) -> bool:

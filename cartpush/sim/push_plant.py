@@ -26,13 +26,11 @@ from cartpush.sim.lidar import Lidar, LidarConfig
 from cartpush.sim.mujoco_model import (
     IMPACT_AT_S,
     IMPACT_DURATION_S,
-    WHEEL_RADIUS,
     CartPushSim,
     Scenario,
     apply_impact,
 )
 
-WHEEL_SEPARATION = 0.46  # m (the URDF's wheels at y = +/-0.23)
 COMMAND_EVERY = 10  # control ticks between re-evaluations of the chain commands (300 Hz)
 
 
@@ -165,8 +163,8 @@ class MujocoPushPlant:
                     self.z_log.append((self.t, self.z_ref[0], x[3], self.z_ref[1], x[4]))
                 v0, w0, w1, w2 = plan.commands(x)
                 self.commands = np.array([v0, w0, w1, w2])
-                half = 0.5 * WHEEL_SEPARATION * w0
-                d.ctrl[sim.wheel_act] = [(v0 - half) / WHEEL_RADIUS, (v0 + half) / WHEEL_RADIUS]
+                half = 0.5 * sim.wheel_separation * w0
+                d.ctrl[sim.wheel_act] = [(v0 - half) / sim.wheel_radius, (v0 + half) / sim.wheel_radius]
                 step1, step2 = float(w1) * dt, float(w2) * dt
             # plain floats: numpy's clip of a scalar costs ~8 us, at 3 kHz
             z[0] = min(max(float(z[0]) + step1, -THETA1_MAX), THETA1_MAX)

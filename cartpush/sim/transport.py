@@ -41,8 +41,10 @@ def run_transport(controller: str, payload_kg: float = 0.0, arm_failure: str | N
     z = np.array(plant.z_log)  # (t, theta1_ref, theta1, theta2_ref, theta2)
     m = run.metrics()
     e2 = z[:, 4] - z[:, 3]
+    # why the run ended early: the plant's own stop, or the loop's (the arms out of reach)
+    stopped = [f for f in dict.fromkeys((plant.failure, run.failure)) if f]
     out = ControlRun(controller, payload_kg, z[:, 0], z[:, 2], z[:, 1], plant.failure is not None,
-                     [plant.failure] if plant.failure else [], plant.drive.can_updates, None, plant.drive.hold_every,
+                     stopped, plant.drive.can_updates, None, plant.drive.hold_every,
                      time.perf_counter() - wall0, task="transport")
     out.extra = {"arm_failure": arm_failure, "rmse_theta2_rad": float(np.sqrt(np.mean(e2**2))),
                  "cart_mean_error": m["mean_error"], "cart_final_error": m["final_error"],
