@@ -98,6 +98,12 @@ def _activate_profile(args) -> None:
     from cartpush.profile import DEFAULT_PROFILE, ProfileError, activate, load_profile
 
     given = getattr(args, "profile", None)
+    if isinstance(given, list):  # bench: a study of several, each checked before any work
+        try:
+            args.profiles = [load_profile(p) for p in given]
+        except ProfileError as err:
+            raise InputError(str(err)) from None
+        return
     configured = _configured_profile(args)
     if given is not None and configured is not None and load_key(given) != load_key(configured):
         raise InputError(f"--profile {given} contradicts the robot configuration's profile '{configured}'")
@@ -426,11 +432,14 @@ def cmd_ros_sim(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from cartpush.experiments.bench import run_bench
+    from cartpush.experiments.bench import run_bench, run_profile_bench
 
     out = _out_dir(args.out)
     with staged(out) as stage:
-        metrics = run_bench(stage, solver=args.solver, progress=_progress)
+        if getattr(args, "profiles", None):
+            metrics = run_profile_bench(stage, args.profiles, progress=_progress)
+        else:
+            metrics = run_bench(stage, solver=args.solver, progress=_progress)
     print(f"bench: report in {out / 'report.md'}")
     return 0 if metrics["ok"] else 1
 
@@ -528,10 +537,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     profiles = sub.add_parser("profiles", help="the shipped cart and robot profiles (for --profile)")
     profiles.set_defaults(run=cmd_profiles)
-    for command in (demo, track, nav, control, ros, ros_sim, bench):
+    for command in (demo, track, nav, control, ros, ros_sim):
         command.add_argument("--profile", default=None, metavar="NAME|FILE.toml",
                              help="the cart and robot (a shipped profile, see 'cartpush profiles', or a TOML "
                                   "file; default: the robot configuration's, else paper)")
+    bench.add_argument("--profile", action="append", default=None, metavar="NAME|FILE.toml",
+                       help="measure what each profile's cart and robot can do (repeat for several): the "
+                            "narrowest dead end, the controllers at its payloads, the scenarios; instead of "
+                            "the paper's experiments")
     return parser
 
 

@@ -52,6 +52,29 @@ def _ratio_sentence(rows: list[dict]) -> str:
             f"{base['rmse_rad']:.4f} rad: ratio **{ours['rmse_rad'] / base['rmse_rad']:.2f}**.")
 
 
+def run_profile_bench(out: Path, profiles, progress=None, **study) -> dict:
+    """The profile study (cartpush.experiments.profile_bench) as report.md and metrics.json."""
+    from cartpush.experiments.profile_bench import profile_study, report_section
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    result = profile_study(out, list(profiles), progress=progress, **study)
+    lines = report_section(result, _markdown_table)
+    lines.insert(1, f"\nMachine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
+                    f"{time.time() - t0:.0f} s.")
+    (out / "report.md").write_text("\n".join(lines))
+    figures = [result["figure"]] + [f for r in result["profiles"].values() for f in r["figures"]]
+    studied = result["profiles"].values()
+    metrics = {"ok": True, "profile": ",".join(r["profile"] for r in studied),
+               "profile_sha256": ",".join(r["profile_sha256"] for r in studied),
+               "profiles": {n: {k: v for k, v in r.items() if k != "figures"}
+                            for n, r in result["profiles"].items()},
+               "figures": figures, "report": "report.md"}
+    write_metrics(out, metrics)
+    return metrics
+
+
 def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
     out = Path(out)
     t0 = time.time()

@@ -35,8 +35,12 @@ def dead_end(width: float) -> OccupancyMap:
 
 
 def poses(width: float):
-    """(start, goal) cart poses: a quarter of the width from each wall, the goal facing back."""
-    return (2.2, WALL + width / 4, 0.0), (2.5, WALL + 3 * width / 4, math.pi)
+    """(start, goal) cart poses: the footprint's centre a quarter of the width from each wall,
+    the goal facing back (the active profile's axle poses, cartpush.profile.Profile.axle_pose)."""
+    from cartpush.profile import active
+
+    p = active()
+    return p.axle_pose((2.2, WALL + width / 4, 0.0)), p.axle_pose((2.5, WALL + 3 * width / 4, math.pi))
 
 
 def corridor_sweep(widths=WIDTHS, simulation: str = "mujoco", frameworks=None, progress=None) -> dict:

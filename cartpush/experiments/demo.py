@@ -26,10 +26,11 @@ def run_demo(out: Path, progress=None, status=None) -> dict:
 
     scenario = SCENARIOS[SCENARIO]
     occupancy = load_map(scenario.map_path)
-    metrics, run, path, peds = run_navigation(occupancy, scenario.start, scenario.goal, progress=progress,
+    start, goal = scenario.route()
+    metrics, run, path, peds = run_navigation(occupancy, start, goal, progress=progress,
                                                status=status, robot=robot_factory("mujoco", occupancy))
     metrics = {"scenario": SCENARIO, **metrics}
     out.mkdir(parents=True, exist_ok=True)
-    metrics["figures"] = [p.name for p in navigation_figures(occupancy, run, path, out, metrics, scenario.goal, peds)]
+    metrics["figures"] = [p.name for p in navigation_figures(occupancy, run, path, out, metrics, goal, peds)]
     write_metrics(out, metrics)
     return metrics

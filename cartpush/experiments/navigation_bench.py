@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cartpush.navigation.hybrid_astar import NoPathError
 from cartpush.navigation.maps import load_map
 from cartpush.navigation.navigate import FRAMEWORKS, global_path, run_navigation
 from cartpush.sim.robots import robot_factory
@@ -19,6 +20,10 @@ FRAMEWORK_COLOURS = {"lf-mpc+gob": "tab:cyan", "nmpc+pd": "tab:blue", "wb-mpc+pd
 
 
 def _summary(framework: str, scenario: str, runs: list[dict]) -> dict:
+    """One table row; with no runs (no global path) the measures are None."""
+    def median(key):
+        return float(np.median([r[key] for r in runs])) if runs else None
+
     return {
         "framework": framework,
         "scenario": scenario,
@@ -26,26 +31,40 @@ def _summary(framework: str, scenario: str, runs: list[dict]) -> dict:
         "reached": sum(r["reached"] for r in runs),
         "ok": sum(r["ok"] for r in runs),
         "collisions": sum(r["collisions"] for r in runs),
-        "min_clearance_m": min(r["min_clearance_m"] for r in runs),
-        "time_s_median": float(np.median([r["duration_s"] for r in runs])),
-        "planner_hz_median": float(np.median([r["planner_hz_median"] for r in runs])),
+        "min_clearance_m": min(r["min_clearance_m"] for r in runs) if runs else None,
+        "time_s_median": median("duration_s"),
+        "planner_hz_median": median("planner_hz_median"),
         "stopped": sum(r["failure"] is not None for r in runs),
+        "why": next((r["failure"] for r in runs if r["failure"]), None),
     }
 
 
-def navigation_experiments(out: Path, progress=None, seeds=SEEDS) -> dict:
-    jobs = sum(len(FRAMEWORKS) * (len(seeds) if s.pedestrians else 1) for s in SCENARIOS.values())
+def navigation_experiments(out: Path, progress=None, seeds=SEEDS, frameworks=None, prefix: str = "",
+                           simulation: str = "mujoco") -> dict:
+    """Every scenario by every framework (of `frameworks`), on the active profile's cart and
+    robot; a scenario whose global path cannot be planned for this cart is a row saying so.
+    `prefix` names the figures (one study per profile writes several sets)."""
+    frameworks = {f: FRAMEWORKS[f] for f in (frameworks or FRAMEWORKS)}
+    jobs = sum(len(frameworks) * (len(seeds) if s.pedestrians else 1) for s in SCENARIOS.values())
     done, rows, runs_out, figures = 0, [], [], []
     for scenario in SCENARIOS.values():
         occupancy = load_map(scenario.map_path)
-        path = global_path(occupancy, scenario.start, scenario.goal)
+        start, goal = scenario.route()
+        try:
+            path = global_path(occupancy, start, goal)
+        except (NoPathError, ValueError) as err:  # no path, or the cart does not fit its start or goal
+            rows += [{**_summary(f, scenario.name, []), "why": str(err)} for f in frameworks]
+            done += len(frameworks) * (len(seeds) if scenario.pedestrians else 1)
+            if progress:
+                progress(done, jobs)
+            continue
         shown = {}
-        for framework, (planner, controller) in FRAMEWORKS.items():
+        for framework, (planner, controller) in frameworks.items():
             runs = []
             for seed in seeds if scenario.pedestrians else (0,):
-                m, run, _, peds = run_navigation(occupancy, scenario.start, scenario.goal, planner,
+                m, run, _, peds = run_navigation(occupancy, start, goal, planner,
                                                  scenario.pedestrians, seed, path=path,
-                                                 robot=robot_factory("mujoco", occupancy, controller))
+                                                 robot=robot_factory(simulation, occupancy, controller))
                 runs.append({"scenario": scenario.name, "framework": framework, **m})
                 if seed == seeds[0]:
                     shown[framework] = (run, m, peds)
@@ -54,19 +73,21 @@ def navigation_experiments(out: Path, progress=None, seeds=SEEDS) -> dict:
                     progress(done, jobs)
             rows.append(_summary(framework, scenario.name, runs))
             runs_out += runs
-        figures.append(_plot_scenario(out, scenario, occupancy, path, shown))
+        figures.append(_plot_scenario(out, scenario, occupancy, path, shown, goal, prefix, simulation))
     proposed = [r for r in rows if r["framework"] == "lf-mpc+gob"]
     ok = all(r["ok"] == r["runs"] and r["collisions"] == 0 for r in proposed)
     return {"ok": ok, "table": rows, "runs": runs_out, "figures": figures}
 
 
-def _plot_scenario(out: Path, scenario, occupancy, path, shown) -> str:
+def _plot_scenario(out: Path, scenario, occupancy, path, shown, goal=None, prefix: str = "",
+                   simulation: str = "mujoco") -> str:
     from cartpush.navigation.figures import draw_map, route_points, route_view
     from cartpush.report.plots import _save, draw_push_pose, plt
 
     fig, ax = plt.subplots(figsize=(8, 6))
     runs = [run for run, _, _ in shown.values()]
-    draw_map(ax, occupancy, path, scenario.goal, route_view(occupancy, route_points(runs, path, scenario.goal)))
+    goal = scenario.goal if goal is None else goal
+    draw_map(ax, occupancy, path, goal, route_view(occupancy, route_points(runs, path, goal)))
     for framework, (run, m, peds) in shown.items():
         colour = FRAMEWORK_COLOURS[framework]
         verdict = "reached" if m["reached"] else ("stopped" if m["failure"] else "not reached")
@@ -81,7 +102,9 @@ def _plot_scenario(out: Path, scenario, occupancy, path, shown) -> str:
             ax.plot(peds[:, j, 0], peds[:, j, 1], color="tab:green", lw=0.7, alpha=0.7,
                     label="pedestrians (lf-mpc+gob run)" if j == 0 else None)
     ax.legend(fontsize=7, loc="best")
-    ax.set_title(f"{scenario.name}: {scenario.description} (MuJoCo; push poses every 4 s)", fontsize=9)
-    name = f"navigation_{scenario.name}.png"
+    where = {"mujoco": "MuJoCo"}.get(simulation, simulation)
+    ax.set_title(f"{prefix.rstrip('_') + ', ' if prefix else ''}{scenario.name}: {scenario.description} "
+                 f"({where}; push poses every 4 s)", fontsize=9)
+    name = f"{prefix}navigation_{scenario.name}.png"
     _save(fig, Path(out) / name, 110)
     return name

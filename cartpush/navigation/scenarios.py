@@ -28,7 +28,7 @@ class Scenario:
     name: str
     size: tuple[float, float]  # m, the map's extent from the origin (0, 0)
     boxes: tuple[tuple[float, float, float, float], ...]  # obstacles (x_min, y_min, x_max, y_max)
-    start: tuple[float, float, float]  # cart pose
+    start: tuple[float, float, float]  # the cart's footprint centre (see route)
     goal: tuple[float, float, float]
     pedestrians: int = 0
     description: str = ""
@@ -36,6 +36,14 @@ class Scenario:
     @property
     def map_path(self) -> Path:
         return SCENARIO_DIR / f"{self.name}.yaml"
+
+    def route(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(start, goal) as the active profile's cart poses: `start` and `goal` place the
+        cart's footprint (its centre), which on the paper's cart is its axle; another cart's
+        pose is its own axle midpoint (cartpush.profile.Profile.axle_pose)."""
+        from cartpush.profile import active
+
+        return active().axle_pose(self.start), active().axle_pose(self.goal)
 
 
 def _room(w: float, h: float) -> list[tuple[float, float, float, float]]:
