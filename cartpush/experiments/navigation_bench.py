@@ -40,14 +40,15 @@ def _summary(framework: str, scenario: str, runs: list[dict]) -> dict:
 
 
 def navigation_experiments(out: Path, progress=None, seeds=SEEDS, frameworks=None, prefix: str = "",
-                           simulation: str = "mujoco") -> dict:
+                           simulation: str = "mujoco", scenarios=None) -> dict:
     """Every scenario by every framework (of `frameworks`), on the active profile's cart and
     robot; a scenario whose global path cannot be planned for this cart is a row saying so.
     `prefix` names the figures (one study per profile writes several sets)."""
     frameworks = {f: FRAMEWORKS[f] for f in (frameworks or FRAMEWORKS)}
-    jobs = sum(len(frameworks) * (len(seeds) if s.pedestrians else 1) for s in SCENARIOS.values())
+    chosen = [SCENARIOS[s] for s in (scenarios or SCENARIOS)]
+    jobs = sum(len(frameworks) * (len(seeds) if s.pedestrians else 1) for s in chosen)
     done, rows, runs_out, figures = 0, [], [], []
-    for scenario in SCENARIOS.values():
+    for scenario in chosen:
         occupancy = load_map(scenario.map_path)
         start, goal = scenario.route()
         try:

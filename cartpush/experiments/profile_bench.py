@@ -17,13 +17,13 @@ STACK = "lf-mpc+gob"
 BASELINES = ("pd", "pd+l", "dpd", "mrac")
 
 
-def _control_rows(profile: Profile, controllers, tick) -> list[dict]:
+def _control_rows(payloads, controllers, tick) -> list[dict]:
     from cartpush.sim.control_experiment import run_control
     from cartpush.sim.transport import run_transport
 
     rows = []
     for task, experiment in (("transport", run_transport), ("step", run_control)):
-        for payload in profile.payloads:
+        for payload in payloads:
             for c in controllers:
                 run = experiment(c, payload)
                 rows.append({"task": task, **run.metrics(), "why": run.warnings[0] if run.warnings else None})
@@ -51,9 +51,10 @@ def gob_against_baselines(rows: list[dict]) -> list[dict]:
 
 
 def profile_study(out: Path, profiles: list[Profile], progress=None, widths=WIDTHS, simulation: str = "mujoco",
-                  seeds=SEEDS[:3], controllers=None) -> dict:
+                  seeds=SEEDS[:3], controllers=None, payloads=None, scenarios=None) -> dict:
     """{"profiles": name -> {corridor_sweep, narrowest_m, control, gob_vs_baselines,
-    navigation}, "figure": the narrowest-width comparison}; the active profile is restored."""
+    navigation}, "figure": the narrowest-width comparison}; the active profile is restored.
+    `payloads` (default: each profile's) and `scenarios` (default: all) narrow the study."""
     controllers = list(controllers or _core.CONTROLLER_NAMES)
     before = active()
     results = {}
@@ -65,17 +66,18 @@ def profile_study(out: Path, profiles: list[Profile], progress=None, widths=WIDT
                                    progress(label + f"corridor sweep, {len(widths)} widths") if progress else None)
             done = [0]
             ctl_progress = progress(label + "controllers x payloads") if progress else None
-            jobs = 2 * len(profile.payloads) * len(controllers)
+            loads = profile.payloads if payloads is None else tuple(payloads)
+            jobs = 2 * len(loads) * len(controllers)
 
             def tick():
                 done[0] += 1
                 if ctl_progress:
                     ctl_progress(done[0], jobs)
 
-            control = _control_rows(profile, controllers, tick)
+            control = _control_rows(loads, controllers, tick)
             nav = navigation_experiments(out, progress(label + "navigation scenarios") if progress else None,
                                          seeds=seeds, frameworks=[STACK], prefix=f"{profile.name}_",
-                                         simulation=simulation)
+                                         simulation=simulation, scenarios=scenarios)
             results[profile.name] = {
                 **profile.metrics(),
                 "corridor_sweep": sweep["rows"],

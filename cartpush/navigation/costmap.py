@@ -55,6 +55,7 @@ class Inflation:
         return np.where(d <= self.inscribed_radius, 1.0, np.where(d <= self.inflation_radius, decay, 0.0))
 
 
+#: The paper cart's inflation layer (Inflation() follows the active profile).
 INFLATION = Inflation()
 
 
@@ -70,7 +71,9 @@ class Costmap:
     inflation: Inflation = INFLATION
 
     @classmethod
-    def inflate(cls, occupancy: OccupancyMap, radius: float = 0.0, inflation: Inflation = INFLATION) -> "Costmap":
+    def inflate(cls, occupancy: OccupancyMap, radius: float = 0.0, inflation: Inflation | None = None) -> "Costmap":
+        """The costmap of a map; `inflation` defaults to Inflation() (the active profile's cart)."""
+        inflation = inflation if inflation is not None else Inflation()
         if not (math.isfinite(radius) and radius >= 0):
             raise ValueError(f"inflation radius must be a non-negative number, got {radius}")
         blocked = occupancy.cells == OCCUPIED

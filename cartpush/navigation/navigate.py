@@ -24,7 +24,7 @@ import numpy as np
 
 from cartpush.navigation.global_planner import plan_path
 from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, check_endpoints, to_reference
-from cartpush.navigation.costmap import INFLATION, Costmap, Inflation
+from cartpush.navigation.costmap import Costmap, Inflation
 from cartpush.navigation.maps import OccupancyMap
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
 from cartpush.navigation.pedestrians import Pedestrians
@@ -56,7 +56,7 @@ def capsule_clearance(costmap: Costmap, poses, capsule: Capsule) -> np.ndarray:
 
 
 def global_path(occupancy: OccupancyMap, start, goal, plan_timeout_s: float = PLAN_TIMEOUT_S,
-                inflation: Inflation = INFLATION) -> np.ndarray:
+                inflation: Inflation | None = None) -> np.ndarray:
     """The global path (Hybrid A* on the TT model, else a maneuver with the arms) from start to
     goal; ValueError (in collision) or NoPathError."""
     return plan_path(Costmap.inflate(occupancy, 0.0, inflation), start, goal, plan_timeout_s)
@@ -72,7 +72,7 @@ def map_obstacle_points(costmap: Costmap, scanner: bool) -> np.ndarray:
 def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
                    seed: int = 0, progress=None, robot=None, path: np.ndarray | None = None, status=None,
                    truth: OccupancyMap | None = None, record=None, observer=None,
-                   plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation = INFLATION,
+                   plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation | None = None,
                    solver: str = DEFAULT_SOLVER):
     """One navigation run on the robot `robot(start_cart_pose)` makes (a factory with `name`,
     `controller` and `scanner`; the kinematic simulator if None). `path` reuses a global

@@ -13,7 +13,7 @@ import numpy as np
 
 from cartpush.navigation.global_planner import plan_path
 from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, NoPathError, footprints_clear, to_reference
-from cartpush.navigation.costmap import INFLATION, Costmap, Inflation
+from cartpush.navigation.costmap import Costmap, Inflation
 from cartpush.navigation.maps import OCCUPIED, OccupancyMap
 from cartpush.planning.tracking import Stop
 
@@ -33,7 +33,7 @@ class ObstacleLayer:
 
     MAP_TOLERANCE = 2  # cells
 
-    def __init__(self, occupancy: OccupancyMap, inflation: Inflation = INFLATION):
+    def __init__(self, occupancy: OccupancyMap, inflation: Inflation | None = None):
         self.map = OccupancyMap(occupancy.cells.copy(), occupancy.resolution, occupancy.origin, occupancy.name)
         self.inflation = inflation
         self._mapped = Costmap.inflate(occupancy, 0.0, inflation)
@@ -69,7 +69,7 @@ class Replanner:
     a stall, at most MAX_REPLANS times. `paths` holds every global path followed."""
 
     def __init__(self, occupancy: OccupancyMap, goal, path, max_replans: int = MAX_REPLANS,
-                 plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation = INFLATION):
+                 plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation | None = None):
         self.layer = ObstacleLayer(occupancy, inflation)
         self.goal = np.asarray(goal, dtype=float)
         self.paths = [np.asarray(path)]
