@@ -229,9 +229,13 @@ def test_a_bad_profile_on_the_command_line_exits_2_in_one_line_and_writes_nothin
     bad = tmp_path / "bad.toml"
     bad.write_text(GOOD.replace("axle_offset = 0.3", "axle_offset = 0.3\nspeed = 2"))
     out = tmp_path / "out"
-    for command in (["control", "--controller", "gob"], ["track", "--reference", "x.csv", "--planner", "lf-mpc"],
-                    ["demo"], ["bench"]):
-        r = subprocess.run([sys.executable, "-m", "cartpush", *command, "--profile", str(bad), "--out", str(out)],
+    robot_toml = str(Path(__file__).parent.parent / "examples" / "robot.toml")
+    for command in (["control", "--controller", "gob", "--out", str(out)],
+                    ["track", "--reference", "x.csv", "--planner", "lf-mpc", "--out", str(out)],
+                    ["demo", "--out", str(out)], ["bench", "--out", str(out)],
+                    ["navigate", "--map", "m.yaml", "--start", "0,0,0", "--goal", "1,0,0", "--out", str(out)],
+                    ["ros", "--robot", robot_toml], ["ros-sim", "--map", "m.yaml", "--start", "0,0,0"]):
+        r = subprocess.run([sys.executable, "-m", "cartpush", *command, "--profile", str(bad)],
                            capture_output=True, text=True, cwd=tempfile.gettempdir())
         assert r.returncode == 2, (command, r.stderr)
         assert r.stderr == f"cartpush {command[0]}: error: {bad}: [cart]: unknown key 'speed'\n"
