@@ -182,14 +182,15 @@ class ChainShape:
     l1: float
     radius: float
     r_f: float
-    cart_cap_half_length: float
-    cart_cap_offset: float
-    cart_cap_radius: float
-    base_cap_half_length: float
-    base_cap_offset: float
-    cap_radius: float
+    cart_capsules: list[tuple[float, float, float, float]]
+    base_capsules: list[tuple[float, float, float, float]]
+    cart_half_width: float
     theta1_max: float
     def __init__(self) -> None: ...
+
+def footprints_clear(
+    distance: ArrayLike, resolution: float, origin: ArrayLike, states: ArrayLike, shape: ChainShape, margin: float = 0.0
+) -> bool: ...
 
 class SearchParams:
     step: float

@@ -90,8 +90,9 @@ class Profile:
     def geometry(self) -> ChainGeometry:
         return ChainGeometry(
             l1=self.axle_offset, radius=self.link1_length, r_f=self.joint1_offset,
-            cart_capsule=covering_capsule(self.cart_length, self.cart_width, 0.5 * self.cart_length - self.axle_offset),
-            base_capsule=covering_capsule(self.base_length, self.base_width, self.base_centre_offset),
+            cart_capsules=covering_capsules(self.cart_length, self.cart_width,
+                                            0.5 * self.cart_length - self.axle_offset),
+            base_capsules=covering_capsules(self.base_length, self.base_width, self.base_centre_offset),
         )
 
     @property
@@ -117,12 +118,22 @@ class Profile:
         return load_robot(self.urdf)
 
 
-def covering_capsule(length: float, width: float, centre_offset: float) -> Capsule:
-    """The capsule covering a length x width rectangle whose centre lies `centre_offset` ahead
-    of the body's reference point: its axis the rectangle's long middle line, its radius half
-    the width (the sides exactly, the ends with half a width to spare). A body wider than long
-    is refused by the profile's checks before this is asked."""
-    return Capsule(offset=centre_offset, half_length=0.5 * length, radius=0.5 * width)
+#: No capsule overhangs its body's ends by more than the paper cart's does (half its 0.5 m width).
+MAX_END_OVERHANG = 0.25
+
+
+def covering_capsules(length: float, width: float, centre_offset: float) -> tuple[Capsule, ...]:
+    """Capsules covering a length x width rectangle whose centre lies `centre_offset` ahead of
+    the body's reference point. A capsule of radius w/2 along the rectangle's middle line covers
+    it exactly on its sides and overhangs both ends by w/2 (splitting it along the length would
+    not shrink that: a rectangle is convex, the union the same stadium); a body wider than
+    2 MAX_END_OVERHANG is split side by side into k such strips instead, each overhanging the
+    ends by w / 2k. The paper's cart and base are one capsule each. A body wider than long is
+    refused by the profile's checks before this is asked."""
+    k = max(1, math.ceil(width / (2 * MAX_END_OVERHANG) - 1e-9))
+    r = 0.5 * width / k
+    return tuple(Capsule(offset=centre_offset, half_length=0.5 * length, radius=r,
+                         lateral=-0.5 * width + (2 * i + 1) * r) for i in range(k))
 
 
 def _number(table: dict, key: str, where: str, lo: float, hi: float, unit: str) -> float:

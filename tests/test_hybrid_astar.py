@@ -187,3 +187,31 @@ def test_cpp_search_inputs_are_checked(kwargs, message):
     with pytest.raises(ValueError) as err:
         _core.hybrid_astar(**args)
     assert str(err.value) == message
+
+
+def test_the_cpp_footprint_check_equals_pythons_for_carts_of_several_capsules_off_their_axles():
+    """The search's check (C++) and footprints_clear (Python) on the same random states in a
+    cluttered room, for the hospital cart (two capsules, 0.45 m behind its axle) and the MP-500
+    base (two capsules behind its axle): they agree state by state, and both reject states
+    the paper's one-capsule footprint would pass."""
+    from cartpush import _core
+    from cartpush.navigation.hybrid_astar import chain_shape, footprints_clear
+    from cartpush.profile import load_profile
+
+    cost = room()
+    cells = cost.map.cells.copy()
+    rng = np.random.default_rng(3)
+    for r, c in rng.integers(5, 55, size=(25, 2)):  # pillars
+        cells[r : r + 3, c : c + 3] = OCCUPIED
+    cost = Costmap.inflate(OccupancyMap(cells, 0.1, (0.0, 0.0, 0.0)), 0.0)
+    states = np.column_stack([rng.uniform(0.5, 9.5, 600), rng.uniform(0.5, 5.5, 600), rng.uniform(-np.pi, np.pi, 600),
+                              rng.uniform(-0.6, 0.6, 600)])
+    paper = [footprints_clear(cost, s) for s in states]
+    for name in ("hospital-cart", "mp500-long-arms"):
+        geom = load_profile(name).geometry
+        shape = chain_shape(geom)
+        py = [footprints_clear(cost, s, geom) for s in states]
+        cpp = [_core.footprints_clear(cost.distance, 0.1, (0.0, 0.0, 0.0), [s], shape) for s in states]
+        assert py == cpp
+        assert 50 < sum(py) < 550  # both kinds among the states
+        assert any(p and not q for p, q in zip(paper, py))  # a body the paper's footprint misses

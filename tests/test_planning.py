@@ -205,19 +205,23 @@ def test_buffered_call_gives_the_dict_call_solution_and_checks_sizes():
         buffered(**dict(args, lbz=0.0))
 
 
-@pytest.mark.parametrize("model_name, config", [(name, SMALL) for name in PLANNERS.values()]
-                         + [("leader_follower", OcpConfig(horizon=15, n_obs=2, cbf_horizon=4))])
-def test_assembled_stage_derivatives_equal_casadi_ad(model_name, config):
+@pytest.mark.parametrize("model_name, config, profile", [(name, SMALL, "paper") for name in PLANNERS.values()]
+                         + [("leader_follower", OcpConfig(horizon=15, n_obs=2, cbf_horizon=4), "paper")]
+                         + [(name, SMALL, "hospital-cart") for name in ("leader_follower", "whole_body")])
+def test_assembled_stage_derivatives_equal_casadi_ad(model_name, config, profile):
     """The fast solver's Jacobian (gathered column by column), Lagrangian gradient and Hessian
     (the CBF rows' curvature left out) are assembled from stage functions; they must equal
-    CasADi's AD of the NLP, the Jacobian's pattern included (FATROP reads the stages off it)."""
+    CasADi's AD of the NLP, the Jacobian's pattern included (FATROP reads the stages off it).
+    The hospital cart: two capsules on the cart, off its axle, a CBF row for each."""
     import casadi as ca
 
     from cartpush.planning.models import make_model
-    from cartpush.planning.ocp import build_ocp
+    from cartpush.planning.ocp import build_ocp, cbf_rows
     from cartpush.planning.solvers import nlp_functions
+    from cartpush.profile import load_profile
 
-    ocp = build_ocp(make_model(model_name), config)
+    ocp = build_ocp(make_model(model_name, load_profile(profile).geometry), config)
+    assert cbf_rows(ocp.model, config) == config.n_obs * (3 if profile == "hospital-cart" else 2)
     fs = {f.name(): f for f in nlp_functions(ocp)}
     w, p, f, g = ocp.nlp["x"], ocp.nlp["p"], ocp.nlp["f"], ocp.nlp["g"]
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])

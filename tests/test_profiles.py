@@ -67,8 +67,12 @@ handle_height = 0.85
 def test_a_profile_of_ones_own_loads_with_the_paper_robot(tmp_path):
     p = load_profile(_write(tmp_path, GOOD))
     assert (p.name, p.axle_offset, p.link1_length, p.joint1_offset) == ("mine", 0.3, 0.45, 0.1)
-    cart = p.geometry.cart_capsule
-    assert cart.offset == pytest.approx(0.15) and (cart.half_length, cart.radius) == (0.45, 0.3)
+    # 0.6 m wide: two strips side by side, neither overhanging the ends by more than 0.15 m
+    left, right = sorted(p.geometry.cart_capsules, key=lambda c: -c.lateral)
+    for cap, lateral in ((left, 0.15), (right, -0.15)):
+        assert cap.offset == pytest.approx(0.15) and cap.lateral == pytest.approx(lateral)
+        assert (cap.half_length, cap.radius) == (0.45, pytest.approx(0.15))
+    assert p.geometry.cart_half_width == pytest.approx(0.3)
 
 
 @pytest.mark.parametrize("change, message", [
@@ -119,22 +123,24 @@ def test_an_unknown_profile_name_lists_the_shipped_ones():
 @pytest.mark.parametrize("name", SHIPPED)
 def test_the_capsules_cover_both_footprints(name):
     """Sampled points of each body's rectangle (in its frame: the axle midpoint at the origin)
-    lie inside its capsule."""
+    lie inside one of its capsules, and none of them overhangs the ends by more than the paper
+    cart's does (0.25 m)."""
     p = load_profile(name)
     cart, base = p.geometry.capsules
     bodies = (
         (cart, -p.axle_offset, p.cart_length - p.axle_offset, p.cart_width),
         (base, p.base_centre_offset - p.base_length / 2, p.base_centre_offset + p.base_length / 2, p.base_width),
     )
-    for capsule, x0, x1, width in bodies:
+    for capsules, x0, x1, width in bodies:
         gx, gy = np.meshgrid(np.linspace(x0, x1, 41), np.linspace(-width / 2, width / 2, 21))
         pts = np.column_stack([gx.ravel(), gy.ravel()])
         for heading in (0.0, 0.7):  # the same in any pose of the body
             c, s = math.cos(heading), math.sin(heading)
             world = pts @ np.array([[c, s], [-s, c]]) + [1.0, -2.0]
-            centre = capsule.centre((1.0, -2.0, heading))
-            d = capsule_sdf_batch(centre[:2], heading, world, capsule.half_length, capsule.radius)
-            assert d.max() <= 1e-6, (name, d.max())  # the sides lie on the surface
+            d = np.min([capsule_sdf_batch(k.centre((1.0, -2.0, heading))[:2], heading, world, k.half_length, k.radius)
+                        for k in capsules], axis=0)
+            assert d.max() <= 1e-6, (name, d.max())  # the sides lie on the surfaces
+        assert all(k.radius <= 0.25 + 1e-12 for k in capsules)
 
 
 def _inertia_tensors(model) -> dict:
@@ -260,3 +266,26 @@ def test_the_robot_configuration_names_its_profile(tmp_path, profile_active):
     assert r.returncode == 2
     assert r.stderr == ("cartpush navigate: error: --profile paper contradicts the robot configuration's profile "
                         "'wheelchair'\n")
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_carts_search_spans_the_same_share_of_the_turns_its_chain_holds(name):
+    """The search's primitives turn each cart on the paper's curvatures scaled by how sharply
+    its chain can turn without jackknifing: at steady_curvature the TT model's hitch holds
+    still at its bound (the model's own hitch rate is zero there)."""
+    from cartpush.navigation.hybrid_astar import (ALPHAS, MIN_TURN_RADIUS, THETA1_MAX, curvature_scale,
+                                                  hitch_rate, min_turn_radius, search_params, steady_curvature,
+                                                  steering_angles)
+    from cartpush.planning.geometry import PAPER_GEOMETRY
+
+    geom = load_profile(name).geometry
+    kappa = steady_curvature(geom)
+    assert hitch_rate(THETA1_MAX, 1.0, math.atan(kappa * geom.l1), geom) == pytest.approx(0.0, abs=1e-12)
+    assert hitch_rate(THETA1_MAX, 1.0, math.atan(1.1 * kappa * geom.l1), geom) > 0  # sharper: it jackknifes
+    curvatures = [math.tan(a) / geom.l1 for a in steering_angles(geom)]
+    scale = kappa / steady_curvature(PAPER_GEOMETRY)
+    assert curvature_scale(geom) == pytest.approx(scale)
+    np.testing.assert_allclose(curvatures, [scale * math.tan(a) / 0.35 for a in ALPHAS], rtol=1e-12)
+    assert min_turn_radius(geom) == pytest.approx(MIN_TURN_RADIUS / scale)
+    if name == "paper":
+        assert steering_angles(geom) == pytest.approx(ALPHAS) and search_params().alphas == pytest.approx(ALPHAS)

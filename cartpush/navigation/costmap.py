@@ -33,7 +33,7 @@ class Inflation:
     """The inflation layer's parameters, in one place."""
 
     # m: where the cart's capsule touches (its centre's cost); the active profile's cart
-    inscribed_radius: float = field(default_factory=lambda: GEOMETRY.cart_capsule.radius)
+    inscribed_radius: float = field(default_factory=lambda: GEOMETRY.cart_half_width)
     inflation_radius: float = 2.5  # m: cost reaches 0 here (the middle of a 5 m aisle)
     cost_scaling_factor: float = 1.5  # 1/m
     weight: float = 2.0  # the global search's extra cost per metre at cost 1

@@ -39,18 +39,41 @@ from cartpush.planning.references import Reference
 
 STEP = 0.02  # m of cart travel per integration step (the hitch is stiff: r_F / |v| is short)
 PRIMITIVE = 0.4  # m per primitive
-ALPHAS = (-0.45, -0.2, 0.0, 0.2, 0.45)  # rad of virtual steering
+ALPHAS = (-0.45, -0.2, 0.0, 0.2, 0.45)  # rad of virtual steering, the paper cart's (L1 = 0.35 m)
 XY_RES, TH_RES, HITCH_RES = 0.15, math.radians(10), 0.15
 REVERSE_COST = 2.0
 GEAR_CHANGE_COST = 0.5
 STEER_COST = 0.2
 SHOT_EVERY = 20
-MIN_TURN_RADIUS = PAPER_GEOMETRY.l1 / math.tan(ALPHAS[-1])  # the paper cart's at full virtual steering
+MIN_TURN_RADIUS = PAPER_GEOMETRY.l1 / math.tan(ALPHAS[-1])  # of the cart's axle at full virtual steering
+
+
+def steady_curvature(geom: ChainGeometry, theta1: float = THETA1_MAX) -> float:
+    """The curvature (1/m) of the cart's axle path at which the hitch holds still at theta1
+    (the TT model's theta1' = 0: kappa = sin(theta1) / (r_F + (L1 + R) cos(theta1))): the
+    sharpest turn the chain keeps up without jackknifing. The paper's chain: 0.74 /m; a cart
+    pushed from its far end, with its long lever, turns less sharply (the hospital cart: 0.42)."""
+    return math.sin(theta1) / (geom.r_f + (geom.l1 + geom.radius) * math.cos(theta1))
+
+
+def curvature_scale(geom: ChainGeometry = GEOMETRY) -> float:
+    """How sharply this chain turns against the paper's (1 on the paper's)."""
+    return steady_curvature(geom) / steady_curvature(PAPER_GEOMETRY)
+
+
+def steering_angles(geom: ChainGeometry = GEOMETRY) -> tuple[float, ...]:
+    """The search's virtual steering angles for a cart (w_c = v tan(alpha) / L1): the paper
+    cart's set of curvatures scaled by curvature_scale, so that each chain's primitives span
+    the same share of the turns it can hold without jackknifing (the hitch's bound and the
+    footprint checks still decide each primitive). On the paper's cart: ALPHAS."""
+    k = curvature_scale(geom)
+    return tuple(math.atan(geom.l1 * k * math.tan(a) / PAPER_GEOMETRY.l1) for a in ALPHAS)
 
 
 def min_turn_radius(geom: ChainGeometry = GEOMETRY) -> float:
-    """The cart's turning radius at full virtual steering (w_c = v tan(alpha) / L1)."""
-    return geom.l1 / math.tan(ALPHAS[-1])
+    """The cart axle's tightest turning radius among the search's primitives (the paper
+    cart's: MIN_TURN_RADIUS, 0.72 m)."""
+    return MIN_TURN_RADIUS / curvature_scale(geom)
 
 
 class NoPathError(RuntimeError):
@@ -154,12 +177,14 @@ def footprints_clear(costmap: Costmap, states, geom: ChainGeometry = GEOMETRY, m
     x, y, thc, th1 = st.T[:4]
     bx, by, th0 = base_from_cart((x, y, thc), th1, st[:, 4] if st.shape[1] > 4 else 0.0, geom)
     keep = margin + 0.5 * costmap.map.resolution
-    for (px, py, th), cap in zip(((x, y, thc), (bx, by, th0)), geom.capsules):
-        s = cap.offset + np.linspace(-cap.half_length, cap.half_length, 5)  # along the axis from the axle
-        d = costmap.clearance((px[:, None] + s * np.cos(th)[:, None]).ravel(),
-                              (py[:, None] + s * np.sin(th)[:, None]).ravel())
-        if not np.all(d > cap.radius + keep):
-            return False
+    for (px, py, th), caps in zip(((x, y, thc), (bx, by, th0)), geom.capsules):
+        c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+        for cap in caps:
+            a = cap.offset + np.linspace(-cap.half_length, cap.half_length, 5)  # along the axis from the axle
+            d = costmap.clearance((px[:, None] + a * c - cap.lateral * s).ravel(),
+                                  (py[:, None] + a * s + cap.lateral * c).ravel())
+            if not np.all(d > cap.radius + keep):
+                return False
     return True
 
 
@@ -170,7 +195,7 @@ def footprint_clear(costmap: Costmap, state, geom: ChainGeometry = GEOMETRY, mar
 
 def _dijkstra(costmap: Costmap, goal_xy) -> np.ndarray:
     """Obstacle-aware distance (m) from every cell to the goal's cell, 8-connected."""
-    blocked = costmap.distance <= GEOMETRY.cart_capsule.radius  # the cart's centre line
+    blocked = costmap.distance <= GEOMETRY.cart_half_width  # the cart's centre line
     rows, cols = blocked.shape
     dist = np.full(blocked.shape, np.inf)
     r0, c0 = (int(v) for v in costmap.map.world_to_cell(*goal_xy))
@@ -214,7 +239,7 @@ def search_params(margin: float = 0.0, goal_tol=(0.25, 0.25), max_expansions: in
     """This module's search constants as the C++ search takes them; `analytic`: the
     Reeds-Shepp expansion at the primitives' tightest radius (the Python search has none)."""
     p = _core.SearchParams()
-    p.step, p.primitive, p.alphas = STEP, PRIMITIVE, list(ALPHAS)
+    p.step, p.primitive, p.alphas = STEP, PRIMITIVE, list(steering_angles())
     p.xy_res, p.th_res, p.hitch_res = XY_RES, TH_RES, HITCH_RES
     p.reverse_cost, p.gear_change_cost, p.steer_cost = REVERSE_COST, GEAR_CHANGE_COST, STEER_COST
     p.shot_every, p.margin = SHOT_EVERY, float(margin)
@@ -228,8 +253,9 @@ def chain_shape(geom: ChainGeometry = GEOMETRY) -> "_core.ChainShape":
     c = _core.ChainShape()
     c.l1, c.radius, c.r_f, c.theta1_max = geom.l1, geom.radius, geom.r_f, THETA1_MAX
     cart, base = geom.capsules
-    c.cart_cap_half_length, c.cart_cap_offset, c.cart_cap_radius = cart.half_length, cart.offset, cart.radius
-    c.base_cap_half_length, c.base_cap_offset, c.cap_radius = base.half_length, base.offset, base.radius
+    c.cart_capsules = [(k.offset, k.lateral, k.half_length, k.radius) for k in cart]
+    c.base_capsules = [(k.offset, k.lateral, k.half_length, k.radius) for k in base]
+    c.cart_half_width = geom.cart_half_width
     return c
 
 
@@ -275,7 +301,8 @@ def plan_python(costmap: Costmap, start, goal, max_expansions: int = 20000, goal
     def at_goal(s):
         return math.hypot(s[0] - goal[0], s[1] - goal[1]) < goal_tol[0] and abs(wrap(s[2] - goal[2])) < goal_tol[1]
 
-    motions = [(d, a) for d in (1, -1) for a in ALPHAS]
+    alphas = steering_angles()
+    motions = [(d, a) for d in (1, -1) for a in alphas]
     primitives = _primitive_table(tuple(motions), resolve(GEOMETRY))
 
     def expand(s):
@@ -305,7 +332,7 @@ def plan_python(costmap: Costmap, start, goal, max_expansions: int = 20000, goal
             if abs(ang) > math.pi / 2:
                 return None
             dist = max(math.hypot(look[0] - s[0], look[1] - s[1]), 0.05)
-            alpha = float(np.clip(math.atan(2 * GEOMETRY.l1 * math.sin(ang) / dist), ALPHAS[0], ALPHAS[-1]))
+            alpha = float(np.clip(math.atan(2 * GEOMETRY.l1 * math.sin(ang) / dist), alphas[0], alphas[-1]))
             s = tt_step(s, 1, alpha, ds)
             if abs(s[3]) > THETA1_MAX:
                 return None

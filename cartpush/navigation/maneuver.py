@@ -36,8 +36,7 @@ def cart_reach_m(geom) -> float:
     """Farther than this from the cart's axle no point of either capsule lies (arms within
     their limits: the chain at full length bounds it)."""
     cart, base = geom.capsules
-    return max(abs(cart.offset) + cart.half_length + cart.radius,
-               geom.l1 + geom.radius + geom.r_f + abs(base.offset) + base.half_length + base.radius)
+    return max(max(c.reach for c in cart), geom.l1 + geom.radius + geom.r_f + max(c.reach for c in base))
 
 
 @dataclass(frozen=True)
@@ -90,10 +89,11 @@ def plan_maneuver(costmap: Costmap, start, goal, time_budget_s: float = 10.0,
     for k in range(n + 1):
         x = X[:, k]
         bound(model.arm_inequality(x), -lim.heading_max, lim.heading_max)
-        for (centre, heading), cap in zip(capsule_poses(model, x), geom.capsules):
-            axis = ca.vertcat(ca.cos(heading), ca.sin(heading))
-            for off in np.linspace(-cap.half_length, cap.half_length, 5):
-                bound(sdf(centre + off * axis), cap.radius + config.margin_m, np.inf)
+        for body, caps in zip(capsule_poses(model, x), geom.capsules):
+            for (centre, heading), cap in zip(body, caps):
+                axis = ca.vertcat(ca.cos(heading), ca.sin(heading))
+                for off in np.linspace(-cap.half_length, cap.half_length, 5):
+                    bound(sdf(centre + off * axis), cap.radius + config.margin_m, np.inf)
     end = [goal[0], goal[1], start[2] + _turn(start[2], goal[2])]
     # bounds: x0 fixed (arms centred), the final cart pose fixed, the arms within their limits
     x_lo = np.tile(np.asarray(lo, dtype=float)[:, None], (1, n + 1))

@@ -43,9 +43,12 @@ GOAL_TOLERANCE_M, GOAL_TOLERANCE_RAD = 0.3, 0.35
 FRAMEWORKS = {"lf-mpc+gob": ("lf-mpc", "gob"), "nmpc+pd": ("nmpc", "pd"), "wb-mpc+pd": ("wb-mpc", "pd")}
 
 
-def capsule_clearance(costmap: Costmap, poses, capsule: Capsule) -> np.ndarray:
-    """Clearance (m) of a body's capsule to the map's obstacles, per row of its body poses
-    (x, y, heading)."""
+def capsule_clearance(costmap: Costmap, poses, capsules: Capsule | tuple[Capsule, ...]) -> np.ndarray:
+    """Clearance (m) of a body (its capsule, or the union of its capsules) to the map's
+    obstacles, per row of its poses (x, y, heading)."""
+    if not isinstance(capsules, Capsule):
+        return np.min([capsule_clearance(costmap, poses, c) for c in capsules], axis=0)
+    capsule = capsules
     s = np.linspace(-capsule.half_length, capsule.half_length, 7)
     ch = capsule.centres(poses)
     radius = capsule.radius
@@ -122,17 +125,18 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
                        supervisor=replanner, observer=observe if watchers else None)
     costmap = Costmap.inflate(truth, 0.0, inflation) if truth is not None else costmap
     n = len(run.t)
-    cart_cap, base_cap = GEOMETRY.capsules
-    clear = np.minimum(capsule_clearance(costmap, run.cart, cart_cap), capsule_clearance(costmap, run.base, base_cap))
+    cart_caps, base_caps = GEOMETRY.capsules
+    clear = np.minimum(capsule_clearance(costmap, run.cart, cart_caps), capsule_clearance(costmap, run.base, base_caps))
     while len(log) < n:  # the last logged step has no planning tick after it: walkers as they are
         log.append(walkers.pos.copy())
     peds = np.array(log[:n]) if pedestrians else np.zeros((n, 0, 2))
     if pedestrians:
         for k, ped in enumerate(peds):  # the pedestrians as discs of RADIUS
-            for body, cap in zip((run.cart[k], run.base[k]), GEOMETRY.capsules):
-                c = cap.centre(body)
-                d = capsule_sdf_batch(c[:2], c[2], ped, cap.half_length, cap.radius) - PED_RADIUS
-                clear[k] = min(clear[k], float(d.min()))
+            for body, caps in zip((run.cart[k], run.base[k]), GEOMETRY.capsules):
+                for cap in caps:
+                    c = cap.centre(body)
+                    d = capsule_sdf_batch(c[:2], c[2], ped, cap.half_length, cap.radius) - PED_RADIUS
+                    clear[k] = min(clear[k], float(d.min()))
     end = run.cart[-1]
     reached = bool(math.hypot(end[0] - goal[0], end[1] - goal[1]) < GOAL_TOLERANCE_M
                    and abs(math.remainder(end[2] - goal[2], 2 * math.pi)) < GOAL_TOLERANCE_RAD)

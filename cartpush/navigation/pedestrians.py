@@ -54,11 +54,12 @@ class Pedestrians:
             blocked = self.costmap.clearance(nxt[:, 0], nxt[:, 1]) <= RADIUS
             self.vel[blocked] *= -1.0
             move = ~blocked
-            for body, cap in zip(robot, G.capsules):
-                c = cap.centre(np.asarray(body, dtype=float))
-                gap = capsule_sdf_batch(c[:2], c[2], nxt, cap.half_length, cap.radius) - RADIUS
-                now = capsule_sdf_batch(c[:2], c[2], self.pos, cap.half_length, cap.radius) - RADIUS
-                move &= ~((gap < YIELD_M) & (gap < now))  # closing in on the robot: wait
+            for body, caps in zip(robot, G.capsules):
+                for cap in caps:
+                    c = cap.centre(np.asarray(body, dtype=float))
+                    gap = capsule_sdf_batch(c[:2], c[2], nxt, cap.half_length, cap.radius) - RADIUS
+                    now = capsule_sdf_batch(c[:2], c[2], self.pos, cap.half_length, cap.radius) - RADIUS
+                    move &= ~((gap < YIELD_M) & (gap < now))  # closing in on the robot: wait
             self.pos[move] = nxt[move]
             waiting = ~move & ~blocked
             self.waited = np.where(waiting, self.waited + step, 0.0)

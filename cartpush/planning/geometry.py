@@ -6,11 +6,12 @@ midpoint of its fixed-wheel axle, at L1 along link 2 (heading theta_c = phi + th
 
     p_c = p_0 + r_F h(theta0) + R h(theta0 + theta1) + L1 h(theta0 + theta1 + theta2)
 
-Each body is covered by a capsule whose centre lies `offset` ahead of the body's reference
-point (the cart's axle midpoint, the base's axle midpoint) along its heading: on the paper's
-cart the axle is at the footprint's centre (offset 0), on a wheelchair behind it, on a cart
-pushed from its caster end ahead of it. The numbers come from the profile
-(`cartpush.profile`); the defaults here are the paper's cart and robot.
+Each body is covered by capsules whose centres lie `offset` ahead of the body's reference
+point (the cart's axle midpoint, the base's axle midpoint) along its heading and `lateral`
+to its left: on the paper's cart one capsule at the axle, the footprint's centre; on a
+wheelchair ahead of it, on a cart pushed from its caster end behind it; a wide body side by
+side in two. The numbers come from the profile (`cartpush.profile`); the defaults here are the
+paper's cart and robot.
 """
 
 from __future__ import annotations
@@ -23,28 +24,38 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Capsule:
-    """A body's capsule: its centre `offset` ahead of the body's reference point along the
-    body's heading, its axis along the heading."""
+    """A capsule of a body: its centre `offset` ahead of the body's reference point along the
+    body's heading and `lateral` to its left, its axis along the heading."""
 
     offset: float
     half_length: float
     radius: float
+    lateral: float = 0.0
 
     def centre(self, pose):
-        """(x, y, heading) of the capsule for body poses (x, y, heading): numbers, arrays of
-        them, or CasADi expressions (then (centre, heading) with the centre a 2-vector)."""
+        """(x, y, heading) of the capsule for a body pose (x, y, heading), or for CasADi
+        expressions (centre, heading) with the centre a 2-vector."""
         x, y, th = pose[0], pose[1], pose[2]
-        if hasattr(th, "is_symbolic") or type(th).__module__.startswith("casadi"):
+        if type(th).__module__.startswith("casadi"):
             import casadi as ca
 
-            return ca.vertcat(x + self.offset * ca.cos(th), y + self.offset * ca.sin(th)), th
-        return np.array([x + self.offset * np.cos(th), y + self.offset * np.sin(th), th], dtype=float)
+            c, s = ca.cos(th), ca.sin(th)
+            return ca.vertcat(x + self.offset * c - self.lateral * s, y + self.offset * s + self.lateral * c), th
+        c, s = np.cos(th), np.sin(th)
+        return np.array([x + self.offset * c - self.lateral * s, y + self.offset * s + self.lateral * c, th],
+                        dtype=float)
 
     def centres(self, poses) -> np.ndarray:
         """(n, 3) capsule poses for (n, 3) body poses."""
         p = np.atleast_2d(np.asarray(poses, dtype=float))
-        return np.column_stack([p[:, 0] + self.offset * np.cos(p[:, 2]), p[:, 1] + self.offset * np.sin(p[:, 2]),
-                                p[:, 2]])
+        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+        return np.column_stack([p[:, 0] + self.offset * c - self.lateral * s,
+                                p[:, 1] + self.offset * s + self.lateral * c, p[:, 2]])
+
+    @property
+    def reach(self) -> float:
+        """How far from the body's reference point the capsule reaches."""
+        return float(np.hypot(abs(self.offset) + self.half_length, self.lateral)) + self.radius
 
 
 # The paper's: the cart 0.7 x 0.5 m with its axle at the centre, the base 0.7 x 0.4 m (r_cap 0.2).
@@ -57,18 +68,38 @@ class ChainGeometry:
     l1: float = 0.35  # Joint2 -> the cart's axle midpoint (link 2; the paper's L1)
     radius: float = 0.45  # R, link 1 (held constant by the planners)
     r_f: float = 0.1  # base axle -> Joint1 (the follower's front point)
-    cart_capsule: Capsule = PAPER_CART_CAPSULE
-    base_capsule: Capsule = PAPER_BASE_CAPSULE
+    cart_capsules: tuple[Capsule, ...] = (PAPER_CART_CAPSULE,)
+    base_capsules: tuple[Capsule, ...] = (PAPER_BASE_CAPSULE,)
     d_safe: float = 0.1
 
     @property
-    def capsules(self) -> tuple[Capsule, Capsule]:
-        """(cart, base)."""
-        return self.cart_capsule, self.base_capsule
+    def capsules(self) -> tuple[tuple[Capsule, ...], tuple[Capsule, ...]]:
+        """(the cart's capsules, the base's)."""
+        return self.cart_capsules, self.base_capsules
+
+    @property
+    def cart_half_width(self) -> float:
+        """How far the cart's capsules reach either side of its centre line (the costmap's
+        inscribed radius; the paper cart's capsule radius, 0.25 m)."""
+        return max(abs(c.lateral) + c.radius for c in self.cart_capsules)
+
+    def _single(self, body: tuple[Capsule, ...], name: str) -> Capsule:
+        if len(body) != 1:
+            raise ValueError(f"the {name} has {len(body)} capsules: read geom.capsules")
+        return body[0]
+
+    # The paper's names, for a body of one capsule (the paper's robot and cart).
+    @property
+    def cart_capsule(self) -> Capsule:
+        return self._single(self.cart_capsules, "cart")
+
+    @property
+    def base_capsule(self) -> Capsule:
+        return self._single(self.base_capsules, "base")
 
     @property
     def capsule_radii(self) -> tuple[float, float]:
-        """(cart, base): the capsules' radii."""
+        """(cart, base): the capsules' radii (the paper's r_cap is the base's)."""
         return self.cart_capsule.radius, self.base_capsule.radius
 
     @property
@@ -77,7 +108,6 @@ class ChainGeometry:
 
     @property
     def cap_radius(self) -> float:
-        """The base's capsule radius (the paper's r_cap)."""
         return self.base_capsule.radius
 
     @property

@@ -171,8 +171,8 @@ def _slots(points, n) -> np.ndarray:
 
 
 def capsule_poses(model: ReducedModel, x):
-    """(centre, heading) of the cart and base capsules for a symbolic state: each capsule's
-    centre its offset ahead of its body's axle midpoint."""
+    """([(centre, heading) of each cart capsule], [... of each base capsule]) for a symbolic
+    state: each capsule placed from its body's axle midpoint."""
     g = model.geom
     th1, th2 = model.arms(x)
     thc = x[2]
@@ -182,8 +182,13 @@ def capsule_poses(model: ReducedModel, x):
         x[0] - g.l1 * ca.cos(thc) - g.radius * ca.cos(phi) - g.r_f * ca.cos(th0),
         x[1] - g.l1 * ca.sin(thc) - g.radius * ca.sin(phi) - g.r_f * ca.sin(th0),
     )
-    cart_capsule, base_capsule = g.capsules
-    return cart_capsule.centre((x[0], x[1], thc)), base_capsule.centre((base[0], base[1], th0))
+    cart_caps, base_caps = g.capsules
+    return [c.centre((x[0], x[1], thc)) for c in cart_caps], [c.centre((base[0], base[1], th0)) for c in base_caps]
+
+
+def cbf_rows(model: ReducedModel, config: OcpConfig) -> int:
+    """CBF rows of a stage: each obstacle point of a body against each of its capsules."""
+    return config.n_obs * sum(len(body) for body in model.geom.capsules)
 
 
 def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
@@ -201,17 +206,15 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     pc = ca.SX.sym("pc", config.n_obs, 2)
     pb = ca.SX.sym("pb", config.n_obs, 2)
     xn = F(x, u)
-    (cc, hc), (cb, hb) = capsule_poses(model, x)
-    (cc1, hc1), (cb1, hb1) = capsule_poses(model, xn)
+    now, nxt = capsule_poses(model, x), capsule_poses(model, xn)
     rows = []
-    cart_capsule, base_capsule = g.capsules
-    for j in range(config.n_obs):
-        for (c0, h0), (c1, h1), pts, cap in (((cc, hc), (cc1, hc1), pc, cart_capsule),
-                                             ((cb, hb), (cb1, hb1), pb, base_capsule)):
+    for j in range(config.n_obs):  # per point: the cart's capsules, then the base's
+        for body_now, body_next, pts, caps in zip(now, nxt, (pc, pb), g.capsules):
             p = pts[j, :].T
-            h_now = capsule_sdf(c0, h0, p, cap.half_length, cap.radius, g.d_safe)
-            h_next = capsule_sdf(c1, h1, p, cap.half_length, cap.radius, g.d_safe)
-            rows.append(h_next - (1.0 - config.gamma) * h_now)
+            for (c0, h0), (c1, h1), cap in zip(body_now, body_next, caps):
+                h_now = capsule_sdf(c0, h0, p, cap.half_length, cap.radius, g.d_safe)
+                h_next = capsule_sdf(c1, h1, p, cap.half_length, cap.radius, g.d_safe)
+                rows.append(h_next - (1.0 - config.gamma) * h_now)
     cbf = ca.Function("cbf", [x, u, pc, pb], [ca.vertcat(*rows)])
 
     q = np.diag(list(config.q_pose) + [config.q_arm] * (nx - 3))
@@ -240,7 +243,8 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
         path_lo += [-model.limits.v_max, -model.limits.w_base_max]
         path_hi += [model.limits.v_max, model.limits.w_base_max]
         stage_cost += config.r_input * ca.sumsqr(base_vel)
-    cbf_lo, cbf_hi = [0.0] * (2 * config.n_obs), [np.inf] * (2 * config.n_obs)  # close a stage's path block
+    n_cbf_rows = cbf_rows(model, config)
+    cbf_lo, cbf_hi = [0.0] * n_cbf_rows, [np.inf] * n_cbf_rows  # close a stage's path block
     L = ca.Function("stage_cost", [x, u, xref], [stage_cost])
     P = ca.Function("stage_path", [x, u], [ca.vertcat(*path) if path else ca.SX(0, 1)])
     terminal = ca.Function("terminal_cost", [x, xref], [ca.mtimes([err.T, q, err])])
@@ -284,7 +288,7 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
             heading_rows.append(len(lbg))  # stage k's path block starts with theta1 + theta2
         if k < n_cbf:
             add(ca.vertcat(P(xs[k], us[k]), cbf(xs[k], us[k], pc_m, pb_m)), path_lo + cbf_lo, path_hi + cbf_hi,
-                2 * config.n_obs)
+                n_cbf_rows)
         elif path:
             add(P(xs[k], us[k]), path_lo, path_hi)
     w.append(xs[n])
@@ -319,27 +323,27 @@ def _cbf_jacobian(model: ReducedModel, config: OcpConfig, x, u, F, pc, pb):
     xu = ca.vertcat(x, u)
     xn = F(x, u)
     s = ca.SX.sym("s", nx)
-    (cc, hc), (cb, hb) = capsule_poses(model, s)
-    cart, base = ca.vertcat(cc, hc), ca.vertcat(cb, hb)
-    poses = ca.Function("capsule_poses", [s], [cart, base, ca.jacobian(cart, s), ca.jacobian(base, s)])
+    caps = [cap for body in g.capsules for cap in body]  # the cart's, then the base's
+    q_s = [ca.vertcat(c, h) for body in capsule_poses(model, s) for c, h in body]
+    poses = ca.Function("capsule_poses", [s], q_s + [ca.jacobian(qk, s) for qk in q_s])
     q = ca.SX.sym("q", 3)
     pt = ca.SX.sym("pt", 2)
     # the gradient does not depend on the radius (the SDF is the axis distance minus it)
-    dh_cart, dh_base = (
-        ca.Function("capsule_sdf_grad", [q, pt],
-                    [ca.jacobian(capsule_sdf(q[:2], q[2], pt, cap.half_length, 0.0, g.d_safe), q)])
-        for cap in g.capsules)
-    c0, b0, jc0, jb0 = poses(x)
-    c1, b1, jc1, jb1 = poses(xn)
+    dh = [ca.Function("capsule_sdf_grad", [q, pt],
+                      [ca.jacobian(capsule_sdf(q[:2], q[2], pt, cap.half_length, 0.0, g.d_safe), q)])
+          for cap in caps]
+    m = len(caps)
+    now, nxt = poses(x), poses(xn)
     jf = ca.jacobian(xn, xu)
     pad = ca.SX(3, nu)
-    jc0, jb0 = ca.horzcat(jc0, pad), ca.horzcat(jb0, pad)
-    jc1, jb1 = ca.mtimes(jc1, jf), ca.mtimes(jb1, jf)
+    q0, j0 = now[:m], [ca.horzcat(jk, pad) for jk in now[m:]]
+    q1, j1 = nxt[:m], [ca.mtimes(jk, jf) for jk in nxt[m:]]
+    n_cart = len(g.cart_capsules)
     rows = []
-    for j in range(config.n_obs):  # the order of the cbf rows: per point, cart then base
-        for p0, j0, p1, j1, pts, dh in ((c0, jc0, c1, jc1, pc, dh_cart), (b0, jb0, b1, jb1, pb, dh_base)):
-            p = pts[j, :].T
-            rows.append(ca.mtimes(dh(p1, p), j1) - (1.0 - config.gamma) * ca.mtimes(dh(p0, p), j0))
+    for j in range(config.n_obs):  # the order of the cbf rows: per point, the cart's capsules then the base's
+        for i in range(m):
+            p = (pc if i < n_cart else pb)[j, :].T
+            rows.append(ca.mtimes(dh[i](q1[i], p), j1[i]) - (1.0 - config.gamma) * ca.mtimes(dh[i](q0[i], p), j0[i]))
     return ca.vertcat(*rows)
 
 

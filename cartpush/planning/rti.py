@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from cartpush import _core
-from cartpush.planning.ocp import Ocp
+from cartpush.planning.ocp import Ocp, cbf_rows
 
 QP_MAX_ITER = 50
 QP_TOL = 1e-7
@@ -38,7 +38,7 @@ def _stage_rows(ocp: Ocp) -> tuple[list[np.ndarray], np.ndarray]:
     rows, row = [], 0
     for k in range(n):
         row += nx + (nx if k == 0 else 0)  # the gap rows, and the initial condition at k = 0
-        n_rows = n_path + (2 * ocp.config.n_obs if k < ocp.cbf_stages else 0)
+        n_rows = n_path + (cbf_rows(ocp.model, ocp.config) if k < ocp.cbf_stages else 0)
         rows.append(np.arange(row, row + n_rows))
         row += n_rows
     return rows, np.arange(row, ocp.lbg.size)

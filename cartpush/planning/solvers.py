@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from cartpush import interrupt
-from cartpush.planning.ocp import CSE, Ocp
+from cartpush.planning.ocp import CSE, Ocp, cbf_rows
 
 SOLVER_NAMES = ("fatrop", "ipopt", "rti")
 DEFAULT_SOLVER = "fatrop"
@@ -133,7 +133,7 @@ def nlp_functions(ocp: Ocp) -> list[ca.Function]:
     for k in range(n):
         with_cbf = k < ocp.cbf_stages
         d = derivs[with_cbf]
-        n_rows = n_path + (2 * cfg.n_obs if with_cbf else 0)  # path block of stage k
+        n_rows = n_path + (cbf_rows(ocp.model, cfg) if with_cbf else 0)  # path block of stage k
         fn, where = columns[(with_cbf, k == 0)]
         fk, path_k, nz = fn(xs[k], us[k], pc, pb)
         values += [xs[k + 1] - fk] + ([xs[0] - p[:nx]] if k == 0 else []) + [path_k]

@@ -47,13 +47,16 @@ def lateral_slip(t, cart) -> np.ndarray:
     return np.abs(-np.sin(mid) * d[:, 0] + np.cos(mid) * d[:, 1]) / np.diff(t)
 
 
-def _nearest(sets, centre, heading, half_length, radius, n) -> np.ndarray:
-    """The n nearest obstacle points to a capsule over several obstacle sets (FCL for each)."""
+def _nearest(sets, body_pose, capsules, n) -> np.ndarray:
+    """The n nearest obstacle points to a body (the union of its capsules, placed from its
+    pose) over several obstacle sets (FCL for each capsule and set)."""
     from cartpush.planning.cbf import capsule_sdf_batch
 
-    pts = np.vstack([s.nearest_points(centre, heading, half_length, radius, n) for s in sets])
+    placed = [(cap, cap.centre(body_pose)) for cap in capsules]
+    pts = np.vstack([s.nearest_points(c[:2], c[2], cap.half_length, cap.radius, n) for s in sets for cap, c in placed])
     if len(pts) > n:
-        pts = pts[np.argsort(capsule_sdf_batch(centre, heading, pts, half_length, radius))[:n]]
+        d = np.min([capsule_sdf_batch(c[:2], c[2], pts, cap.half_length, cap.radius) for cap, c in placed], axis=0)
+        pts = pts[np.argsort(d)[:n]]
     return pts
 
 
@@ -175,10 +178,9 @@ def run_tracking(
                                 ObstacleSet(points=moving(t, state.cart, state.base)) if moving is not None else None)
                     if o is not None and len(o)]
             if sets:
-                (cart_cap, cc), (base_cap, bc) = zip(geom.capsules, (x[:3], model.base_pose(x)))
-                cc, bc = cart_cap.centre(cc), base_cap.centre(bc)
-                cart_pts = _nearest(sets, cc[:2], cc[2], cart_cap.half_length, cart_cap.radius, planner.config.n_obs)
-                base_pts = _nearest(sets, bc[:2], bc[2], base_cap.half_length, base_cap.radius, planner.config.n_obs)
+                cart_caps, base_caps = geom.capsules
+                cart_pts = _nearest(sets, x[:3], cart_caps, planner.config.n_obs)
+                base_pts = _nearest(sets, model.base_pose(x), base_caps, planner.config.n_obs)
             result = planner.plan(x, reference.window(t - t_ref, n, dt), cart_pts, base_pts)
             solve_ms.append(result.solve_ms)
             actions.append(result.action)

@@ -29,17 +29,24 @@ def _box_outline(centre, heading, length, width):
 
 
 def push_pose_outlines(base, arms, geom=GEOMETRY) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(base box, cart capsule, virtual arm Joint1 -> Joint2 -> cart centre) as (n, 2) polylines."""
+    """(base box, the cart's capsules, virtual arm Joint1 -> Joint2 -> the cart's axle) as (n, 2)
+    polylines (NaN rows between capsules)."""
     x0, y0, th0 = base
     th1, th2 = arms
     j1 = np.array([x0, y0]) + geom.r_f * np.array([np.cos(th0), np.sin(th0)])
     j2 = j1 + geom.radius * np.array([np.cos(th0 + th1), np.sin(th0 + th1)])
     thc = th0 + th1 + th2
     c = j2 + geom.l1 * np.array([np.cos(thc), np.sin(thc)])
-    cart_cap, base_cap = geom.capsules
-    box = _box_outline(base_cap.centre(base), th0, 2 * base_cap.half_length, 2 * base_cap.radius)
-    cc = cart_cap.centre((c[0], c[1], thc))
-    return box, capsule_outline(cc[:2], thc, cart_cap.half_length, cart_cap.radius), np.array([j1, j2, c])
+    cart_caps, base_caps = geom.capsules
+    # the base's footprint: the box its capsules' strips tile (their axes' span, their widths)
+    b0 = base_caps[0]
+    width = sum(2 * k.radius for k in base_caps)
+    box = _box_outline(b0.centre((base[0], base[1], th0)) - [-b0.lateral * np.sin(th0), b0.lateral * np.cos(th0), 0],
+                       th0, 2 * b0.half_length, width)
+    outlines = [capsule_outline(k.centre((c[0], c[1], thc))[:2], thc, k.half_length, k.radius) for k in cart_caps]
+    nan = np.full((1, 2), np.nan)  # one polyline with gaps between the capsules
+    cap = np.vstack([o for pair in zip(outlines, [nan] * len(outlines)) for o in pair][:-1])
+    return box, cap, np.array([j1, j2, c])
 
 
 def draw_push_pose(ax, base, arms, colour, alpha=0.6, geom=GEOMETRY, **line) -> list:

@@ -252,14 +252,14 @@ class CartpushNode:
 
         markers = self.msg["MarkerArray"]()
         g = GEOMETRY
-        for i, body in enumerate((state.cart, state.base)):
+        placed = [(i, cap, body) for i, body in enumerate((state.cart, state.base)) for cap in g.capsules[i]]
+        for n, (i, cap, body) in enumerate(placed):  # one line strip per capsule: the cart's, then the base's
             m = Marker()
-            m.header, m.ns, m.id = header, "cartpush", i
+            m.header, m.ns, m.id = header, "cartpush", n
             m.type, m.action = Marker.LINE_STRIP, Marker.ADD
             m.scale.x = 0.02
             m.color.r, m.color.g, m.color.b, m.color.a = (0.1, 0.7, 0.9, 1.0) if i == 0 else (0.4, 0.4, 0.4, 1.0)
             m.pose.orientation.w = 1.0
-            cap = g.capsules[i]
             c = cap.centre(np.asarray(body, dtype=float))
             for x, y in capsule_outline(c[:2], c[2], cap.half_length, cap.radius):
                 m.points.append(Point(x=float(x), y=float(y), z=0.0))

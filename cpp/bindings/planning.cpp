@@ -1,8 +1,10 @@
 // The global planner: Hybrid A* on the truck-trailer model (cartpush.navigation.hybrid_astar
 // wraps it). Arrays are checked where they enter; the search runs without the GIL.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -79,18 +81,41 @@ py::array_t<double> states_array(const std::vector<TtState>& states) {
 
 }  // namespace
 
+static std::vector<py::tuple> capsules_out(const std::vector<planning::CapsuleShape>& caps) {
+  std::vector<py::tuple> out;
+  for (const auto& k : caps) out.push_back(py::make_tuple(k.offset, k.lateral, k.half_length, k.radius));
+  return out;
+}
+
+// A body's capsules from Python: at least one, each four finite numbers with a positive
+// half length and radius.
+static std::vector<planning::CapsuleShape> capsules_in(const py::handle& value, const char* name) {
+  std::vector<planning::CapsuleShape> out;
+  for (const py::handle& item : py::iter(value)) {
+    const auto v = item.cast<std::vector<double>>();
+    if (v.size() != 4 || !std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); }) || v[2] <= 0.0 ||
+        v[3] <= 0.0)
+      throw py::value_error(std::string(name) + ": each capsule must be (offset, lateral, half_length, radius), "
+                            "finite, with a positive half length and radius");
+    out.push_back({v[0], v[1], v[2], v[3]});
+  }
+  if (out.empty()) throw py::value_error(std::string(name) + ": a body needs at least one capsule");
+  return out;
+}
+
 void bind_planning(py::module_& m) {
   py::class_<ChainShape>(m, "ChainShape", "The pushing chain as the global search sees it (theta2 = 0).")
       .def(py::init<>())
       .def_readwrite("l1", &ChainShape::l1)
       .def_readwrite("radius", &ChainShape::radius)
       .def_readwrite("r_f", &ChainShape::r_f)
-      .def_readwrite("cart_cap_half_length", &ChainShape::cart_cap_half_length)
-      .def_readwrite("cart_cap_offset", &ChainShape::cart_cap_offset)
-      .def_readwrite("cart_cap_radius", &ChainShape::cart_cap_radius)
-      .def_readwrite("base_cap_half_length", &ChainShape::base_cap_half_length)
-      .def_readwrite("base_cap_offset", &ChainShape::base_cap_offset)
-      .def_readwrite("cap_radius", &ChainShape::cap_radius)
+      .def_property("cart_capsules", [](const ChainShape& c) { return capsules_out(c.cart_capsules); },
+                    [](ChainShape& c, const py::handle& v) { c.cart_capsules = capsules_in(v, "cart_capsules"); },
+                    "[(offset, lateral, half_length, radius)] of the cart's capsules, from its axle midpoint")
+      .def_property("base_capsules", [](const ChainShape& c) { return capsules_out(c.base_capsules); },
+                    [](ChainShape& c, const py::handle& v) { c.base_capsules = capsules_in(v, "base_capsules"); },
+                    "[(offset, lateral, half_length, radius)] of the base's capsules, from its axle midpoint")
+      .def_readwrite("cart_half_width", &ChainShape::cart_half_width)
       .def_readwrite("theta1_max", &ChainShape::theta1_max);
 
   py::class_<SearchParams>(m, "SearchParams", "Hybrid A* parameters (see cartpush.navigation.hybrid_astar).")
@@ -153,6 +178,20 @@ void bind_planning(py::module_& m) {
       py::arg("start"), py::arg("goal"), py::arg("radius"),
       "The shortest Reeds-Shepp path between two poses (x, y, heading) at a turning radius: "
       "(length, [(turn 'L' / 'S' / 'R', signed length), ...]); negative lengths drive backward.");
+
+  m.def(
+      "footprints_clear",
+      [](const py::handle& distance, double resolution, const py::handle& origin, const py::handle& states,
+         const ChainShape& shape, double margin) {
+        const DistanceGrid grid = grid_of(distance, resolution, origin, py::none());
+        std::vector<TtState> s;
+        for (const py::handle& row : py::iter(states)) s.push_back(vector_of<4>(row, "state"));
+        return planning::footprints_clear(grid, shape, s.data(), s.size(), margin);
+      },
+      py::arg("distance"), py::arg("resolution"), py::arg("origin"), py::arg("states"), py::arg("shape"),
+      py::arg("margin") = 0.0,
+      "The search's own check: every capsule of both bodies clear for every state (x_c, y_c, "
+      "theta_c, theta1) (theta2 = 0).");
 
   m.def(
       "tt_primitive",

@@ -196,25 +196,29 @@ bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtSta
   // The distances run between cell centres (1-Lipschitz there) and a point is looked up at its
   // cell's centre, within res / sqrt(2) of it: a body whose centre's cell is farther than
   // `whole` from every obstacle has all five of its points clear (one look-up instead of five).
-  auto capsule_clear = [&](double x, double y, double c, double s, double offset, double half_length,
-                           double radius) {
-    x += offset * c, y += offset * s;  // the capsule's centre
-    const double need = radius + keep;
-    const double whole = need + half_length + std::sqrt(2.0) * grid.resolution;
+  auto capsule_clear = [&](double x, double y, double c, double s, const CapsuleShape& k) {
+    x += k.offset * c - k.lateral * s, y += k.offset * s + k.lateral * c;  // the capsule's centre
+    const double need = k.radius + keep;
+    const double whole = need + k.half_length + std::sqrt(2.0) * grid.resolution;
     if (grid.clearance(x, y) > whole) return true;
     for (int j = 0; j < 5; ++j) {  // five points along the capsule's axis
-      const double a = -half_length + j * (2.0 * half_length / 4.0);
+      const double a = -k.half_length + j * (2.0 * k.half_length / 4.0);
       if (grid.clearance(x + a * c, y + a * s) <= need) return false;
     }
+    return true;
+  };
+  auto body_clear = [&](double x, double y, double c, double s, const std::vector<CapsuleShape>& caps) {
+    for (const CapsuleShape& k : caps)
+      if (!capsule_clear(x, y, c, s, k)) return false;
     return true;
   };
   for (size_t i = 0; i < n; ++i) {
     const TtState& s = states[i];
     const double thc = s[2], th0 = thc - s[3];  // theta2 = 0: link 1 along the cart
     const double cc = std::cos(thc), sc = std::sin(thc), c0 = std::cos(th0), s0 = std::sin(th0);
-    if (!capsule_clear(s[0], s[1], cc, sc, g.cart_cap_offset, g.cart_cap_half_length, g.cart_cap_radius)) return false;
+    if (!body_clear(s[0], s[1], cc, sc, g.cart_capsules)) return false;
     const double bx = s[0] - (g.l1 + g.radius) * cc - g.r_f * c0, by = s[1] - (g.l1 + g.radius) * sc - g.r_f * s0;
-    if (!capsule_clear(bx, by, c0, s0, g.base_cap_offset, g.base_cap_half_length, g.cap_radius)) return false;
+    if (!body_clear(bx, by, c0, s0, g.base_capsules)) return false;
   }
   return true;
 }
@@ -242,7 +246,7 @@ std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape&
         const int rr = r + dr, cc = c + dc;
         if (rr < 0 || rr >= grid.rows || cc < 0 || cc >= grid.cols) continue;
         const size_t j = static_cast<size_t>(rr) * grid.cols + cc;
-        if (grid.distance[j] <= g.cart_cap_radius) continue;  // blocked for the cart's centre line
+        if (grid.distance[j] <= g.cart_half_width) continue;  // blocked for the cart's centre line
         double step = dr && dc ? diag : grid.resolution;
         // the traversal cost the search pays, averaged over the two cells: a lower bound of what
         // the cart's centre pays along any path through them (the search also pays for

@@ -53,15 +53,19 @@ struct DistanceGrid {
   double cost_at(double x, double y) const;    // 0 without a cost grid, 1 outside it
 };
 
+struct CapsuleShape {
+  double offset, lateral, half_length, radius;
+};
+
 struct ChainShape {
   double l1 = 0.5;               // cart axle C to link-1 joint
   double radius = 0.3;           // R: link 1 (theta2 = 0)
   double r_f = 0.3;              // Joint1 to the base axle
-  // Each body's capsule: its centre `offset` ahead of the body's axle midpoint along its heading.
-  double cart_cap_half_length = 0.35, cart_cap_offset = 0.0;
-  double cart_cap_radius = 0.25;  // the cart's capsule
-  double base_cap_half_length = 0.35, base_cap_offset = 0.0;
-  double cap_radius = 0.2;        // the base's
+  // Each body's capsules: a centre `offset` ahead of the body's axle midpoint along its
+  // heading and `lateral` to its left; the paper's cart and base have one each.
+  std::vector<CapsuleShape> cart_capsules{{0.0, 0.0, 0.35, 0.25}};
+  std::vector<CapsuleShape> base_capsules{{0.0, 0.0, 0.35, 0.2}};
+  double cart_half_width = 0.25;  // the cart's capsules either side of its centre line
   double theta1_max = 1.0;
 };
 
@@ -125,10 +129,10 @@ TtState tt_step(const TtState& s, double direction, double alpha, double ds, con
 // The states of one primitive from s (steps + 1 of them, s first).
 std::vector<TtState> primitive(const TtState& s, double direction, double alpha, const SearchParams& p,
                                const ChainShape& g);
-// Both capsules of every state clear by more than their radius + margin + half a cell.
+// Every capsule of both bodies, for every state, clear by more than its radius + margin + half a cell.
 bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n,
                       double margin);
-// Obstacle-aware distance (m) to the goal's cell over cells farther than cart_cap_radius from
+// Obstacle-aware distance (m) to the goal's cell over cells farther than cart_half_width from
 // an obstacle, 8-connected, each step weighted by 1 + cost_weight x the mean traversal cost of its
 // two cells (when the grid has one); infinity where it does not reach.
 std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy,
