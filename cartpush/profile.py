@@ -113,9 +113,19 @@ class Profile:
         return {"profile": self.name, "profile_sha256": self.digest}
 
     def load_arms(self):
-        from cartpush.robot import load_robot
+        """The arms' model: the profile's URDF, its joint limits overridden where the profile says."""
+        import numpy as np
 
-        return load_robot(self.urdf)
+        from cartpush._core import DualArm
+
+        if not self.joint_limits:
+            return DualArm(str(self.urdf))
+        arms = DualArm(str(self.urdf))
+        lo, hi = np.array(arms.lower, dtype=float), np.array(arms.upper, dtype=float)
+        for j, name in enumerate(_ARM_JOINTS):
+            if name in self.joint_limits:
+                lo[j], hi[j] = self.joint_limits[name]
+        return DualArm(str(self.urdf), lo, hi)
 
 
 #: No capsule overhangs its body's ends by more than the paper cart's does (half its 0.5 m width).
@@ -262,14 +272,15 @@ def _joint_limits(table, where: str) -> dict:
 
 def _check_reach(profile: Profile, where: str) -> None:
     """The arms must hold the handle in the centred pose, within their joint limits."""
-    from cartpush._core import UnreachableError
+    from cartpush._core import DualArm, UnreachableError
 
     try:
+        urdf_arms = DualArm(str(profile.urdf))  # the pose against the URDF's limits, then the profile's
         arms = profile.load_arms()
     except (RuntimeError, ValueError) as err:
         raise ProfileError(f"{where}: [robot] urdf {profile.urdf.name}: {str(err).splitlines()[0]}") from None
     try:
-        q = arms.psi_to_q(profile.centred_psi)
+        q = urdf_arms.psi_to_q(profile.centred_psi)
     except UnreachableError:
         raise ProfileError(f"{where}: [cart] grasp_width {profile.grasp_width:g} m at link1_length "
                            f"{profile.link1_length:g} m is out of the arms' reach: they cannot hold the cart "
@@ -286,11 +297,7 @@ def joint_limit_arrays(profile: Profile, arms=None):
     import numpy as np
 
     arms = arms if arms is not None else profile.load_arms()
-    lo, hi = np.array(arms.lower, dtype=float), np.array(arms.upper, dtype=float)
-    for j, name in enumerate(_ARM_JOINTS):
-        if name in profile.joint_limits:
-            lo[j], hi[j] = profile.joint_limits[name]
-    return lo, hi
+    return np.array(arms.lower, dtype=float), np.array(arms.upper, dtype=float)
 
 
 def shipped_profiles() -> list[str]:

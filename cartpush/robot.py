@@ -25,11 +25,12 @@ CENTRED_PSI = (0.0, 0.0, 0.45, GRASP_WIDTH)
 
 
 def load_robot(urdf: str | Path | None = None) -> DualArm:
-    """Load the dual-arm model: the active profile's robot unless ``urdf`` names a file."""
+    """Load the dual-arm model: the active profile's robot (its URDF, with the profile's
+    joint-limit overrides) unless ``urdf`` names a file."""
     if urdf is None:
         from cartpush.profile import active
 
-        urdf = active().urdf
+        return active().load_arms()
     return DualArm(str(urdf))
 
 

@@ -114,6 +114,33 @@ def test_a_bad_profile_is_refused_in_one_line_naming_the_key(tmp_path, change, m
     assert text.startswith(expected) if expected.endswith(": ") else text == expected
 
 
+def test_the_profiles_joint_limits_are_the_arms_limits(tmp_path, profile_active):
+    """An override reaches the one arm model every part loads (IK, local state, controllers)."""
+    from cartpush._core import JointLimitError
+
+    q0 = robot.load_robot().psi_to_q(robot.CENTRED_PSI)
+    lo, hi = float(q0[2] - 0.05), float(q0[2] + 0.05)
+    profile_active(_write(tmp_path, GOOD + f"[robot]\njoint_limits = {{ left_wrist = [{lo!r}, {hi!r}] }}\n"))
+    arms = robot.load_robot()
+    assert (arms.lower[2], arms.upper[2]) == (lo, hi)
+    assert np.array_equal(np.delete(arms.upper, 2), np.full(5, 2.6))  # the others the URDF's
+    turned = np.add(active().centred_psi, (0.0, 0.3, 0.0, 0.0))  # the cart turned 0.3 rad on its handle
+    robot.DualArm(str(active().urdf)).psi_to_q(turned)  # within the URDF's limits
+    with pytest.raises(JointLimitError):
+        arms.psi_to_q(turned)
+
+
+@pytest.mark.parametrize("args, message", [
+    ((np.full(6, 1.0), np.full(6, -1.0)), "joint 'left_shoulder' limits need lower < upper, got [1.000000, -1.000000]"),
+    ((np.full(6, -1.0), None), "lower and upper must be given together"),
+    ((np.full(5, -1.0), np.full(6, 1.0)), "lower must have shape (6,), got (5,)"),
+])
+def test_bad_joint_limits_are_refused_where_they_enter_cpp(args, message):
+    with pytest.raises(ValueError) as err:
+        robot.DualArm(str(robot.ROBOT_URDF), *args)
+    assert str(err.value) == message
+
+
 def test_an_unknown_profile_name_lists_the_shipped_ones():
     with pytest.raises(ProfileError, match=r"^unknown profile 'pram' \(shipped: hospital-cart, mp500-long-arms, paper, "
                                            r"wheelchair; or a FILE.toml\)$"):

@@ -78,14 +78,18 @@ void bind_kinematics(py::module_& m) {
                       "preallocated workspace. q = (left shoulder, elbow, wrist, right shoulder, elbow, wrist).\n"
                       "Poses are (x, y, yaw) of the grippers in the base frame B (Joint1). One workspace:\n"
                       "use one DualArm per thread.")
-      .def(py::init([](const std::string& urdf) {
+      .def(py::init([](const std::string& urdf, const py::object& lower, const py::object& upper) {
+             if (lower.is_none() != upper.is_none()) throw py::value_error("lower and upper must be given together");
              try {
-               return new DualArm(urdf);
+               if (lower.is_none()) return new DualArm(urdf);
+               return new DualArm(urdf, vector_arg<6>(lower, "lower"), vector_arg<6>(upper, "upper"));
              } catch (const std::invalid_argument& e) {
                throw py::value_error(e.what());
              }
            }),
-           py::arg("urdf"), "Loads the robot URDF; raises ValueError naming the problem.")
+           py::arg("urdf"), py::arg("lower") = py::none(), py::arg("upper") = py::none(),
+           "Loads the robot URDF; lower and upper (rad, six each) replace its arm joints' position\n"
+           "limits. Raises ValueError naming the problem.")
       .def_property_readonly(
           "joint_names", [](const DualArm& a) { return a.model.joint_names(); }, "Names of the six arm joints.")
       .def_property_readonly(

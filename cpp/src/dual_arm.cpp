@@ -115,6 +115,29 @@ DualArmModel::DualArmModel(const std::string& urdf_path) : joint_names_(kJointNa
     arms_[s] = extract_arm(model_, data, {joint_ids[3 * s], joint_ids[3 * s + 1], joint_ids[3 * s + 2]}, base_frame_,
                            gripper_frames_[s], sides[s]);
     arms_[s].first_joint = 3 * s;
+  }
+  set_position_limits(lower_, upper_);
+}
+
+DualArmModel::DualArmModel(const std::string& urdf_path, const Vector6d& lower, const Vector6d& upper)
+    : DualArmModel(urdf_path) {
+  for (int i = 0; i < 6; ++i) {
+    if (!(lower[i] < upper[i])) {
+      throw std::invalid_argument("joint '" + kJointNames[i] + "' limits need lower < upper, got [" +
+                                  std::to_string(lower[i]) + ", " + std::to_string(upper[i]) + "]");
+    }
+  }
+  set_position_limits(lower, upper);
+}
+
+void DualArmModel::set_position_limits(const Vector6d& lower, const Vector6d& upper) {
+  lower_ = lower;
+  upper_ = upper;
+  for (int i = 0; i < 6; ++i) {
+    model_.lowerPositionLimit[q_index_[i]] = lower[i];
+    model_.upperPositionLimit[q_index_[i]] = upper[i];
+  }
+  for (int s = 0; s < 2; ++s) {
     arms_[s].lower = lower_.segment<3>(3 * s);
     arms_[s].upper = upper_.segment<3>(3 * s);
   }

@@ -26,6 +26,9 @@ class DualArmModel {
   // Loads the URDF; throws std::invalid_argument naming the problem (missing file,
   // missing joint or frame, a joint that is not a revolute about z, links not in a plane).
   explicit DualArmModel(const std::string& urdf_path);
+  // The same, with the arms' position limits replaced (a profile's joint_limits over the
+  // URDF's); throws std::invalid_argument unless lower < upper for every joint.
+  DualArmModel(const std::string& urdf_path, const Vector6d& lower, const Vector6d& upper);
 
   const pinocchio::Model& pinocchio_model() const { return model_; }
   const PlanarArm& arm(Side side) const { return arms_[static_cast<int>(side)]; }
@@ -43,6 +46,8 @@ class DualArmModel {
   static const std::array<std::string, 6> kJointNames;
 
  private:
+  void set_position_limits(const Vector6d& lower, const Vector6d& upper);
+
   pinocchio::Model model_;
   std::array<PlanarArm, 2> arms_;
   std::array<std::string, 6> joint_names_;
