@@ -431,6 +431,34 @@ def cmd_ros_sim(args) -> int:
     return sim.run_sim(occupancy, start, config, boxes)
 
 
+def cmd_calibrate(args) -> int:
+    """The motors' offsets at the reference pose, into a new configuration (docs/bringup.md)."""
+    import datetime
+
+    from cartpush.calibration import CalibrationError, measure_offsets, write_calibrated
+    from cartpush.hardware import open_bus
+
+    if args.samples < 1 or args.samples > 1000:
+        raise InputError(f"--samples must be in 1..1000, got {args.samples}")
+    config = _load_robot_config(args.robot)
+    out = Path(args.out)
+    if out.exists():
+        raise InputError(f"{out} exists: calibration writes a new configuration, never over a file")
+    if not out.parent.is_dir():
+        raise InputError(f"{out.parent} is not a directory")
+    try:
+        bus, simulated = open_bus(config)
+        offsets = measure_offsets(config, bus, simulated, samples=args.samples)
+        stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+        write_calibrated(args.robot, out, offsets, f"cartpush calibrate, {stamp}")
+    except (CalibrationError, ValueError) as err:
+        raise InputError(str(err)) from None
+    for name, value in offsets.items():
+        print(f"{name:15s} offset {value:+.5f} rad")
+    print(f"calibrate: offsets written to {out}")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from cartpush.experiments.bench import run_bench, run_profile_bench
 
@@ -529,6 +557,13 @@ def build_parser() -> argparse.ArgumentParser:
     ros_sim.add_argument("--robot", metavar="CONFIG.toml", default=str(ROS_SIM_CONFIG),
                          help="whose motors to simulate, and the socket (default: examples/robot_ros_sim.toml)")
     ros_sim.set_defaults(run=cmd_ros_sim)
+
+    calibrate = sub.add_parser("calibrate", help="measure the arm motors' offsets at the reference pose "
+                                                 "(docs/bringup.md) into a new robot configuration")
+    calibrate.add_argument("--robot", required=True, metavar="CONFIG.toml", help="the robot configuration")
+    calibrate.add_argument("--out", required=True, metavar="NEW.toml", help="the new configuration (must not exist)")
+    calibrate.add_argument("--samples", type=int, default=20, help="readings averaged per motor (default 20)")
+    calibrate.set_defaults(run=cmd_calibrate)
 
     bench = sub.add_parser("bench", help="every experiment of the paper: a report with figures")
     bench.add_argument("--out", required=True, metavar="DIR")

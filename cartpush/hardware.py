@@ -29,10 +29,14 @@ _TABLES = {
     "can": {"interface", "bitrate", "master_id"},
     "rates": {"control_hz", "can_hz", "plan_timeout_s", "thread_priority"},
     "safety": {"watchdog_timeout_s", "damping_kd", "damping_duration_s", "reply_timeout_us", "max_missed_replies",
-               "activation_attempts"},
+               "activation_attempts", "max_temperature_c"},
     "controller": {"name"},
+    "calibration": {"reference_pose"},
 }
-_MOTOR_KEYS = {"name", "id", "model", "torque_limit", "velocity_limit"}
+_MOTOR_KEYS = {"name", "id", "model", "torque_limit", "velocity_limit", "direction", "gear_ratio", "offset"}
+#: Bounds of the mounting and temperature keys (the C++ motor group's own: motor_group.hpp).
+MAX_GEAR_RATIO = 1000.0
+MAX_TEMPERATURE_OFFSET = 100
 _INTEGER_KEYS = {"reply_timeout_us", "max_missed_replies", "activation_attempts", "thread_priority"}
 
 
@@ -42,7 +46,8 @@ class ConfigError(ValueError):
 
 class MotorFaultError(RuntimeError):
     """A motor fault latched by the motor group: `motor` (name) and `code` (motor-reported
-    1..127, or the host's: 0x81 reply timeout, 0x82 overspeed)."""
+    1..127, or the host's: 0x81 reply timeout, 0x82 overspeed, 0x83 over-temperature, 0x84 a
+    joint outside its limits at activation)."""
 
     def __init__(self, message: str, motor: str, code: int):
         super().__init__(message)
@@ -60,9 +65,14 @@ class RobotConfig:
     controller: str = "gob"
     models: dict = field(default_factory=dict)  # model name -> {"firmware": ..., ranges}
     profile: str | None = None  # the cart and robot profile it names (cartpush.profile), if any
+    reference_pose: tuple = (0.0,) * 6  # rad per joint (JOINTS order): where calibration holds the arms
 
     def group_config(self) -> dict:
-        return {"motors": self.motors, **self.group}
+        """The motor group's configuration: the motors with their joints' position limits
+        from the active profile's arms (the URDF's, or the profile's overrides)."""
+        arms = load_robot()
+        motors = [{**m, "p_min": lo, "p_max": hi} for m, lo, hi in zip(self.motors, arms.lower, arms.upper)]
+        return {"motors": motors, **self.group}
 
 
 def _is_number(v) -> bool:
@@ -117,7 +127,7 @@ def _models(data: dict, path: Path) -> dict:
         where = f"{path}: [models.{name}]"
         if not isinstance(table, dict):
             raise ConfigError(f"{where} must be a table")
-        _known(table, {"firmware", *RANGE_KEYS}, where)
+        _known(table, {"firmware", "temperature_offset", *RANGE_KEYS}, where)
         firmware = table.get("firmware")
         if not isinstance(firmware, str) or not firmware.strip():
             raise ConfigError(f"{where}: firmware must name the firmware the ranges come from")
@@ -128,8 +138,40 @@ def _models(data: dict, path: Path) -> dict:
         for lo, hi in zip(RANGE_KEYS[::2], RANGE_KEYS[1::2]):
             if not ranges[lo] < ranges[hi]:
                 raise ConfigError(f"{where}: {lo} must be below {hi}, got {ranges[lo]} and {ranges[hi]}")
-        out[name] = {"firmware": firmware, **ranges}
+        temperature_offset = table.get("temperature_offset", 0)
+        if (not isinstance(temperature_offset, int) or isinstance(temperature_offset, bool)
+                or abs(temperature_offset) > MAX_TEMPERATURE_OFFSET):
+            raise ConfigError(f"{where}: temperature_offset must be an integer in -{MAX_TEMPERATURE_OFFSET}.."
+                              f"{MAX_TEMPERATURE_OFFSET} (deg C added to the reply's byte), got {temperature_offset!r}")
+        out[name] = {"firmware": firmware, "temperature_offset": temperature_offset, **ranges}
     return out
+
+
+def _mounting(m: dict, where: str) -> dict:
+    """A motor's direction, gear_ratio and offset (motor = offset + direction * gear_ratio * joint)."""
+    direction = m.get("direction", 1)
+    if direction not in (1, -1) or isinstance(direction, bool) or not isinstance(direction, int):
+        raise ConfigError(f"{where}: direction must be 1 or -1, got {direction!r}")
+    gear_ratio = m.get("gear_ratio", 1.0)
+    if not _is_number(gear_ratio) or not math.isfinite(gear_ratio) or not 0 < gear_ratio <= MAX_GEAR_RATIO:
+        raise ConfigError(f"{where}: gear_ratio must be a number in (0, {MAX_GEAR_RATIO:g}] (motor turns per "
+                          f"joint turn), got {gear_ratio!r}")
+    offset = m.get("offset", 0.0)
+    if not _is_number(offset) or not math.isfinite(offset):
+        raise ConfigError(f"{where}: offset must be a number (rad: the motor's reading at the joint's zero), "
+                          f"got {offset!r}")
+    return {"direction": direction, "gear_ratio": float(gear_ratio), "offset": float(offset)}
+
+
+def _reference_pose(table: dict, where: str) -> tuple:
+    pose = table.get("reference_pose", {})
+    if not isinstance(pose, dict):
+        raise ConfigError(f"{where}: reference_pose must be a table of joint = rad, got {pose!r}")
+    _known(pose, JOINTS, f"{where}: reference_pose")
+    for joint, v in pose.items():
+        if not _is_number(v) or not math.isfinite(v):
+            raise ConfigError(f"{where}: reference_pose: {joint} must be a number (rad), got {v!r}")
+    return tuple(float(pose.get(j, 0.0)) for j in JOINTS)
 
 
 def configured_profile(path: str | Path) -> str | None:
@@ -198,12 +240,15 @@ def load_config(path: str | Path) -> RobotConfig:
                 "range": {k: models[model][k] for k in RANGE_KEYS},
                 "torque_limit": _number(m, "torque_limit", where),
                 "velocity_limit": _number(m, "velocity_limit", where),
+                **_mounting(m, where),
+                "temperature_offset": models[model]["temperature_offset"],
             }
         )
     controller = tables["controller"].get("name", "gob")
     if controller not in _core.CONTROLLER_NAMES:
         raise ConfigError(f"{path}: [controller] name must be one of {', '.join(_core.CONTROLLER_NAMES)}")
-    config = RobotConfig(interface, bitrate, motors, group, runtime, controller, models, profile)
+    reference_pose = _reference_pose(tables["calibration"], f"{path}: [calibration]")
+    config = RobotConfig(interface, bitrate, motors, group, runtime, controller, models, profile, reference_pose)
     try:  # what the C++ core checks as well: limits within the ranges, ids, the rate relation, ...
         _core.validate_robot_config(config.group_config(), config.runtime)
     except ValueError as err:

@@ -231,8 +231,9 @@ def test_activation_retries_the_mode_change():
     sim.drop_replies(2)
     with pytest.raises(MotorFaultError) as err:
         motors.activate(0.0)
-    assert str(err.value) == ("not every motor answered enter-motor-mode in 2 attempts: 'left_shoulder', "
-                              "'left_elbow', 'left_wrist', 'right_shoulder', 'right_elbow', 'right_wrist'")
+    assert str(err.value) == ("not every motor answered exit-motor-mode (the joints read before motor mode) in 2 "
+                              "attempts: 'left_shoulder', 'left_elbow', 'left_wrist', 'right_shoulder', 'right_elbow', "
+                              "'right_wrist'")
     time.sleep(0.05)
     assert [frame for _, frame in sim.last_frames()] == [EXIT] * 6  # sent out of motor mode again
 
@@ -364,3 +365,41 @@ def test_estop_stops_the_base(rig):
     runtime.stop()
     assert stats["stopped_for_fault"] and stats["fault"] == "e-stop"
     assert np.allclose(base.last_command, [0.0, 0.0])
+
+
+class _Inputs:
+    """The robot's base pose and scan, each as old as `age` says."""
+
+    def __init__(self):
+        self.age = 0.0
+
+    def base_pose(self):
+        return np.zeros(3), self.age
+
+    def scan(self):
+        return np.zeros((0, 2)), self.age
+
+    def truth(self):
+        return None
+
+
+def test_a_stale_input_stops_the_base_and_fails_the_run_naming_it():
+    from cartpush.runtime_robot import RuntimeRobot
+
+    config = load_config(EXAMPLE)
+    bus, sim = open_bus(config, simulate=True)
+    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))
+    inputs = _Inputs()
+    robot = RuntimeRobot("robot", config, bus, inputs, max_input_age_s=0.5, stale_grace_s=0.2, simulated=sim)
+    try:
+        robot.observe()
+        robot._send(0.2, 0.1)
+        time.sleep(0.05)
+        assert np.allclose(robot.base_driver.last_command, [0.2, 0.1])
+        inputs.age = 0.8  # the pose stops coming: the robot stops at once, waits 0.2 s, fails
+        robot.observe()
+        assert robot.failure == "stale input: base pose 0.80 s old (more than 0.5 s); nothing fresh for 0.2 s"
+        time.sleep(0.05)
+        assert np.allclose(robot.base_driver.last_command, [0.0, 0.0]) and robot.input_dropouts == 1
+    finally:
+        robot.close()

@@ -5,6 +5,7 @@ namespace with only loopback (``unshare -n``)."""
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -73,13 +74,16 @@ def test_a_goal_sent_to_the_node_is_reached_on_the_simulated_robot(tmp_path):
     assert topics == set(TOPICS)  # the controller's errors and disturbance estimate from the runtime too
 
 
-def test_a_dead_simulation_stops_the_base_and_fails_with_a_stale_input(tmp_path):
+def test_a_dead_simulation_stops_the_base_and_fails_naming_the_lost_motors(tmp_path):
+    """The simulation's motors die with it: the bus's sends fail at once (the socket's peer
+    is gone), each a missed reply, and the reply-timeout fault latches in three bus cycles,
+    long before its pose and scan are stale (0.5 s; tests/test_hardware.py has that case)."""
     out = _in_private_network(tmp_path, "--kill-sim-after", "1")
     assert out["killed"], out  # else the run ended before the simulation was killed: `out` says how
     assert _without_repeats(out["states"])[:3] == ["idle", "planning", "driving"]
     assert out["states"][-1] == "failed", out
     failure = out["final"]["failure"]
-    assert failure.startswith("stale input: "), failure
+    assert re.fullmatch(r"motor fault on (\w+) \(code 129\): motor '\1' fault code 129", failure), failure
     assert out["final"]["collisions"] == 0  # the last pose it had, not a made-up one
     assert out["cmd_after_end"] and all(v == 0.0 and w == 0.0 for v, w in out["cmd_after_end"])
 

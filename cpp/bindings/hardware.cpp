@@ -84,7 +84,7 @@ MotorRange range_from(const py::handle& obj, const std::string& where) {
 GroupConfig group_config_from(const py::handle& obj) {
   const py::dict d = dict_arg(obj, "motor group");
   reject_unknown(d, {"motors", "master_id", "reply_timeout_us", "max_missed_replies", "activation_attempts",
-                     "watchdog_timeout_s", "damping_kd", "damping_duration_s"},
+                     "watchdog_timeout_s", "damping_kd", "damping_duration_s", "max_temperature_c"},
                  "motor group");
   GroupConfig c;
   if (!d.contains("motors")) throw py::value_error("motor group: 'motors' is missing");
@@ -98,7 +98,9 @@ GroupConfig group_config_from(const py::handle& obj) {
       mc.name = m["name"].cast<std::string>();
     }
     const std::string who = "motor '" + mc.name + "'";
-    reject_unknown(m, {"name", "id", "range", "torque_limit", "velocity_limit", "p_min", "p_max"}, who);
+    reject_unknown(m, {"name", "id", "range", "torque_limit", "velocity_limit", "p_min", "p_max", "direction",
+                       "gear_ratio", "offset", "temperature_offset"},
+                   who);
     if (!m.contains("id")) throw py::value_error(who + ": 'id' is missing");
     mc.id = static_cast<uint8_t>(integer(m["id"], who + ": id", 1, 127));
     if (!m.contains("range")) throw py::value_error(who + ": 'range' is missing (the firmware's value ranges)");
@@ -106,6 +108,11 @@ GroupConfig group_config_from(const py::handle& obj) {
     mc.torque_limit = real_or(m, "torque_limit", mc.torque_limit, who);
     mc.velocity_limit = real_or(m, "velocity_limit", mc.velocity_limit, who);
     mc.p_min = real_or(m, "p_min", mc.p_min, who), mc.p_max = real_or(m, "p_max", mc.p_max, who);
+    mc.mounting.direction = static_cast<int>(integer_or(m, "direction", 1, -1, 1, who));
+    mc.mounting.gear_ratio = real_or(m, "gear_ratio", 1.0, who);
+    mc.mounting.offset = real_or(m, "offset", 0.0, who);
+    mc.temperature_offset = static_cast<int>(
+        integer_or(m, "temperature_offset", 0, -kMaxTemperatureOffset, kMaxTemperatureOffset, who));
     c.motors.push_back(mc);
   }
   const std::string g = "motor group";
@@ -118,6 +125,7 @@ GroupConfig group_config_from(const py::handle& obj) {
   c.watchdog_timeout_s = real_or(d, "watchdog_timeout_s", c.watchdog_timeout_s, g);
   c.damping_kd = real_or(d, "damping_kd", c.damping_kd, g);
   c.damping_duration_s = real_or(d, "damping_duration_s", c.damping_duration_s, g);
+  c.max_temperature_c = real_or(d, "max_temperature_c", c.max_temperature_c, g);
   const std::string problem = c.validate();
   if (!problem.empty()) throw py::value_error(problem);
   return c;
@@ -282,7 +290,7 @@ void bind_hardware(py::module_& m) {
         py::dict d;
         d["tx_frames"] = b.counters().tx_frames, d["rx_frames"] = b.counters().rx_frames;
         d["tx_errors"] = b.counters().tx_errors, d["rx_errors"] = b.counters().rx_errors;
-        d["rx_filtered"] = b.counters().rx_filtered;
+        d["rx_filtered"] = b.counters().rx_filtered, d["tx_full"] = b.counters().tx_full;
         return d;
       });
 
@@ -291,8 +299,19 @@ void bind_hardware(py::module_& m) {
                               "served on their own thread; .bus is the host's end. Built from a motor group\n"
                               "configuration: the same ids, ranges, joint limits and master id.")
       .def(py::init([](const py::handle& config, double step_s, double inertia, int reply_length, bool external,
-                       int fd) {
+                       int fd, const py::handle& offsets) {
              const GroupConfig gc = group_config_from(config);
+             std::vector<double> true_offsets;
+             for (const MotorConfig& mc : gc.motors) true_offsets.push_back(mc.mounting.offset);
+             if (!offsets.is_none()) {
+               const Array a = to_array(offsets, "offsets");
+               if (a.ndim() != 1 || a.shape(0) != static_cast<py::ssize_t>(gc.motors.size())) {
+                 throw py::value_error("offsets must have shape (" + std::to_string(gc.motors.size()) + ",), got " +
+                                       shape_str(a));
+               }
+               check_finite(a, "offsets");
+               std::copy(a.data(), a.data() + a.shape(0), true_offsets.begin());
+             }
              if (!(step_s > 0.0 && std::isfinite(step_s))) throw py::value_error("step_s must be positive");
              if (!(inertia > 0.0 && std::isfinite(inertia))) throw py::value_error("inertia must be positive");
              if (reply_length < 6 || reply_length > 8) throw py::value_error("reply_length must be 6, 7 or 8");
@@ -302,6 +321,9 @@ void bind_hardware(py::module_& m) {
              for (const MotorConfig& mc : gc.motors) {
                SimulatedMotor sm;
                sm.id = mc.id;
+               sm.direction = mc.mounting.direction, sm.gear_ratio = mc.mounting.gear_ratio;
+               sm.offset = true_offsets[motors.size()];
+               sm.temperature_offset = mc.temperature_offset;
                sm.range = mc.range;
                sm.torque_limit = std::min(-mc.range.t_min, mc.range.t_max);
                sm.p_min = mc.p_min, sm.p_max = mc.p_max;
@@ -318,7 +340,7 @@ void bind_hardware(py::module_& m) {
              return h;
            }),
            py::arg("config"), py::arg("step_s") = 1.0 / 500.0, py::arg("inertia") = 0.02, py::arg("reply_length") = 8,
-           py::arg("external") = false, py::arg("fd") = -1)
+           py::arg("external") = false, py::arg("fd") = -1, py::arg("offsets") = py::none())
       .def(
           "exchange",
           [](SimulatedMotors& s, const py::handle& q, const py::handle& dq) {
@@ -357,10 +379,11 @@ void bind_hardware(py::module_& m) {
           "torque_limits",
           [](SimulatedMotors& s) {
             std::vector<double> t;
-            for (const auto& mo : s.sim->motors()) t.push_back(mo.torque_limit);
+            for (const auto& mo : s.sim->motors()) t.push_back(mo.gear_ratio * mo.torque_limit);
             return t;
           },
-          "Each motor's own torque limit (N m): its impedance law saturates there.")
+          "Each joint's torque limit (N m): the motor's own, where its impedance law saturates, times\n"
+          "the reduction.")
       .def_property_readonly("bus", [](SimulatedMotors& s) { return s.bus; })
       .def(
           "inject",
@@ -386,6 +409,16 @@ void bind_hardware(py::module_& m) {
           },
           py::arg("n"), "Every motor leaves its next n frames unanswered (a transient loss), then answers again.")
       .def(
+          "set_temperature",
+          [](SimulatedMotors& s, int index, const py::handle& celsius) {
+            const double t = scalar_arg(celsius, "celsius");
+            const int n = static_cast<int>(s.sim->motors().size());
+            if (index < 0 || index >= n) throw py::value_error("index must be in 0.." + std::to_string(n - 1));
+            s.sim->edit([&](std::vector<SimulatedMotor>& motors) { motors[index].temperature_c = t; });
+          },
+          py::arg("index"), py::arg("celsius"),
+          "Motor `index`'s winding temperature (deg C), reported through its firmware's byte encoding.")
+      .def(
           "set_positions",
           [](SimulatedMotors& s, const py::handle& positions) {
             const Array a = to_array(positions, "positions");
@@ -399,6 +432,13 @@ void bind_hardware(py::module_& m) {
             });
           },
           py::arg("positions"), "Puts the motors at rest at these joint positions (rad), e.g. a push pose.")
+      .def("motor_positions", [](SimulatedMotors& s) {
+        return s.sim->edit([](const std::vector<SimulatedMotor>& motors) {
+          std::vector<double> p;
+          for (const auto& mo : motors) p.push_back(mo.motor_position());
+          return p;
+        });
+      }, "What each motor's encoder reads (rad, motor side): offset + direction * gear_ratio * joint.")
       .def("positions", [](SimulatedMotors& s) {
         return s.sim->edit([](const std::vector<SimulatedMotor>& motors) {
           std::vector<double> p;
@@ -452,9 +492,28 @@ void bind_hardware(py::module_& m) {
           "without a real-time kernel then cannot make them miss a reply, as a motor's own\n"
           "microcontroller never does. Before activate().")
       .def("configure", [](GroupHandle& h) { return h.group->configure(); })
-      .def("activate", [](GroupHandle& h, const py::handle& now) { return h.group->activate(scalar_arg(now, "now")); },
-           py::arg("now"))
-      .def("deactivate", [](GroupHandle& h) { return h.group->deactivate(); })
+      .def(
+          "activate",
+          [](GroupHandle& h, const py::handle& now) {
+            const double t = scalar_arg(now, "now");
+            py::gil_scoped_release release;  // it waits for the motors' replies
+            return h.group->activate(t);
+          },
+          py::arg("now"))
+      .def(
+          "probe",
+          [](GroupHandle& h, const py::handle& now) {
+            const double t = scalar_arg(now, "now");
+            py::gil_scoped_release release;
+            return h.group->probe(t);
+          },
+          py::arg("now"),
+          "Reads every motor's state without entering motor mode (exit-motor-mode frames, whose\n"
+          "replies carry it), from inactive only: False (last_error says why) if one did not answer.")
+      .def("deactivate", [](GroupHandle& h) {
+        py::gil_scoped_release release;
+        return h.group->deactivate();
+      })
       .def("recover", [](GroupHandle& h) { return h.group->recover(); })
       .def(
           "set_commands",
@@ -487,6 +546,7 @@ void bind_hardware(py::module_& m) {
             py::dict d;
             d["sent"] = r.sent, d["received"] = r.received, d["missed"] = r.missed, d["late"] = r.late;
             d["unexpected"] = r.unexpected, d["corrupt"] = r.corrupt, d["saturated"] = r.saturated;
+            d["send_failed"] = r.send_failed;
             d["stop"] = stop_name(r.stop), d["watchdog"] = r.watchdog, d["estop"] = r.estop;
             return d;
           },
@@ -498,6 +558,8 @@ void bind_hardware(py::module_& m) {
       .def_property_readonly("last_error", [](const GroupHandle& h) { return h.group->last_error(); })
       .def_property_readonly("error_count", [](const GroupHandle& h) { return h.group->error_count(); })
       .def_property_readonly("refused_commands", [](const GroupHandle& h) { return h.group->refused_commands(); })
+      .def_property_readonly("send_failures", [](const GroupHandle& h) { return h.group->send_failures(); },
+                             "Frames the bus did not take (ENOBUFS, a full queue), each a missed reply.")
       .def_property_readonly(
           "states",
           [](const GroupHandle& h) {
@@ -507,12 +569,13 @@ void bind_hardware(py::module_& m) {
               py::dict d;
               d["name"] = h.group->config().motors[i].name, d["p"] = s.p, d["v"] = s.v, d["tau"] = s.tau;
               d["temperature_c"] = s.temperature_c, d["fault"] = s.fault, d["replies"] = s.replies;
-              d["missed"] = s.missed, d["late"] = s.late;
+              d["missed"] = s.missed, d["late"] = s.late, d["motor_p"] = s.motor_p;
               out.append(d);
             }
             return out;
           },
-          "Per-motor state: p, v, tau, temperature, latched fault code, reply counters.")
+          "Per-motor state: the joint's p, v, tau (through the motor's mounting), the temperature,\n"
+          "the latched fault code, reply counters, and motor_p, the motor's own position reading.")
       ;
 
   m.def(
@@ -585,6 +648,18 @@ void bind_hardware(py::module_& m) {
             r.run_for(seconds);
           },
           py::arg("seconds"), "Runs the loops for `seconds` on threads of their own (GIL released meanwhile).")
+      .def(
+          "run_lockstep",
+          [](Runtime& r, const py::handle& seconds_arg) {
+            const double seconds = scalar_arg(seconds_arg, "seconds");
+            if (!(seconds > 0.0 && seconds <= 3600.0)) throw py::value_error("seconds must be in (0, 3600]");
+            py::gil_scoped_release release;
+            r.run_lockstep(seconds);
+          },
+          py::arg("seconds"),
+          "The same loops on this thread in lockstep on a simulated clock (a bus cycle, then\n"
+          "control_hz / can_hz controller ticks, per bus period): deterministic with simulated\n"
+          "motors served in the cycle. For tests and replays; no deadline is kept.")
       .def("start", &Runtime::start, "Runs the loops on threads of their own, until stop().")
       .def("estop", &Runtime::estop,
            "E-stop from any thread: the bus thread stops the motors (latched) and commands the base to zero.")

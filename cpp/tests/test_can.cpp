@@ -1,8 +1,11 @@
 // ctest: the MIT codec, the bus over a socketpair, the simulated motors, and every safety
 // behaviour of the motor group made to trip.
+#include <dlfcn.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <chrono>
@@ -13,10 +16,25 @@
 #include "cartpush/can/can_bus.hpp"
 #include "cartpush/can/mit_protocol.hpp"
 #include "cartpush/can/motor_group.hpp"
+#include "cartpush/can/mounting.hpp"
 #include "cartpush/can/sim_motor.hpp"
 #include "check.hpp"
 
 using namespace cartpush::can;
+
+// A full interface queue on demand: while enobufs_fd is set, send() on that descriptor fails
+// with ENOBUFS as SocketCAN's does when the device's queue is full (this kernel has no AF_CAN
+// to fill one). Interposed over the C library's send() for the whole test binary.
+static std::atomic<int> enobufs_fd{-1};
+extern "C" ssize_t send(int fd, const void* buf, size_t len, int flags) {
+  using send_fn = ssize_t (*)(int, const void*, size_t, int);
+  static const send_fn real_send = reinterpret_cast<send_fn>(dlsym(RTLD_NEXT, "send"));
+  if (fd == enobufs_fd.load()) {
+    errno = ENOBUFS;
+    return -1;
+  }
+  return real_send(fd, buf, len, flags);
+}
 
 namespace {
 
@@ -345,18 +363,22 @@ void test_the_motors_thread_ends_when_the_host_closes_the_bus() {
   rig.sim->stop();  // joins the ended thread
 }
 
+// What validate() says of six default motors m1..m6 after `edit`.
+template <class Edit>
+std::string config_problem(Edit edit) {
+  GroupConfig cfg;
+  for (int i = 0; i < 6; ++i) {
+    MotorConfig m;
+    m.name = "m" + std::to_string(i + 1);
+    m.id = static_cast<uint8_t>(i + 1);
+    cfg.motors.push_back(m);
+  }
+  edit(cfg);
+  return cfg.validate();
+}
+
 void test_config_validated() {
-  auto problem = [](auto edit) {
-    GroupConfig cfg;
-    for (int i = 0; i < 6; ++i) {
-      MotorConfig m;
-      m.name = "m" + std::to_string(i + 1);
-      m.id = static_cast<uint8_t>(i + 1);
-      cfg.motors.push_back(m);
-    }
-    edit(cfg);
-    return cfg.validate();
-  };
+  const auto problem = [](auto edit) { return config_problem(edit); };
   CHECK(problem([](GroupConfig&) {}).empty());
   CHECK(problem([](GroupConfig& c) { c.motors[2].id = 1; }) == "motor 'm3': id 1 is used twice");
   CHECK(problem([](GroupConfig& c) { c.motors[0].torque_limit = 25.0; }) ==
@@ -477,7 +499,8 @@ void test_activation_retries() {
     } else {
       CHECK(!up && rig.group->lifecycle() == Lifecycle::kError);
       CHECK(rig.group->last_error() ==
-            "not every motor answered enter-motor-mode in 3 attempts: 'm2', 'm3', 'm4', 'm5', 'm6'");
+            "not every motor answered exit-motor-mode (the joints read before motor mode) in 3 attempts: "
+            "'m2', 'm3', 'm4', 'm5', 'm6'");
     }
   }
 }
@@ -521,6 +544,205 @@ void test_group_with_each_reply_layout() {
   }
 }
 
+// The mounting both ways: positions, velocities, torques and gains, and power kept.
+void test_mounting_maps_both_ways() {
+  const Mounting m{-1, 2.0, 0.3};
+  const MitCommand c = m.to_motor(MitCommand{0.5, 1.0, 40.0, 2.0, 6.0});
+  CHECK_NEAR(c.p, 0.3 - 1.0, 1e-15);
+  CHECK_NEAR(c.v, -2.0, 1e-15);
+  CHECK_NEAR(c.kp, 10.0, 1e-15);
+  CHECK_NEAR(c.kd, 0.5, 1e-15);
+  CHECK_NEAR(c.tau, -3.0, 1e-15);
+  double p = c.p, v = c.v, tau = c.tau;
+  m.to_joint(p, v, tau);
+  CHECK_NEAR(p, 0.5, 1e-15);
+  CHECK_NEAR(v, 1.0, 1e-15);
+  CHECK_NEAR(tau, 6.0, 1e-15);
+  CHECK_NEAR(c.tau * c.v, 6.0 * 1.0, 1e-12);  // the motor's power is the joint's
+  CHECK(Mounting{}.identity() && !m.identity());
+}
+
+// A motor mounted mirrored, behind a 2:1 stage and off its zero, whose firmware's ranges are
+// the straight motor's seen through that mounting, is driven along the same joint trajectory
+// as a motor mounted straight: every frame carries the same codes (mirrored), every reply
+// decodes to the same joint state (the two differ by rounding only). The straight motor's
+// ranges are a little off symmetric, and the joints start off zero: in a symmetric range,
+// zero falls between two codes, which a mirrored motor rounds the other way.
+MotorRange off_symmetric_range() {
+  MotorRange r;
+  r.p_max = 12.6, r.v_max = 50.5, r.t_max = 18.3;
+  return r;
+}
+
+MotorRange seen_through(const MotorRange& r, const Mounting& m) {
+  const double s = m.scale(), g2 = m.gear_ratio * m.gear_ratio;
+  auto image = [](double a, double b, double& lo, double& hi) { lo = std::min(a, b), hi = std::max(a, b); };
+  MotorRange out = r;
+  image(m.position_to_motor(r.p_min), m.position_to_motor(r.p_max), out.p_min, out.p_max);
+  image(s * r.v_min, s * r.v_max, out.v_min, out.v_max);
+  image(r.t_min / s, r.t_max / s, out.t_min, out.t_max);
+  out.kp_max = r.kp_max / g2, out.kd_max = r.kd_max / g2;
+  return out;
+}
+
+void straight_motors(GroupConfig& c, std::vector<SimulatedMotor>& sims) {
+  for (int i = 0; i < 6; ++i) {
+    c.motors[i].range = sims[i].range = off_symmetric_range();
+    sims[i].p = 0.0123 + 0.05 * i;
+  }
+  c.reply_timeout_us = 1;
+}
+
+void test_a_mounted_motor_follows_the_straight_ones_trajectory() {
+  static const Mounting mounts[6] = {{-1, 2.0, 0.7}, {1, 2.0, -1.3}, {-1, 1.0, 2.1},
+                                     {1, 1.0, 0.0}, {-1, 2.0, -0.4}, {1, 2.0, 3.0}};
+  auto edit_mounted = [](GroupConfig& c, std::vector<SimulatedMotor>& sims) {
+    straight_motors(c, sims);
+    for (int i = 0; i < 6; ++i) {
+      MotorConfig& m = c.motors[i];
+      const Mounting& mo = mounts[i];
+      const double g = mo.gear_ratio;
+      m.range = seen_through(m.range, mo), m.mounting = mo;
+      m.torque_limit /= g, m.velocity_limit *= g;
+      SimulatedMotor& sm = sims[i];
+      sm.range = m.range, sm.torque_limit /= g;
+      sm.direction = mo.direction, sm.gear_ratio = g, sm.offset = mo.offset;
+    }
+  };
+  auto edit_straight = straight_motors;
+  Rig straight(false, edit_straight), mounted(false, edit_mounted);
+  for (Rig* rig : {&straight, &mounted}) {
+    rig->sim->set_in_cycle(true);
+    rig->group->set_after_send([rig] { rig->sim->serve_pending(); });
+    CHECK(rig->up());
+  }
+  double t = 0.0, worst = 0.0, travelled = 0.0;
+  for (int k = 0; k < 1000; ++k, t += 0.002) {
+    // Torque commands from a PD on the joints as each group reports them (as the runtime's
+    // controllers command the motors: kp = kd = 0). Not the motors' own PD: a zero velocity
+    // is a tie between two codes of the 12-bit range, which a mirrored motor rounds the other way.
+    for (Rig* rig : {&straight, &mounted}) {
+      std::vector<MitCommand> c(6);
+      for (int i = 0; i < 6; ++i) {
+        const MotorState& s = rig->group->states()[i];
+        const double target = 0.4 * std::sin(0.01 * k + i);
+        c[i] = {0.0, 0.0, 0.0, 0.0, 30.0 * (target - s.p) - 1.0 * s.v + 0.5 * (i - 2.5)};
+      }
+      rig->group->set_commands(c, t);
+      CHECK(rig->group->cycle(t).received == 6);
+    }
+    for (int i = 0; i < 6; ++i) {
+      worst = std::max(worst, std::abs(straight.group->states()[i].p - mounted.group->states()[i].p));
+      travelled = std::max(travelled, std::abs(straight.group->states()[i].p));
+    }
+  }
+  CHECK(worst < 1e-9);
+  CHECK(travelled > 0.3);  // the joints did move
+  for (int i = 0; i < 6; ++i) {  // the encoders read the mounted positions
+    const MotorState& s = mounted.group->states()[i];
+    CHECK_NEAR(s.motor_p, mounts[i].position_to_motor(s.p), 1e-9);
+  }
+}
+
+// At activation the joints are read out of motor mode; one outside its limits is refused by
+// name, and no motor is ever put in motor mode or commanded.
+void test_a_joint_outside_its_limits_is_refused_at_activation() {
+  Rig rig(true, [](GroupConfig& c, std::vector<SimulatedMotor>& sims) {
+    c.reply_timeout_us = 20000;
+    sims[4].offset = 3.0;  // the motor's true zero: the configuration says 0
+    sims[4].p = 0.1;       // reads 3.1 rad
+  });
+  CHECK(rig.group->configure());
+  CHECK(!rig.group->activate(0.0));
+  CHECK(rig.group->lifecycle() == Lifecycle::kError);
+  CHECK(rig.group->states()[4].fault == kFaultOutOfLimits);
+  CHECK(rig.group->last_error() ==
+        "joint 'm5' reads 3.100 rad, outside its limits [-2.600, 2.600]: a wrong offset or direction, or a motor "
+        "on the wrong id; not entering motor mode");
+  rig.sim->stop();
+  Special which;
+  for (const SimulatedMotor& sm : rig.sim->motors()) {
+    CHECK(!sm.enabled && !sm.has_command);
+    CHECK(is_special(sm.last_frame, which) && which == Special::kExitMotorMode);
+  }
+}
+
+// The reply's temperature byte through the firmware's offset; hotter than the limit latches
+// the over-temperature fault and the motors leave motor mode.
+void test_over_temperature_latches() {
+  Rig rig(true, [](GroupConfig& c, std::vector<SimulatedMotor>& sims) {
+    c.reply_timeout_us = 20000;
+    c.max_temperature_c = 70.0;
+    for (int i = 0; i < 6; ++i) c.motors[i].temperature_offset = -40, sims[i].temperature_offset = -40;
+  });
+  CHECK(rig.up());
+  rig.group->set_commands(hold(1.0), 0.0);
+  CHECK(rig.group->cycle(0.0).received == 6);
+  CHECK(rig.group->states()[0].temperature_c == 35);
+  rig.sim->edit([](std::vector<SimulatedMotor>& m) { m[1].temperature_c = 71.0; });
+  rig.group->set_commands(hold(1.0), 0.002);
+  rig.group->cycle(0.002);
+  CHECK(rig.group->lifecycle() == Lifecycle::kError);
+  CHECK(rig.group->states()[1].fault == kFaultOverTemperature && rig.group->states()[1].temperature_c == 71);
+  CHECK(rig.group->last_error() == "motor 'm2' fault code 131");
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  rig.sim->stop();
+  for (const SimulatedMotor& sm : rig.sim->motors()) CHECK(!sm.enabled);
+}
+
+// A bus that will not take frames (ENOBUFS: the interface's queue is full) never holds up a
+// cycle: the frames are counted as not sent, their replies missed at once, and after
+// max_missed_replies cycles the timeout fault latches as for a silent motor.
+void test_a_full_interface_queue_becomes_the_missed_reply_fault() {
+  Rig rig(true, [](GroupConfig& c, std::vector<SimulatedMotor>&) { c.reply_timeout_us = 500000; });
+  CHECK(rig.up());
+  enobufs_fd = rig.host->fd();
+  double t = 0.0;
+  int cycles = 0;
+  while (rig.group->lifecycle() == Lifecycle::kActive && cycles < 10) {
+    rig.group->set_commands(hold(1.0), t);
+    const CycleReport r = rig.group->cycle(t);
+    CHECK(r.sent == 0 && r.send_failed == 6 && r.missed == 6);
+    ++cycles, t += 0.002;
+  }
+  enobufs_fd = -1;
+  CHECK(cycles == rig.group->config().max_missed_replies);
+  CHECK(rig.group->last_error() == "motor 'm1' fault code 129");
+  CHECK(rig.group->send_failures() == 18);
+  CHECK(rig.host->counters().tx_full == 24);  // and the fault's six exit-motor-mode frames
+}
+
+// A socket whose buffer is full (a peer that stopped reading) fails the send at once instead
+// of blocking the bus thread: counted as a full queue.
+void test_a_full_socket_never_blocks_a_send() {
+  int fds[2];
+  CHECK(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, fds) == 0);
+  CanBus bus(fds[0], true);
+  can_frame f{};
+  f.can_id = 1, f.len = 8;
+  int sent = 0;
+  while (bus.send(f) && sent < 1000000) ++sent;  // nobody reads the other end
+  CHECK(sent > 0 && sent < 1000000);
+  CHECK(bus.counters().tx_full == 1 && bus.counters().tx_errors == 1);
+  ::close(fds[1]);
+}
+
+// Joint units at the boundary: direction, reduction and the joint range in the motor's.
+void test_mounting_validated() {
+  const auto problem = [](auto edit) { return config_problem(edit); };
+  CHECK(problem([](GroupConfig& c) { c.motors[1].mounting.direction = 2; }) == "motor 'm2': direction must be 1 or -1");
+  CHECK(problem([](GroupConfig& c) { c.motors[1].mounting.gear_ratio = 0.0; }) ==
+        "motor 'm2': gear_ratio must be in (0, 1000]");
+  CHECK(problem([](GroupConfig& c) { c.motors[3].mounting.gear_ratio = 6.0; }) ==
+        "motor 'm4': the joint limits [-2.600, 2.600] rad are motor positions [-15.600, 15.600], outside the motor's "
+        "position range");
+  CHECK(problem([](GroupConfig& c) { c.motors[3].mounting.offset = 10.0; }) ==
+        "motor 'm4': the joint limits [-2.600, 2.600] rad are motor positions [7.400, 12.600], outside the motor's "
+        "position range");
+  CHECK(problem([](GroupConfig& c) { c.max_temperature_c = 0.0; }) == "max_temperature_c must be in (0, 200] deg C");
+  CHECK(problem([](GroupConfig& c) { c.motors[0].mounting = {-1, 4.0, 1.0}; }).empty());
+}
+
 }  // namespace
 
 int main() {
@@ -546,5 +768,12 @@ int main() {
   test_activation_retries();
   test_replies_only_from_the_master_id();
   test_group_with_each_reply_layout();
+  test_mounting_maps_both_ways();
+  test_a_mounted_motor_follows_the_straight_ones_trajectory();
+  test_a_joint_outside_its_limits_is_refused_at_activation();
+  test_over_temperature_latches();
+  test_a_full_interface_queue_becomes_the_missed_reply_fault();
+  test_a_full_socket_never_blocks_a_send();
+  test_mounting_validated();
   return cartpush::test::finish("test_can");
 }

@@ -92,6 +92,12 @@ class Runtime {
   void set_plan(Plan plan);  // thread-safe; stamp_s < 0 means "now"
   // Runs the loops for `seconds` and returns (the binding releases the GIL).
   RuntimeStats run_for(double seconds);
+  // The same loops on the caller's thread in lockstep on a simulated clock: each bus period
+  // one bus cycle, then control_hz / can_hz controller ticks. The clock starts at the first
+  // call and goes on from call to call (so does the controller). Deterministic where the
+  // motors answer within the cycle (simulated motors served in it): for tests and replays,
+  // never on a robot (no deadline is kept). Not to be mixed with start() or run_for().
+  RuntimeStats run_lockstep(double seconds);
   void start();  // the loops on threads of their own, until stop()
   void stop();
   // Thread-safe e-stop: the bus thread stops the motors (latched in the group) and the base.
@@ -104,6 +110,23 @@ class Runtime {
   void controller_state(Eigen::Vector3d& error, Eigen::Vector3d& disturbance) const;
 
  private:
+  struct ControlTickState {
+    Measurement m;
+    Reference ref;
+    bool held = false;
+    Eigen::Vector3d hold_z = Eigen::Vector3d::Zero();
+  };
+  // One period of each loop at time t, shared by the threaded loops and the lockstep.
+  void control_start(ControlTickState& st);
+  void control_tick(double t, double dt, ControlTickState& st);
+  void can_tick(double t);
+  void load_joint_state();  // the io buffers from the group's last replies
+  struct Lockstep {
+    double t0 = 0.0;
+    int64_t cycles = 0;
+    ControlTickState control;
+  };
+  std::unique_ptr<Lockstep> lockstep_;  // run_lockstep's clock and controller, from its first call
   void control_loop(double until_s);
   void can_loop(double until_s);
   void launch(double until_s);  // both loops' threads
@@ -121,6 +144,7 @@ class Runtime {
   Plan plan_;
   Vector6d q_ = Vector6d::Zero(), dq_ = Vector6d::Zero(), tau_ = Vector6d::Zero();  // io buffers
   Vector6d sent_tau_ = Vector6d::Zero();  // the torque the motors hold: the last one sent
+  std::vector<can::MitCommand> commands_ = std::vector<can::MitCommand>(6);  // bus thread only
   Eigen::Vector3d error_ = Eigen::Vector3d::Zero(), disturbance_ = Eigen::Vector3d::Zero();  // io_mutex_
   bool held_ = false;
   bool base_stopped_ = false;  // bus thread only

@@ -17,12 +17,22 @@ CanBus::~CanBus() {
 }
 
 bool CanBus::send(const can_frame& f) {
+  // Never blocks: a CAN_RAW socket whose interface queue is full fails with ENOBUFS (a loaded
+  // or disturbed bus, a bus-off controller), one whose socket buffer is full would block the
+  // bus thread for good; both are a frame not sent, counted, whose reply is then missed.
   ssize_t n;
-  do {
-    n = ::write(fd_, &f, sizeof f);
-  } while (n < 0 && errno == EINTR);
+  for (;;) {
+    n = is_socket_ ? ::send(fd_, &f, sizeof f, MSG_DONTWAIT | MSG_NOSIGNAL) : ::write(fd_, &f, sizeof f);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && errno == ENOTSOCK && is_socket_) {
+      is_socket_ = false;  // not a socket (a pipe): plain writes from now on
+      continue;
+    }
+    break;
+  }
   if (n != static_cast<ssize_t>(sizeof f)) {
     ++counters_.tx_errors;
+    if (n < 0 && (errno == ENOBUFS || errno == EAGAIN || errno == EWOULDBLOCK)) ++counters_.tx_full;
     return false;
   }
   ++counters_.tx_frames;

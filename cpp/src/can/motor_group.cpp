@@ -3,10 +3,21 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <set>
 #include <stdexcept>
 
 namespace cartpush::can {
+
+namespace {
+
+std::string fixed(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3f", x);
+  return buf;
+}
+
+}  // namespace
 
 std::string GroupConfig::validate() const {
   if (motors.empty()) return "no motors configured";
@@ -23,8 +34,22 @@ std::string GroupConfig::validate() const {
     if (!(m.velocity_limit > 0.0) || m.velocity_limit > std::min(-m.range.v_min, m.range.v_max)) {
       return who + ": velocity_limit must be positive and within the motor's velocity range";
     }
-    if (!(m.p_min < m.p_max) || m.p_min < m.range.p_min || m.p_max > m.range.p_max) {
-      return who + ": position limits need p_min < p_max within the motor's position range";
+    const Mounting& mo = m.mounting;
+    if (mo.direction != 1 && mo.direction != -1) return who + ": direction must be 1 or -1";
+    if (!(mo.gear_ratio > 0.0 && mo.gear_ratio <= kMaxGearRatio)) {
+      return who + ": gear_ratio must be in (0, " + std::to_string(static_cast<int>(kMaxGearRatio)) + "]";
+    }
+    if (!std::isfinite(mo.offset)) return who + ": offset must be finite";
+    if (!(m.p_min < m.p_max)) return who + ": joint position limits need p_min < p_max";
+    // The whole joint range must be expressible in the motor's position range.
+    const double a = mo.position_to_motor(m.p_min), b = mo.position_to_motor(m.p_max);
+    if (std::min(a, b) < m.range.p_min || std::max(a, b) > m.range.p_max) {
+      return who + ": the joint limits [" + fixed(m.p_min) + ", " + fixed(m.p_max) + "] rad are motor positions [" +
+             fixed(std::min(a, b)) + ", " + fixed(std::max(a, b)) + "], outside the motor's position range";
+    }
+    if (m.temperature_offset < -kMaxTemperatureOffset || m.temperature_offset > kMaxTemperatureOffset) {
+      return who + ": temperature_offset must be in -" + std::to_string(kMaxTemperatureOffset) + ".." +
+             std::to_string(kMaxTemperatureOffset);
     }
   }
   if (master_id > CAN_SFF_MASK) return "master_id must be a standard CAN id (0..2047)";
@@ -38,6 +63,7 @@ std::string GroupConfig::validate() const {
   if (!(watchdog_timeout_s > 0.0 && watchdog_timeout_s <= 10.0)) return "watchdog_timeout_s must be in (0, 10] s";
   if (!(damping_kd >= 0.0) || !std::isfinite(damping_kd)) return "damping_kd must not be negative";
   if (!(damping_duration_s >= 0.0 && damping_duration_s <= 60.0)) return "damping_duration_s must be in [0, 60] s";
+  if (!(max_temperature_c > 0.0 && max_temperature_c <= 200.0)) return "max_temperature_c must be in (0, 200] deg C";
   return "";
 }
 
@@ -95,13 +121,21 @@ void MotorGroup::drop_late_replies(CycleReport& report) {
 bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleReport& report, bool count_misses) {
   drop_late_replies(report);
   std::fill(got_.begin(), got_.end(), 0);
-  for (const can_frame& f : frames) report.sent += bus_.send(f) ? 1 : 0;
+  int expected = 0;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (bus_.send(frames[i])) {
+      ++report.sent, ++expected;
+    } else {
+      got_[i] = 3;  // never sent: no reply will come, and none is waited for
+      ++report.send_failed;
+      ++send_failures_;
+    }
+  }
   using clock = std::chrono::steady_clock;
   const auto timeout = std::chrono::microseconds(config_.reply_timeout_us);
   const auto t_end = clock::now() + timeout;  // the replies are due from the send on
   if (after_send_) after_send_();
-  const int n = static_cast<int>(frames.size());
-  while (report.received < n) {
+  while (report.received < expected) {
     // Past the deadline, what is already queued is still read (a zero timeout): a reply the
     // kernel holds arrived while this thread was not running, and a descheduled host thread
     // is not a silent motor. Only an empty queue after the deadline makes a missed reply.
@@ -123,19 +157,25 @@ bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleRep
     if (got_[i]) continue;
     got_[i] = 1;
     ++report.received;
+    const MotorConfig& m = config_.motors[i];
     MotorState& s = states_[i];
+    s.motor_p = reply.p;
+    if (std::abs(reply.v) > 1.5 * m.velocity_limit && !s.fault) s.fault = kFaultOverspeed;  // the motor's own speed
+    m.mounting.to_joint(reply.p, reply.v, reply.tau);
     s.p = reply.p, s.v = reply.v, s.tau = reply.tau;
-    if (reply.length == 8) s.temperature_c = reply.temperature_c;
+    if (reply.length == 8) {
+      s.temperature_c = reply.temperature_c + m.temperature_offset;
+      if (s.temperature_c > config_.max_temperature_c && !s.fault) s.fault = kFaultOverTemperature;
+    }
     s.consecutive_missed = 0;
     ++s.replies;
     s.last_reply_s = now_s;
     if (reply.error && !s.fault) s.fault = reply.error;
-    if (std::abs(reply.v) > 1.5 * config_.motors[i].velocity_limit && !s.fault) s.fault = kFaultOverspeed;
   }
-  if (report.received < n) {
+  if (report.received < expected) {
     // A missed reply may still be on its way: listen one more timeout and drop it, so that
     // it is not read as the next cycle's state.
-    int pending = n - report.received;
+    int pending = expected - report.received;
     const auto late_end = clock::now() + timeout;
     while (pending > 0) {
       const auto left = std::chrono::duration_cast<std::chrono::microseconds>(late_end - clock::now());
@@ -144,7 +184,7 @@ bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleRep
       const int r = bus_.receive(f, left.count());
       if (r == 0) break;
       const int i = r > 0 ? reply_of(f) : -1;
-      if (i < 0 || got_[i] == 1) continue;
+      if (i < 0 || got_[i] == 1 || got_[i] == 3) continue;
       if (got_[i] == 0) {
         got_[i] = 2;  // seen late: still a missed reply
         --pending;
@@ -172,12 +212,10 @@ bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleRep
   return true;
 }
 
-bool MotorGroup::activate(double now_s) {
-  if (lifecycle_ != Lifecycle::kInactive) return false;
-  for (size_t i = 0; i < config_.motors.size(); ++i) encode_special(config_.motors[i].id, Special::kEnterMotorMode, frames_[i]);
-  lifecycle_ = Lifecycle::kActive;  // exchange() may move it to error
-  // A loaded host can miss a reply: the mode change is repeated (it is idempotent) until
-  // every motor has answered once, a bounded number of times.
+bool MotorGroup::collect(Special which, double now_s, std::string& silent) {
+  for (size_t i = 0; i < config_.motors.size(); ++i) encode_special(config_.motors[i].id, which, frames_[i]);
+  // A loaded host can miss a reply: the frame is repeated (both are idempotent) until every
+  // motor has answered once, a bounded number of times.
   std::vector<char> answered(config_.motors.size(), 0);
   size_t n_answered = 0;
   for (int attempt = 0; attempt < config_.activation_attempts && n_answered < answered.size(); ++attempt) {
@@ -187,11 +225,47 @@ bool MotorGroup::activate(double now_s) {
       if (got_[i] == 1 && !answered[i]) answered[i] = 1, ++n_answered;
     }
   }
-  if (n_answered < answered.size()) {
-    std::string silent;
-    for (size_t i = 0; i < answered.size(); ++i)
-      if (!answered[i]) silent += (silent.empty() ? "'" : ", '") + config_.motors[i].name + "'";
-    fail("not every motor answered enter-motor-mode in " + std::to_string(config_.activation_attempts) +
+  silent.clear();
+  for (size_t i = 0; i < answered.size(); ++i)
+    if (!answered[i]) silent += (silent.empty() ? "'" : ", '") + config_.motors[i].name + "'";
+  return true;
+}
+
+bool MotorGroup::probe(double now_s) {
+  if (lifecycle_ != Lifecycle::kInactive) return false;
+  std::string silent;
+  if (!collect(Special::kExitMotorMode, now_s, silent)) return false;
+  if (!silent.empty()) last_error_ = "no reply to exit-motor-mode in " + std::to_string(config_.activation_attempts) +
+                                     " attempts: " + silent;
+  return silent.empty();
+}
+
+bool MotorGroup::activate(double now_s) {
+  if (lifecycle_ != Lifecycle::kInactive) return false;
+  std::string silent;
+  // First every joint's position, out of motor mode: the firmware answers every frame
+  // addressed to it, an exit-motor-mode too, with its state. None enters motor mode unless
+  // all are within their limits (a wrong offset or a motor on the wrong id would otherwise be
+  // driven towards a limit at once).
+  if (!collect(Special::kExitMotorMode, now_s, silent)) return false;
+  const char* phase = "exit-motor-mode (the joints read before motor mode)";
+  if (silent.empty()) {
+    for (size_t i = 0; i < config_.motors.size(); ++i) {
+      const MotorConfig& m = config_.motors[i];
+      const double q = states_[i].p;
+      if (q < m.p_min - kStartLimitTolerance || q > m.p_max + kStartLimitTolerance) {
+        states_[i].fault = kFaultOutOfLimits;
+        fail("joint '" + m.name + "' reads " + fixed(q) + " rad, outside its limits [" + fixed(m.p_min) + ", " +
+             fixed(m.p_max) + "]: a wrong offset or direction, or a motor on the wrong id; not entering motor mode");
+        return false;
+      }
+    }
+    lifecycle_ = Lifecycle::kActive;  // exchange() may move it to error
+    if (!collect(Special::kEnterMotorMode, now_s, silent)) return false;
+    phase = "enter-motor-mode";
+  }
+  if (!silent.empty()) {
+    fail(std::string("not every motor answered ") + phase + " in " + std::to_string(config_.activation_attempts) +
          " attempts: " + silent);
     return false;
   }
@@ -240,12 +314,14 @@ MitCommand MotorGroup::limited(size_t i, const MitCommand& c, uint8_t& saturated
     if (x < lo || x > hi) saturated |= bit;
     return std::fmin(hi, std::fmax(lo, x));
   };
-  MitCommand out;
-  out.p = clip(c.p, m.p_min, m.p_max, kSatP);
-  out.v = clip(c.v, -m.velocity_limit, m.velocity_limit, kSatV);
-  out.kp = clip(c.kp, m.range.kp_min, m.range.kp_max, kSatKp);
-  out.kd = clip(c.kd, m.range.kd_min, m.range.kd_max, kSatKd);
-  out.tau = clip(c.tau, -m.torque_limit, m.torque_limit, kSatTau);
+  // Positions against the joint's limits; speed, torque and gains against the motor's.
+  MitCommand joint = c;
+  joint.p = clip(c.p, m.p_min, m.p_max, kSatP);
+  MitCommand out = m.mounting.to_motor(joint);
+  out.v = clip(out.v, -m.velocity_limit, m.velocity_limit, kSatV);
+  out.kp = clip(out.kp, m.range.kp_min, m.range.kp_max, kSatKp);
+  out.kd = clip(out.kd, m.range.kd_min, m.range.kd_max, kSatKd);
+  out.tau = clip(out.tau, -m.torque_limit, m.torque_limit, kSatTau);
   return out;
 }
 

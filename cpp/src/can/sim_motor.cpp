@@ -17,7 +17,7 @@ bool SimulatedMotor::handle(const can_frame& f, can_frame& reply, int64_t& delay
   if (is_special(f, which)) {
     if (which == Special::kEnterMotorMode) enabled = true;
     if (which == Special::kExitMotorMode) enabled = false, tau = 0.0, has_command = false;
-    if (which == Special::kSetZero) p = 0.0;
+    if (which == Special::kSetZero) offset = -direction * gear_ratio * p;  // the reading is 0 here from now on
   } else {
     MitCommand c;
     if (decode_command(f, range, c) != DecodeStatus::kOk) return false;
@@ -25,8 +25,9 @@ bool SimulatedMotor::handle(const can_frame& f, can_frame& reply, int64_t& delay
     has_command = true;
     tau = impedance_torque();
     if (!external) {
-      // semi-implicit Euler on the inertia; hard stops absorb the motion
-      v += step_s * (tau - damping * v) / inertia;
+      // semi-implicit Euler on the joint's inertia; hard stops absorb the motion
+      const double joint_tau = direction * gear_ratio * tau;
+      v += step_s * (joint_tau - damping * v) / inertia;
       p += step_s * v;
       if (p < p_min || p > p_max) {
         p = std::fmin(p_max, std::fmax(p_min, p));
@@ -41,8 +42,8 @@ bool SimulatedMotor::handle(const can_frame& f, can_frame& reply, int64_t& delay
   }
   MitReply r;
   r.id = fault == Fault::kWrongId ? static_cast<uint8_t>(id + 100) : id;
-  r.p = p, r.v = v, r.tau = tau;
-  r.temperature_c = 35;
+  r.p = motor_position(), r.v = motor_velocity(), r.tau = tau;
+  r.temperature_c = static_cast<int>(std::lround(temperature_c)) - temperature_offset;
   r.voltage_code = 200;
   r.error = fault == Fault::kErrorCode ? error_code : 0;
   encode_reply(r, range, reply_length, master_id, reply);
@@ -53,7 +54,7 @@ bool SimulatedMotor::handle(const can_frame& f, can_frame& reply, int64_t& delay
 
 double SimulatedMotor::impedance_torque() const {
   if (!enabled || !has_command) return 0.0;
-  const double t = command.kp * (command.p - p) + command.kd * (command.v - v) + command.tau;
+  const double t = command.kp * (command.p - motor_position()) + command.kd * (command.v - motor_velocity()) + command.tau;
   return std::fmin(torque_limit, std::fmax(-torque_limit, t));
 }
 
@@ -62,14 +63,17 @@ void SimulatedMotorBus::exchange(const double* q, const double* dq, double* tau,
     Port& port = ports_[i];
     port.p.store(q[i], std::memory_order_relaxed);
     port.v.store(dq[i], std::memory_order_relaxed);
+    const SimulatedMotor& m = motors_[i];  // its mounting and limit: fixed after construction
+    const double s = m.direction * m.gear_ratio;
     double t = 0.0;
     if (port.active.load(std::memory_order_acquire)) {
-      t = port.kp.load(std::memory_order_relaxed) * (port.p_cmd.load(std::memory_order_relaxed) - q[i]) +
-          port.kd.load(std::memory_order_relaxed) * (port.v_cmd.load(std::memory_order_relaxed) - dq[i]) +
+      const double pm = port.offset.load(std::memory_order_relaxed) + s * q[i], vm = s * dq[i];
+      t = port.kp.load(std::memory_order_relaxed) * (port.p_cmd.load(std::memory_order_relaxed) - pm) +
+          port.kd.load(std::memory_order_relaxed) * (port.v_cmd.load(std::memory_order_relaxed) - vm) +
           port.tau_ff.load(std::memory_order_relaxed);
-      t = std::fmin(motors_[i].torque_limit, std::fmax(-motors_[i].torque_limit, t));
+      t = std::fmin(m.torque_limit, std::fmax(-m.torque_limit, t));
     }
-    tau[i] = t;
+    tau[i] = s * t;  // at the joint
   }
 }
 
@@ -81,14 +85,19 @@ void SimulatedMotorBus::impedance(double* law, size_t n) const {
       std::fill(row, row + 5, 0.0);
       continue;
     }
-    row[0] = port.kp.load(std::memory_order_relaxed), row[1] = port.kd.load(std::memory_order_relaxed);
-    row[2] = port.p_cmd.load(std::memory_order_relaxed), row[3] = port.v_cmd.load(std::memory_order_relaxed);
-    row[4] = port.tau_ff.load(std::memory_order_relaxed);
+    // s tau_m = s kp (p_cmd - off - s q) + ... = s^2 kp ((p_cmd - off) / s - q) + s^2 kd (v_cmd / s - dq) + s tau_ff
+    const double s = motors_[i].direction * motors_[i].gear_ratio;
+    row[0] = s * s * port.kp.load(std::memory_order_relaxed), row[1] = s * s * port.kd.load(std::memory_order_relaxed);
+    row[2] = (port.p_cmd.load(std::memory_order_relaxed) - port.offset.load(std::memory_order_relaxed)) / s;
+    row[3] = port.v_cmd.load(std::memory_order_relaxed) / s;
+    row[4] = s * port.tau_ff.load(std::memory_order_relaxed);
   }
 }
 
 SimulatedMotorBus::SimulatedMotorBus(int fd, std::vector<SimulatedMotor> motors)
-    : bus_(fd, true), motors_(std::move(motors)), ports_(new Port[motors_.size()]) {}
+    : bus_(fd, true), motors_(std::move(motors)), ports_(new Port[motors_.size()]) {
+  for (size_t i = 0; i < motors_.size(); ++i) ports_[i].offset.store(motors_[i].offset);
+}
 
 SimulatedMotorBus::~SimulatedMotorBus() { stop(); }
 
@@ -106,6 +115,7 @@ void SimulatedMotorBus::serve_one(const can_frame& f) {
         port.kp.store(m.command.kp, std::memory_order_relaxed), port.kd.store(m.command.kd, std::memory_order_relaxed);
         port.p_cmd.store(m.command.p, std::memory_order_relaxed), port.v_cmd.store(m.command.v, std::memory_order_relaxed);
         port.tau_ff.store(m.command.tau, std::memory_order_relaxed);
+        port.offset.store(m.offset, std::memory_order_relaxed);
         port.active.store(m.enabled && m.has_command, std::memory_order_release);
       }
       if (!answered) return;

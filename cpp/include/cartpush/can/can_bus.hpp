@@ -13,6 +13,7 @@ namespace cartpush::can {
 struct BusCounters {
   uint64_t tx_frames = 0, rx_frames = 0;
   uint64_t tx_errors = 0;  // write failed or short
+  uint64_t tx_full = 0;    // of those, the queue was full (ENOBUFS, EAGAIN): the frame was dropped
   uint64_t rx_errors = 0;  // read failed or a frame of the wrong size
   uint64_t rx_filtered = 0;  // frames that did not pass the receive filter, dropped
 };
@@ -48,6 +49,7 @@ class CanBus {
   int fd_;
   bool owns_;
   bool filtered_ = false;
+  bool is_socket_ = true;  // until a send says ENOTSOCK
   bool peer_closed_ = false;
   uint32_t filter_id_ = 0, filter_mask_ = 0;
   BusCounters counters_;

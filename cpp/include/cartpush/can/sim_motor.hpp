@@ -34,8 +34,15 @@ struct SimulatedMotor {
   int reply_length = 8;   // 6, 7 or 8: the reply layouts of mit_protocol.hpp
   uint32_t master_id = 0;  // where replies go
   bool external = false;  // position and velocity come from a physics simulation
+  // How the motor is mounted on its joint (the truth, which the host's configuration may not
+  // know yet): the motor reads offset + direction * gear_ratio * p, and its torque reaches the
+  // joint times direction * gear_ratio. p, v, the hard stops and inertia are the joint's.
+  int direction = 1;
+  double gear_ratio = 1.0, offset = 0.0;
+  double temperature_c = 35.0;  // the winding's
+  int temperature_offset = 0;   // the firmware's: the reply's byte is temperature - this
   // state
-  double p = 0.0, v = 0.0, tau = 0.0;
+  double p = 0.0, v = 0.0, tau = 0.0;  // the joint's position and velocity; tau the motor's
   bool enabled = false;
   MitCommand command{};      // the last impedance command received
   bool has_command = false;
@@ -50,8 +57,11 @@ struct SimulatedMotor {
   // Handles one frame addressed to this motor; fills `reply` and returns whether to send it
   // (after `delay_us`, for a late reply; the other motors are not held up meanwhile).
   bool handle(const can_frame& f, can_frame& reply, int64_t& delay_us);
-  // The impedance law at the current state, saturated; 0 out of motor mode or before a command.
+  // The impedance law at the current state, in the motor's units, saturated; 0 out of motor
+  // mode or before a command.
   double impedance_torque() const;
+  double motor_position() const { return offset + direction * gear_ratio * p; }
+  double motor_velocity() const { return direction * gear_ratio * v; }
 };
 
 // Serves a set of motors on one bus end, on its own thread; or, in cycle, on the host's.
@@ -86,8 +96,8 @@ class SimulatedMotorBus {
   // motors apply at that state. Lock-free against the serving thread (atomics per motor): a
   // physics thread descheduled mid-call must not hold up the motors' replies.
   void exchange(const double* q, const double* dq, double* tau, size_t n);
-  // For external motors: each one's impedance law as it stands, rows of (kp, kd, p_cmd,
-  // v_cmd, tau_ff), n rows; zeros out of motor mode. A physics simulation that evaluates the
+  // For external motors: each one's impedance law as it stands, seen at the joint, rows of
+  // (kp, kd, p_cmd, v_cmd, tau_ff), n rows; zeros out of motor mode. A physics simulation that evaluates the
   // law itself at every step (MuJoCo: an affine actuator) reads it once per many steps.
   void impedance(double* law, size_t n) const;
   // Unguarded: with the thread stopped and no host serving in cycle (tests), else use edit().
@@ -103,7 +113,8 @@ class SimulatedMotorBus {
   // What an external motor shares with the physics: its state in, its last command out.
   struct Port {
     std::atomic<double> p{0.0}, v{0.0};
-    std::atomic<double> kp{0.0}, kd{0.0}, p_cmd{0.0}, v_cmd{0.0}, tau_ff{0.0};
+    std::atomic<double> kp{0.0}, kd{0.0}, p_cmd{0.0}, v_cmd{0.0}, tau_ff{0.0};  // the motor's
+    std::atomic<double> offset{0.0};  // the motor's zero (set-zero moves it)
     std::atomic<bool> active{false};  // in motor mode with a command
   };
   std::unique_ptr<Port[]> ports_;
