@@ -24,10 +24,12 @@ CODE = 25.0 / 65535  # one position code of the AK80's 16-bit range
 def robot_toml(motors: list[dict], interface: str = "can0", safety: str = "", calibration: str = "",
                temperature_offset: int = 0) -> str:
     """A robot configuration: `motors` per joint (JOINTS order) with its model's ranges under
-    "range" and any per-motor keys (direction, gear_ratio, offset, ...)."""
+    "range" and any per-motor keys (direction, gear_ratio, offset, ...). The reply timeout is
+    the ros-sim's (200 ms): motors served on a thread of their own share the CPUs with the
+    tests running beside them."""
     out = [f'[can]\ninterface = "{interface}"\nbitrate = 1000000\n',
            "[rates]\ncontrol_hz = 3000.0\ncan_hz = 500.0\nplan_timeout_s = 10.0\n",
-           f"[safety]\nreply_timeout_us = 20000\n{safety}\n", calibration]
+           f"[safety]\nreply_timeout_us = 200000\n{safety}\n", calibration]
     for j, m in enumerate(motors):
         r = m.get("range", AK80)
         out.append(f'[models.m{j}]\nfirmware = "test"\ntemperature_offset = {temperature_offset}\n'
@@ -274,7 +276,10 @@ def test_the_temperature_byte_is_scaled_per_motor_model_and_an_over_temperature_
             if len(frame) < 16:
                 return
             can_id = struct.unpack_from("<I", frame)[0]
-            motor_end.send(_can_frame(0, _reply(can_id, 0.25 * can_id, 0.0, 0.0, temperature_bytes[can_id - 1])))
+            try:
+                motor_end.send(_can_frame(0, _reply(can_id, 0.25 * can_id, 0.0, 0.0, temperature_bytes[can_id - 1])))
+            except OSError:  # the test has closed its end
+                return
 
     t = threading.Thread(target=motors, daemon=True)
     t.start()

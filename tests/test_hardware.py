@@ -14,6 +14,9 @@ from cartpush.hardware import ArmMotors, ConfigError, MotorFaultError, load_conf
 from cartpush.robot import load_robot
 from pathlib import Path
 
+# Real-time loops: run with the machine to themselves (pytest -m serial).
+pytestmark = pytest.mark.serial
+
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
 
 

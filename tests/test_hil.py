@@ -22,6 +22,9 @@ from cartpush.sim.hil import HilFactory, SimWorld
 from cartpush.sim.robots import robot_factory
 from cartpush.sim.world import wall_boxes
 
+# Real-time loops: run with the machine to themselves (pytest -m serial).
+pytestmark = pytest.mark.serial
+
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
 SCENARIO = SCENARIOS["narrow_u_turn"]
 

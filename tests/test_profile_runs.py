@@ -53,6 +53,7 @@ def test_the_wheelchair_turns_round_in_the_narrow_u_turn_on_mujoco(tmp_path):
     assert m["min_clearance_m"] > 0.0 and m["cart_slip_max_mps"] < 0.05
 
 
+@pytest.mark.serial  # its maneuver's solver runs near its wall-clock limit: alone, as on a robot
 def test_the_hospital_cart_turns_round_or_says_why_and_how_narrow_it_can(tmp_path):
     """Pushed from its caster end, 1.2 m long, the hospital cart reaches the narrow U-turn's
     goal without collision, or its run names why it stopped (no collision either way) and the

@@ -17,6 +17,9 @@ import pytest
 
 from cartpush.navigation.scenarios import SCENARIOS
 
+# Real-time loops: run with the machine to themselves (pytest -m serial).
+pytestmark = pytest.mark.serial
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "robot_ros_sim.toml"
 SCENARIO = SCENARIOS["narrow_u_turn"]

@@ -23,7 +23,6 @@ from __future__ import annotations
 import hashlib
 import os
 import platform
-import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -207,9 +206,14 @@ def compiled_library(ocp: Ocp, tag: str, functions: list[ca.Function] | None = N
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
             cc = os.environ.get("CC", "cc")
-            partial = Path(tmp) / "out.so"
-            subprocess.run([cc, *flags, "-fPIC", "-shared", str(source), "-o", str(partial)], check=True)
-            shutil.move(str(partial), target)  # atomic within a filesystem: no half-written cache
+            # Compiled beside the target, then renamed: atomic, so a process that compiles the
+            # same library at the same time (tests in parallel) never loads a half-written one.
+            partial = target.with_name(f".{target.name}.{os.getpid()}.partial")
+            try:
+                subprocess.run([cc, *flags, "-fPIC", "-shared", str(source), "-o", str(partial)], check=True)
+                os.replace(partial, target)
+            finally:
+                partial.unlink(missing_ok=True)
     return target
 
 
