@@ -47,7 +47,7 @@ def test_example_configuration_loads():
         (('bitrate = 1000000', 'bitrate = 999'), "[can] bitrate must be one of 125000, 250000, 500000, 1000000, got 999"),
         (('name = "left_wrist"', 'name = "left_hand"'), "[[motors]] must name each arm joint once: left_shoulder, left_elbow, left_wrist, right_shoulder, right_elbow, right_wrist"),
         (('id = 6', 'id = 5'), "motor 'right_wrist': id 5 is used twice"),
-        (('torque_limit = 9.0\nvelocity_limit = 8.0\n\n[[motors]]\nname = "right_shoulder"', 'torque_limit = 16.0\nvelocity_limit = 8.0\n\n[[motors]]\nname = "right_shoulder"'), "motor 'left_wrist': torque_limit must be positive and within the motor's torque range"),
+        (('torque_limit = 9.0\nvelocity_limit = 8.0\n\n[[motors]]\nname = "right_shoulder"', 'torque_limit = 16.0\nvelocity_limit = 8.0\n\n[[motors]]\nname = "right_shoulder"'), "motor 'left_wrist': torque_limit must be positive and at most the firmware's torque range (15.000 N m), got 16.000"),
         (('model = "AK60-6"', 'model = "AK10"'), "motor 'left_wrist': model must be one of the [models] tables (AK80-9, AK60-6), got 'AK10'"),
         (('watchdog_timeout_s = 0.05', 'watchdog_timeout_s = -1'), "[safety]: watchdog_timeout_s must be a positive number, got -1"),
         (('watchdog_timeout_s = 0.05', 'watchdog_timout_s = 0.05'), "[safety]: unknown key 'watchdog_timout_s'"),

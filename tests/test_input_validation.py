@@ -71,9 +71,11 @@ def test_out_and_numbers_are_checked_before_any_work(tmp_path, reference, comman
     args = [a.format(ref=reference) for a in args]
     afile = tmp_path / "afile"
     afile.write_text("mine")
-    # --out: a file, below a file, empty
+    # --out: a file, below a file, where nothing can be made (root may write /proc's bits), empty
     for out, why in ((str(afile), f"--out {afile} exists and is not a directory"),
                      (str(afile / "sub"), f"--out {afile / 'sub'}: {afile} is not a directory"),
+                     ("/proc/cartpush-x", "--out /proc/cartpush-x: cannot create a directory in /proc: "
+                                          "No such file or directory"),
                      ("", "--out must name a directory, got an empty path")):
         assert_refused(run(command, *args, f"--out={out}"), command, why)
     assert afile.read_text() == "mine"

@@ -117,7 +117,8 @@ def test_any_bytes_decode_or_are_refused(data):
     ("edit", "message"),
     [
         ({"t_max": float("nan")}, "range: t_max must be finite, got nan"),
-        ({"p_min": 20.0}, "range: motor ranges need min < max"),
+        ({"p_min": 20.0}, "range: p_min must be below p_max"),
+        ({"kd_max": -1.0}, "range: kd_min must be below kd_max"),
         ({"kd_min": -1.0}, "range: motor gain ranges must not be negative"),
         ({"v_max": True}, "range: v_max must be a number, got True"),
         ({"kp_max": "500"}, "range: kp_max must be a number, got '500'"),

@@ -28,6 +28,10 @@ def check_writable(out: Path) -> None:
         raise ValueError(f"--out {out}: {existing} is not a directory")
     if not os.access(existing, os.W_OK | os.X_OK):
         raise ValueError(f"--out {out}: {existing} is not writable")
+    try:  # the permission bits do not say it all (root in /proc, a read-only mount): try
+        os.rmdir(tempfile.mkdtemp(prefix=".cartpush-probe-", dir=existing))
+    except OSError as err:
+        raise ValueError(f"--out {out}: cannot create a directory in {existing}: {err.strerror}") from None
 
 
 def _remove_earlier_run(out: Path, keep: set[str]) -> None:

@@ -382,8 +382,8 @@ void test_config_validated() {
   CHECK(problem([](GroupConfig&) {}).empty());
   CHECK(problem([](GroupConfig& c) { c.motors[2].id = 1; }) == "motor 'm3': id 1 is used twice");
   CHECK(problem([](GroupConfig& c) { c.motors[0].torque_limit = 25.0; }) ==
-        "motor 'm1': torque_limit must be positive and within the motor's torque range");
-  CHECK(problem([](GroupConfig& c) { c.motors[5].range.kd_max = -1.0; }) == "motor 'm6': motor ranges need min < max");
+        "motor 'm1': torque_limit must be positive and at most the firmware's torque range (18.000 N m), got 25.000");
+  CHECK(problem([](GroupConfig& c) { c.motors[5].range.kd_max = -1.0; }) == "motor 'm6': kd_min must be below kd_max");
   CHECK(problem([](GroupConfig& c) { c.watchdog_timeout_s = 0.0; }) == "watchdog_timeout_s must be in (0, 10] s");
   CHECK(problem([](GroupConfig& c) { c.master_id = 3; }) == "master_id 3 is also a motor's id");
   CHECK(problem([](GroupConfig& c) { c.activation_attempts = 0; }) == "activation_attempts must be in 1..100");

@@ -10,9 +10,11 @@ const char* MotorRange::invalid() const {
   const double all[10] = {p_min, p_max, v_min, v_max, kp_min, kp_max, kd_min, kd_max, t_min, t_max};
   for (double x : all)
     if (!std::isfinite(x)) return "motor ranges must be finite";
-  if (!(p_min < p_max && v_min < v_max && kp_min < kp_max && kd_min < kd_max && t_min < t_max)) {
-    return "motor ranges need min < max";
-  }
+  if (!(p_min < p_max)) return "p_min must be below p_max";
+  if (!(v_min < v_max)) return "v_min must be below v_max";
+  if (!(kp_min < kp_max)) return "kp_min must be below kp_max";
+  if (!(kd_min < kd_max)) return "kd_min must be below kd_max";
+  if (!(t_min < t_max)) return "t_min must be below t_max";
   if (kp_min < 0.0 || kd_min < 0.0) return "motor gain ranges must not be negative";
   return "";
 }

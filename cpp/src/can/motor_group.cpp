@@ -28,11 +28,15 @@ std::string GroupConfig::validate() const {
     if (!ids.insert(m.id).second) return who + ": id " + std::to_string(m.id) + " is used twice";
     const std::string r = m.range.invalid();
     if (!r.empty()) return who + ": " + r;
-    if (!(m.torque_limit > 0.0) || m.torque_limit > std::min(-m.range.t_min, m.range.t_max)) {
-      return who + ": torque_limit must be positive and within the motor's torque range";
+    // The command can never ask for more than the firmware can encode, either way.
+    const double t_top = std::min(-m.range.t_min, m.range.t_max), v_top = std::min(-m.range.v_min, m.range.v_max);
+    if (!(m.torque_limit > 0.0) || m.torque_limit > t_top) {
+      return who + ": torque_limit must be positive and at most the firmware's torque range (" + fixed(t_top) +
+             " N m), got " + fixed(m.torque_limit);
     }
-    if (!(m.velocity_limit > 0.0) || m.velocity_limit > std::min(-m.range.v_min, m.range.v_max)) {
-      return who + ": velocity_limit must be positive and within the motor's velocity range";
+    if (!(m.velocity_limit > 0.0) || m.velocity_limit > v_top) {
+      return who + ": velocity_limit must be positive and at most the firmware's velocity range (" + fixed(v_top) +
+             " rad/s), got " + fixed(m.velocity_limit);
     }
     const Mounting& mo = m.mounting;
     if (mo.direction != 1 && mo.direction != -1) return who + ": direction must be 1 or -1";
