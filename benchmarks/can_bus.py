@@ -37,8 +37,20 @@ def main() -> None:
     motors = ArmMotors(bus, config)
     motors.configure()
     motors.activate(0.0)
-    sync = np.array(_core.benchmark_cycle(motors.group, sim, args.cycles, True))
-    threaded = np.array(_core.benchmark_cycle(motors.group, sim, args.cycles, False))
+    # The bus as it was (a system call a frame) and batched (sendmmsg / recvmmsg), interleaved
+    # in blocks so that the machine's drift falls on both alike.
+    runs = {False: [], True: []}
+    block = max(args.cycles // 10, 1)
+    for _ in range(10):
+        for batched in (False, True):
+            runs[batched].append(_core.benchmark_cycle(motors.group, sim, block, True, batched))
+
+    def joined(batched, key):
+        return np.concatenate([r[key] for r in runs[batched]])
+
+    sync, per_frame = joined(True, "cycle_us"), joined(False, "cycle_us")
+    host, host_per_frame = sync - joined(True, "motors_us"), per_frame - joined(False, "motors_us")
+    threaded = np.array(_core.benchmark_cycle(motors.group, sim, args.cycles, False)["cycle_us"])
     missed = sum(s["missed"] for s in motors.states)
     n = 20000
     r = config.motors[0]["range"]
@@ -51,8 +63,13 @@ def main() -> None:
         json.dumps(
             {
                 "motors": 6,
+                "host_cycle_us_median": round(float(np.median(host)), 2),
+                "host_cycle_us_p99": round(float(np.percentile(host, 99)), 2),
+                "host_cycle_us_median_per_frame_syscalls": round(float(np.median(host_per_frame)), 2),
+                "host_cycle_us_p99_per_frame_syscalls": round(float(np.percentile(host_per_frame, 99)), 2),
                 "cycle_us_median": round(float(np.median(sync)), 2),
                 "cycle_us_p99": round(float(np.percentile(sync, 99)), 2),
+                "cycle_us_median_per_frame_syscalls": round(float(np.median(per_frame)), 2),
                 "cycles": len(sync),
                 "threaded_cycle_us_median": round(float(np.median(threaded)), 2),
                 "threaded_cycle_us_p99": round(float(np.percentile(threaded, 99)), 2),
@@ -60,9 +77,12 @@ def main() -> None:
                 "codec_frames_per_s": round(codec_py),
                 "bus_limit_hz_1mbps": round(1e6 / cycle_bits, 1),
                 "paper_can_hz": PAPER_CAN_HZ,
-                "note": "cycle_us: the simulated motors answer on the same thread (software cost: codec, "
-                "12 socket syscalls, state update); threaded_cycle_us: they answer from their own thread, "
-                "so two thread hand-offs on this VM are included; codec_frames_per_s is through the binding",
+                "note": "host_cycle_us: the host's side of a cycle (codec, the bus's system calls, state "
+                "update), the simulated motors' own time taken out; cycle_us: with it (they answer on the "
+                "same thread); *_per_frame_syscalls: the bus as it was, a system call a frame (six sends, a "
+                "poll and a read per reply), interleaved with the batched one (one sendmmsg, one poll, one "
+                "recvmmsg); threaded_cycle_us: the motors answer from their own thread, so two thread "
+                "hand-offs on this VM are included; codec_frames_per_s is through the binding",
             },
             indent=2,
         )

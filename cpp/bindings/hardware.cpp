@@ -580,35 +580,53 @@ void bind_hardware(py::module_& m) {
 
   m.def(
       "benchmark_cycle",
-      [](GroupHandle& h, SimulatedMotors& sim, int cycles, bool synchronous) {
-        std::vector<double> us;
-        us.reserve(cycles);
+      [](GroupHandle& h, SimulatedMotors& sim, int cycles, bool synchronous, bool batched) {
+        std::vector<double> us, motors_us;
+        us.reserve(cycles), motors_us.reserve(cycles);
         std::vector<MitCommand> c(h.group->config().motors.size());
         {
           py::gil_scoped_release release;
           const bool was_in_cycle = sim.sim->in_cycle();
+          double in_motors = 0.0;  // the simulated motors' own time inside the cycle (synchronous)
           if (synchronous) {
-            serve_in_cycle(*h.group, sim.sim.get());
+            sim.sim->set_in_cycle(true);
+            h.group->set_after_send([&sim, &in_motors] {
+              const auto a = std::chrono::steady_clock::now();
+              sim.sim->serve_pending();
+              in_motors += std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - a).count();
+            });
           }
+          h.bus_keep->set_batched(batched);
           const auto t0 = std::chrono::steady_clock::now();
           for (int k = 0; k < cycles && h.group->lifecycle() == Lifecycle::kActive; ++k) {
             const double now = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            in_motors = 0.0;
             const auto a = std::chrono::steady_clock::now();
             h.group->set_commands(c, now);
             h.group->cycle(now);
             us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - a).count());
+            motors_us.push_back(in_motors);
           }
-          if (synchronous && !was_in_cycle) {
-            h.group->set_after_send(nullptr);
-            sim.sim->set_in_cycle(false);
+          h.bus_keep->set_batched(true);
+          if (synchronous) {
+            if (was_in_cycle) {
+              serve_in_cycle(*h.group, sim.sim.get());
+            } else {
+              h.group->set_after_send(nullptr);
+              sim.sim->set_in_cycle(false);
+            }
           }
         }
-        return us;
+        py::dict out;
+        out["cycle_us"] = us, out["motors_us"] = motors_us;
+        return out;
       },
-      py::arg("group"), py::arg("sim"), py::arg("cycles"), py::arg("synchronous") = false,
-      "Microseconds per full cycle (commands set, sent, replies in, state updated), timed in C++.\n"
-      "synchronous: the simulated motors answer on this thread between send and receive, so the\n"
-      "figure is the software cost without a thread hand-off. Stops early if the group faults.");
+      py::arg("group"), py::arg("sim"), py::arg("cycles"), py::arg("synchronous") = false, py::arg("batched") = true,
+      "Microseconds per full cycle (commands set, sent, replies in, state updated), timed in C++:\n"
+      "{'cycle_us': [...], 'motors_us': [...]}, the second the simulated motors' own share of each\n"
+      "cycle (synchronous: they answer on this thread between send and receive, so the cycle has\n"
+      "no thread hand-off; else 0). batched: the bus's sendmmsg / recvmmsg (False: a system call\n"
+      "a frame, as before). Stops early if the group faults.");
 
   py::class_<SimulatedBase, std::shared_ptr<SimulatedBase>>(m, "SimulatedBase", "A unicycle base for the runtime.")
       .def(py::init<>())

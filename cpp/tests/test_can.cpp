@@ -22,9 +22,9 @@
 
 using namespace cartpush::can;
 
-// A full interface queue on demand: while enobufs_fd is set, send() on that descriptor fails
-// with ENOBUFS as SocketCAN's does when the device's queue is full (this kernel has no AF_CAN
-// to fill one). Interposed over the C library's send() for the whole test binary.
+// A full interface queue on demand: while enobufs_fd is set, send() and sendmmsg() on that
+// descriptor fail with ENOBUFS as SocketCAN's do when the device's queue is full (this kernel
+// has no AF_CAN to fill one). Interposed over the C library's for the whole test binary.
 static std::atomic<int> enobufs_fd{-1};
 extern "C" ssize_t send(int fd, const void* buf, size_t len, int flags) {
   using send_fn = ssize_t (*)(int, const void*, size_t, int);
@@ -34,6 +34,15 @@ extern "C" ssize_t send(int fd, const void* buf, size_t len, int flags) {
     return -1;
   }
   return real_send(fd, buf, len, flags);
+}
+extern "C" int sendmmsg(int fd, struct mmsghdr* msgs, unsigned int n, int flags) {
+  using sendmmsg_fn = int (*)(int, struct mmsghdr*, unsigned int, int);
+  static const sendmmsg_fn real_sendmmsg = reinterpret_cast<sendmmsg_fn>(dlsym(RTLD_NEXT, "sendmmsg"));
+  if (fd == enobufs_fd.load()) {
+    errno = ENOBUFS;
+    return -1;
+  }
+  return real_sendmmsg(fd, msgs, n, flags);
 }
 
 namespace {

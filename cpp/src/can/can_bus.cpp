@@ -5,6 +5,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 
@@ -88,6 +89,97 @@ int CanBus::receive(can_frame& f, int64_t timeout_us) {
     }
     ++counters_.rx_filtered;  // and wait on for a frame that passes
   }
+}
+
+void CanBus::point_at(can_frame* base, int n) {
+  for (int i = 0; i < n; ++i) {
+    iov_[i] = {&base[i], sizeof(can_frame)};
+    msgs_[i] = {};
+    msgs_[i].msg_hdr.msg_iov = &iov_[i];
+    msgs_[i].msg_hdr.msg_iovlen = 1;
+  }
+}
+
+int CanBus::send_many(const can_frame* frames, int n, char* sent) {
+  int ok = 0;
+  if (!batched_ || !is_socket_) {
+    for (int i = 0; i < n; ++i) ok += (sent[i] = send(frames[i]) ? 1 : 0);
+    return ok;
+  }
+  for (int i = 0; i < n;) {
+    const int m = std::min(n - i, kMaxBatch);
+    point_at(const_cast<can_frame*>(frames + i), m);  // sendmmsg only reads them
+    const int r = ::sendmmsg(fd_, msgs_, static_cast<unsigned>(m), MSG_DONTWAIT | MSG_NOSIGNAL);
+    if (r > 0) {
+      for (int j = 0; j < r; ++j) sent[i + j] = 1;
+      counters_.tx_frames += static_cast<uint64_t>(r);
+      ok += r, i += r;
+      continue;
+    }
+    if (errno == EINTR) continue;
+    if (errno == ENOTSOCK) {  // not a socket: frame by frame
+      is_socket_ = false;
+      for (; i < n; ++i) ok += (sent[i] = send(frames[i]) ? 1 : 0);
+      break;
+    }
+    sent[i] = 0;  // this frame was refused (a full queue): counted, and the rest still tried
+    ++counters_.tx_errors;
+    if (errno == ENOBUFS || errno == EAGAIN || errno == EWOULDBLOCK) ++counters_.tx_full;
+    ++i;
+  }
+  return ok;
+}
+
+int CanBus::receive_many(can_frame* out, int max, int64_t timeout_us) {
+  if (!batched_) {
+    const int r = receive(out[0], timeout_us);
+    return r;
+  }
+  if (timeout_us > 0) {
+    pollfd p{fd_, POLLIN, 0};
+    timespec ts{static_cast<time_t>(timeout_us / 1000000), static_cast<long>((timeout_us % 1000000) * 1000)};
+    int r;
+    do {
+      r = ::ppoll(&p, 1, &ts, nullptr);
+    } while (r < 0 && errno == EINTR);
+    if (r == 0) return 0;
+    if (r < 0 || !(p.revents & POLLIN)) {
+      ++counters_.rx_errors;
+      return -1;
+    }
+  }
+  const int m = std::min(max, kMaxBatch);
+  point_at(out, m);
+  int r;
+  do {
+    r = ::recvmmsg(fd_, msgs_, static_cast<unsigned>(m), MSG_DONTWAIT, nullptr);
+  } while (r < 0 && errno == EINTR);
+  if (r < 0) {
+    if (errno == EAGAIN || errno == EWOULDBLOCK) return 0;
+    ++counters_.rx_errors;
+    return -1;
+  }
+  if (r == 0) {  // end of file
+    peer_closed_ = true;
+    ++counters_.rx_errors;
+    return -1;
+  }
+  int kept = 0;
+  for (int i = 0; i < r; ++i) {
+    if (msgs_[i].msg_len != sizeof(can_frame)) {
+      if (msgs_[i].msg_len == 0) peer_closed_ = true;
+      ++counters_.rx_errors;
+      continue;
+    }
+    if (!passes(out[i])) {
+      ++counters_.rx_filtered;
+      continue;
+    }
+    ++counters_.rx_frames;
+    if (kept != i) out[kept] = out[i];
+    ++kept;
+  }
+  return kept;
 }
 
 int CanBus::drain() {

@@ -78,6 +78,8 @@ MotorGroup::MotorGroup(CanBus& bus, GroupConfig config) : bus_(bus), config_(std
   commands_.resize(config_.motors.size());
   frames_.resize(config_.motors.size());
   got_.resize(config_.motors.size());
+  sent_.resize(config_.motors.size());
+  rx_.resize(std::min<size_t>(2 * config_.motors.size() + 8, CanBus::kMaxBatch));
   bus_.set_receive_filter(config_.master_id, CAN_SFF_MASK);
 }
 
@@ -113,28 +115,48 @@ int MotorGroup::reply_of(const can_frame& f) const {
 
 void MotorGroup::drop_late_replies(CycleReport& report) {
   // Whatever is queued before this cycle's frames go out answered an earlier cycle.
-  can_frame f;
-  while (bus_.receive(f, 0) == 1) {
-    const int i = reply_of(f);
-    if (i < 0) continue;
-    ++report.late;
-    ++states_[i].late;
+  int n;
+  while ((n = bus_.receive_many(rx_.data(), static_cast<int>(rx_.size()), 0)) > 0) {
+    for (int k = 0; k < n; ++k) {
+      const int i = reply_of(rx_[k]);
+      if (i < 0) continue;
+      ++report.late;
+      ++states_[i].late;
+    }
   }
+}
+
+void MotorGroup::take_reply(size_t i, const MitReply& reply, double now_s) {
+  const MotorConfig& m = config_.motors[i];
+  MotorState& s = states_[i];
+  s.motor_p = reply.p;
+  if (std::abs(reply.v) > 1.5 * m.velocity_limit && !s.fault) s.fault = kFaultOverspeed;  // the motor's own speed
+  double p = reply.p, v = reply.v, tau = reply.tau;
+  m.mounting.to_joint(p, v, tau);
+  s.p = p, s.v = v, s.tau = tau;
+  if (reply.length == 8) {
+    s.temperature_c = reply.temperature_c + m.temperature_offset;
+    if (s.temperature_c > config_.max_temperature_c && !s.fault) s.fault = kFaultOverTemperature;
+  }
+  s.consecutive_missed = 0;
+  ++s.replies;
+  s.last_reply_s = now_s;
+  if (reply.error && !s.fault) s.fault = reply.error;
 }
 
 bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleReport& report, bool count_misses) {
   drop_late_replies(report);
   std::fill(got_.begin(), got_.end(), 0);
-  int expected = 0;
+  const int sent = bus_.send_many(frames.data(), static_cast<int>(frames.size()), sent_.data());
+  report.sent += sent;
   for (size_t i = 0; i < frames.size(); ++i) {
-    if (bus_.send(frames[i])) {
-      ++report.sent, ++expected;
-    } else {
+    if (!sent_[i]) {
       got_[i] = 3;  // never sent: no reply will come, and none is waited for
       ++report.send_failed;
       ++send_failures_;
     }
   }
+  const int expected = sent;
   using clock = std::chrono::steady_clock;
   const auto timeout = std::chrono::microseconds(config_.reply_timeout_us);
   const auto t_end = clock::now() + timeout;  // the replies are due from the send on
@@ -144,37 +166,28 @@ bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleRep
     // kernel holds arrived while this thread was not running, and a descheduled host thread
     // is not a silent motor. Only an empty queue after the deadline makes a missed reply.
     const auto left = std::chrono::duration_cast<std::chrono::microseconds>(t_end - clock::now());
-    can_frame f;
-    const int r = bus_.receive(f, std::max<int64_t>(left.count(), 0));
-    if (r == 0 || (r < 0 && left.count() <= 0)) break;
-    if (r < 0) continue;
-    const int i = reply_of(f);
-    if (i < 0) {
-      ++report.unexpected;  // not a reply of one of our motors
-      continue;
+    const int n = bus_.receive_many(rx_.data(), static_cast<int>(rx_.size()), std::max<int64_t>(left.count(), 0));
+    if (n <= 0) {
+      if (left.count() <= 0) break;  // nothing more in time
+      continue;                      // only other traffic (or an error): wait on
     }
-    MitReply reply;
-    if (decode_reply(f, config_.motors[i].range, reply) != DecodeStatus::kOk) {
-      ++report.corrupt;
-      continue;
+    for (int k = 0; k < n; ++k) {
+      const can_frame& f = rx_[k];
+      const int i = reply_of(f);
+      if (i < 0) {
+        ++report.unexpected;  // not a reply of one of our motors
+        continue;
+      }
+      MitReply reply;
+      if (decode_reply(f, config_.motors[i].range, reply) != DecodeStatus::kOk) {
+        ++report.corrupt;
+        continue;
+      }
+      if (got_[i]) continue;
+      got_[i] = 1;
+      ++report.received;
+      take_reply(static_cast<size_t>(i), reply, now_s);
     }
-    if (got_[i]) continue;
-    got_[i] = 1;
-    ++report.received;
-    const MotorConfig& m = config_.motors[i];
-    MotorState& s = states_[i];
-    s.motor_p = reply.p;
-    if (std::abs(reply.v) > 1.5 * m.velocity_limit && !s.fault) s.fault = kFaultOverspeed;  // the motor's own speed
-    m.mounting.to_joint(reply.p, reply.v, reply.tau);
-    s.p = reply.p, s.v = reply.v, s.tau = reply.tau;
-    if (reply.length == 8) {
-      s.temperature_c = reply.temperature_c + m.temperature_offset;
-      if (s.temperature_c > config_.max_temperature_c && !s.fault) s.fault = kFaultOverTemperature;
-    }
-    s.consecutive_missed = 0;
-    ++s.replies;
-    s.last_reply_s = now_s;
-    if (reply.error && !s.fault) s.fault = reply.error;
   }
   if (report.received < expected) {
     // A missed reply may still be on its way: listen one more timeout and drop it, so that
@@ -184,12 +197,11 @@ bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleRep
     while (pending > 0) {
       const auto left = std::chrono::duration_cast<std::chrono::microseconds>(late_end - clock::now());
       if (left.count() <= 0) break;
-      can_frame f;
-      const int r = bus_.receive(f, left.count());
-      if (r == 0) break;
-      const int i = r > 0 ? reply_of(f) : -1;
-      if (i < 0 || got_[i] == 1 || got_[i] == 3) continue;
-      if (got_[i] == 0) {
+      const int n = bus_.receive_many(rx_.data(), static_cast<int>(rx_.size()), left.count());
+      if (n == 0) break;
+      for (int k = 0; k < n; ++k) {
+        const int i = reply_of(rx_[k]);
+        if (i < 0 || got_[i] != 0) continue;
         got_[i] = 2;  // seen late: still a missed reply
         --pending;
         ++report.late;

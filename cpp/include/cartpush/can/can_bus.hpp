@@ -7,6 +7,8 @@
 #include <string>
 
 #include <linux/can.h>
+#include <sys/socket.h>
+#include <sys/uio.h>
 
 namespace cartpush::can {
 
@@ -27,6 +29,16 @@ class CanBus {
   CanBus& operator=(const CanBus&) = delete;
 
   bool send(const can_frame& f);
+  // Sends frames[0..n): in one system call (sendmmsg) where the socket takes them all;
+  // sent[i] says which went (a frame the bus refused is counted, the rest are still tried).
+  int send_many(const can_frame* frames, int n, char* sent);
+  // Waits up to timeout_us for a frame (one poll), then takes every frame queued, up to `max`
+  // (recvmmsg): those that pass the receive filter, in order, into out. Returns how many; 0
+  // when none came (or only filtered ones), -1 on an error (counted). timeout_us 0: no wait.
+  int receive_many(can_frame* out, int max, int64_t timeout_us);
+  // Off: one system call a frame (the driver as it was: benchmarks/can_bus.py compares).
+  void set_batched(bool on) { batched_ = on; }
+  static constexpr int kMaxBatch = 64;
   // Waits up to timeout_us for one frame that passes the receive filter: 1 received,
   // 0 timed out, -1 error (counted).
   int receive(can_frame& f, int64_t timeout_us);
@@ -50,6 +62,12 @@ class CanBus {
   bool owns_;
   bool filtered_ = false;
   bool is_socket_ = true;  // until a send says ENOTSOCK
+  bool batched_ = true;
+  // recvmmsg's and sendmmsg's headers, preallocated: no allocation per cycle
+  mmsghdr msgs_[kMaxBatch];
+  iovec iov_[kMaxBatch];
+  // Points msgs_[0..n) at frames (out of order: `base`), sizeof(can_frame) each.
+  void point_at(can_frame* base, int n);
   bool peer_closed_ = false;
   uint32_t filter_id_ = 0, filter_mask_ = 0;
   BusCounters counters_;

@@ -151,6 +151,8 @@ class MotorGroup {
   // The motor whose reply `f` is (index), or -1.
   int reply_of(const can_frame& f) const;
   void drop_late_replies(CycleReport& report);
+  // A motor's reply in time: its state through the mounting, and the faults it shows.
+  void take_reply(size_t i, const MitReply& reply, double now_s);
   // A joint command within the limits, in the motor's units (the mounting applied).
   MitCommand limited(size_t i, const MitCommand& c, uint8_t& saturated) const;
   MitCommand stop_command(size_t i, StopMode mode) const;
@@ -164,6 +166,8 @@ class MotorGroup {
   // per motor this cycle: 0 no reply, 1 a reply in time, 2 one after the timeout (still a miss),
   // 3 its frame was not sent (a miss, not waited for); preallocated: no allocation per cycle
   std::vector<char> got_;
+  std::vector<char> sent_;    // per motor this cycle: its frame went out
+  std::vector<can_frame> rx_;  // the frames one receive_many takes
   double command_time_s_ = -1.0;
   bool watchdog_ = false, estop_ = false;
   double stop_since_s_ = 0.0;
