@@ -1,6 +1,8 @@
 """The bench's navigation figure draws what run_navigation returns (the bench itself runs for
 minutes and is not part of the tests: its figure code is, on one quick kinematic run)."""
 
+import pytest
+
 from cartpush.experiments.navigation_bench import _plot_scenario
 from cartpush.navigation.maps import load_map
 from cartpush.navigation.navigate import global_path, run_navigation
@@ -16,6 +18,7 @@ def test_the_scenario_figure_is_drawn_from_a_navigation_run(tmp_path):
     assert name == "navigation_narrow_u_turn.png" and (tmp_path / name).stat().st_size > 20_000
 
 
+@pytest.mark.slow
 def test_the_corridor_sweep_reports_the_narrowest_width_and_draws_it(tmp_path):
     """On the kinematic simulator, two widths: at 3.6 m (too narrow for the truck-trailer
     search) the maneuver with the arms turns round and the run passes; 2.0 m has no global

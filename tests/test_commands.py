@@ -64,6 +64,7 @@ def test_unknown_planner_is_refused(short_reference, tmp_path):
     assert res.returncode == 2 and "invalid choice: 'rrt'" in res.stderr
 
 
+@pytest.mark.slow
 def test_demo_reaches_the_goal_without_collision(tmp_path):
     out = tmp_path / "demo"
     res = run("demo", "--out", str(out))

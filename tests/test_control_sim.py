@@ -6,6 +6,7 @@ import sys
 import tempfile
 
 import numpy as np
+import pytest
 
 from cartpush.sim.control_experiment import run_control, z_for_cart_yaw
 from cartpush.robot import CENTRED_PSI, L1
@@ -35,6 +36,7 @@ def test_divergence_is_reported_not_raised():
     assert run.warnings and run.warnings[0].startswith("simulation diverged at t = 3.")
 
 
+@pytest.mark.slow
 def test_adaptive_controller_beats_pd_under_the_heavy_payload():
     ours = run_control("gob", payload_kg=22.2).metrics()
     pd = run_control("pd", payload_kg=22.2).metrics()
@@ -42,6 +44,7 @@ def test_adaptive_controller_beats_pd_under_the_heavy_payload():
     assert ours["rmse_rad"] < pd["rmse_rad"] and ours["lag_s"] < pd["lag_s"]
 
 
+@pytest.mark.slow
 def test_adaptive_controller_tracks_the_plan_where_pd_lags_under_the_heavy_payload():
     """Transport: LF-MPC pushes the cart through 10 waypoints on the MuJoCo robot, 22.2 kg."""
     from cartpush.sim.transport import run_transport
@@ -52,6 +55,7 @@ def test_adaptive_controller_tracks_the_plan_where_pd_lags_under_the_heavy_paylo
     assert ours["rmse_rad"] < 0.5 * pd["rmse_rad"] and ours["lag_s"] < pd["lag_s"]
 
 
+@pytest.mark.slow
 def test_transport_with_one_arm_switched_off():
     from cartpush.sim.transport import run_transport
 
@@ -61,6 +65,7 @@ def test_transport_with_one_arm_switched_off():
     assert run.can_updates > 0 and not run.diverged
 
 
+@pytest.mark.slow
 def test_control_command_writes_metrics_and_refuses_bad_input(tmp_path):
     def run(*args):
         return subprocess.run([sys.executable, "-m", "cartpush", "control", *args], capture_output=True, text=True,

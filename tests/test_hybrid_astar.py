@@ -92,6 +92,7 @@ def test_tabulated_primitives_equal_integrated_ones():
 
 
 # ---------------------------------------------------------------------- the C++ search
+@pytest.mark.slow
 def test_cpp_primitives_equal_rk4_of_the_python_tt_model():
     """Every C++ primitive (the arc in closed form, the hitch tabulated over its initial value
     from RK4) against tt_step, RK4 of the whole truck-trailer state in Python, step by step;

@@ -67,6 +67,7 @@ def reference(tmp_path):
         ("bench", [], None),
     ],
 )
+@pytest.mark.slow
 def test_out_and_numbers_are_checked_before_any_work(tmp_path, reference, command, args, message):
     args = [a.format(ref=reference) for a in args]
     afile = tmp_path / "afile"

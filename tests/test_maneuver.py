@@ -77,6 +77,7 @@ def test_a_maneuver_further_than_it_plans_is_refused_in_one_line():
         plan_maneuver(costmap, (0.8, 1.0, 0.0), (7.3, 1.0, 0.0))
 
 
+@pytest.mark.slow
 def test_the_shipped_3_2_m_u_turn_passes_on_mujoco_with_the_default_stack(tmp_path, cli):
     s = SCENARIOS["tight_u_turn"]
     out = tmp_path / "out"

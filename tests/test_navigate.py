@@ -16,6 +16,7 @@ def nav_map(pgm_map, room, full_wall=False):
     return pgm_map(cells, "nav")
 
 
+@pytest.mark.slow
 def test_navigates_past_a_wall(tmp_path, pgm_map, room, cli):
     out = tmp_path / "out"
     res = cli("navigate", "--map", str(nav_map(pgm_map, room)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0", "--out", str(out))
@@ -43,6 +44,7 @@ def test_navigate_kinematic_simulation(tmp_path, pgm_map, room, cli):
     assert m["global_plan_ms"] > 0.0  # the search was timed
 
 
+@pytest.mark.slow
 def test_navigate_with_the_real_time_iteration(tmp_path, pgm_map, room, cli):
     """--solver rti: one SQP step a tick (our Riccati QP solver) past the wall, on MuJoCo."""
     m = _past_the_wall(tmp_path, pgm_map, room, cli, "--solver", "rti")
@@ -152,6 +154,7 @@ def test_pedestrians_make_way_for_the_robot(tmp_path, pgm_map, room, cli):
     np.testing.assert_allclose(np.hypot(*(rim - walkers.pos[0]).T), RADIUS)
 
 
+@pytest.mark.slow
 def test_navigate_with_pedestrians_reports_them(tmp_path, pgm_map, room, cli):
     out = tmp_path / "out"
     res = cli("navigate", "--map", str(nav_map(pgm_map, room)), "--start", "1.8,2.5,0", "--goal", "5.2,2.8,0",

@@ -337,6 +337,7 @@ def test_after_a_failed_solve_the_next_ticks_plan_with_reversing_free():
     np.testing.assert_array_equal(np.delete(p_free, direction), np.delete(p_dir, direction))
 
 
+@pytest.mark.slow
 def test_the_posts_that_trapped_the_reversal_penalty_are_passed():
     """The planner-speed benchmark's scene: the sharp sine with 40 posts beside it, 10 CBF
     points per capsule. With the penalty never released the cart wedged itself between posts

@@ -47,6 +47,7 @@ def _narrow_u_turn(tmp_path, profile: str) -> dict:
     return m
 
 
+@pytest.mark.slow
 def test_the_wheelchair_turns_round_in_the_narrow_u_turn_on_mujoco(tmp_path):
     m = _narrow_u_turn(tmp_path, "wheelchair")
     assert m["reached"] and m["failure"] is None, m
@@ -54,6 +55,7 @@ def test_the_wheelchair_turns_round_in_the_narrow_u_turn_on_mujoco(tmp_path):
 
 
 @pytest.mark.serial  # its maneuver's solver runs near its wall-clock limit: alone, as on a robot
+@pytest.mark.slow
 def test_the_hospital_cart_turns_round_or_says_why_and_how_narrow_it_can(tmp_path):
     """Pushed from its caster end, 1.2 m long, the hospital cart reaches the narrow U-turn's
     goal without collision, or its run names why it stopped (no collision either way) and the
@@ -83,6 +85,7 @@ DEPOT_ROUTES = {"reversal": ((3.5, 7.5, 0.0), (10.0, 9.0, math.pi)),
 
 
 @pytest.mark.parametrize(("profile", "route"), [("wheelchair", "reversal"), ("hospital-cart", "round the pillar")])
+@pytest.mark.slow
 def test_the_cart_crosses_the_nav2_depot_kinematically(tmp_path, profile, route):
     """navigation2's depot (tests/data/nav2_maps/SOURCE.md), the footprints placed where the
     paper cart's are."""
@@ -92,6 +95,7 @@ def test_the_cart_crosses_the_nav2_depot_kinematically(tmp_path, profile, route)
     assert m["reached"] and m["collisions"] == 0 and m["failure"] is None, m
 
 
+@pytest.mark.slow
 def test_the_wheelchair_with_a_person_in_it_on_the_control_experiment(tmp_path):
     out = tmp_path / "chair"
     r = cartpush("control", "--profile", "wheelchair", "--payload", "70", "--controller", "gob", "--task", "step",
@@ -111,6 +115,7 @@ def test_gob_is_set_beside_the_best_baseline_that_finished():
     assert row["ratio"] == pytest.approx(0.04 / 0.057) and row["gob_finished"]
 
 
+@pytest.mark.slow
 def test_the_profile_study_reports_each_cart_and_restores_the_active_profile(tmp_path):
     from cartpush.experiments.bench import run_profile_bench
 
@@ -128,6 +133,7 @@ def test_the_profile_study_reports_each_cart_and_restores_the_active_profile(tmp
     assert m["profile"] == "wheelchair"
 
 
+@pytest.mark.slow
 def test_a_profile_of_ones_own_drives(tmp_path):
     """A cart nobody shipped, from a file: a 0.9 x 0.6 m cart with its axle 0.3 m ahead of the handle."""
     path = tmp_path / "trolley.toml"

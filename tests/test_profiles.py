@@ -258,6 +258,7 @@ def test_metrics_record_the_profile_and_its_hash(tmp_path):
     assert p.digest == hashlib.sha256((PROFILE_DIR / "wheelchair.toml").read_bytes()).hexdigest()[:16]
 
 
+@pytest.mark.slow
 def test_a_bad_profile_on_the_command_line_exits_2_in_one_line_and_writes_nothing(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(GOOD.replace("axle_offset = 0.3", "axle_offset = 0.3\nspeed = 2"))

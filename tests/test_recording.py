@@ -71,6 +71,7 @@ def test_recorded_bytes_decode_with_ros2_type_support(tmp_path):
     assert scan.angle_min + 360 * scan.angle_increment == pytest.approx(0.0, abs=1e-6)  # ahead (float32)
 
 
+@pytest.mark.slow
 def test_a_recorded_navigation_holds_every_topic(tmp_path, pgm_map, room, cli):
     from mcap_ros2.reader import read_ros2_messages
 

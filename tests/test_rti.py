@@ -115,6 +115,7 @@ def test_an_infeasible_qp_is_not_reported_solved():
     assert not res["success"] and res["status"] == "max_iter"
 
 
+@pytest.mark.slow
 def test_lf_mpc_with_one_real_time_iteration_a_tick_tracks_as_fatrops_converged_solves_do():
     """The planner-speed benchmark's scene: the sharp sine among 40 posts, 10 CBF points per
     capsule, N = 50, the paper's cost; FATROP solves each tick to convergence, the RTI takes

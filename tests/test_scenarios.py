@@ -48,6 +48,7 @@ THROUGH_THE_CLI = ("narrow_u_turn", "tight_u_turn")
 
 
 @pytest.mark.parametrize("name", [n for n in SCENARIOS if n not in THROUGH_THE_CLI])
+@pytest.mark.slow
 def test_the_proposed_stack_runs_each_scenario(name):
     """Hybrid A* -> LF-MPC with CBF from the simulated scan -> GOB on the MuJoCo robot, from
     the shipped files."""

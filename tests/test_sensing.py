@@ -113,6 +113,7 @@ def test_dense_points_do_not_hide_the_corner_ahead():
     assert np.min(gaps[~np.eye(len(pts), dtype=bool)]) >= 0.15
 
 
+@pytest.mark.slow
 def test_a_box_the_map_does_not_show_is_seen_avoided_and_replanned_around(tmp_path, pgm_map, room, cli):
     world = tmp_path / "world.yaml"
     world.write_text("boxes:\n  - {x: 4.6, y: 2.0, yaw: 0.2, size_x: 0.6, size_y: 0.8, height: 0.9}\n")

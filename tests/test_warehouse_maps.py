@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cartpush.navigation.costmap import Costmap
 from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap, load_map
@@ -36,6 +37,7 @@ def warehouse() -> OccupancyMap:
     return OccupancyMap(np.where(occupied, OCCUPIED, FREE).astype(np.int8), RES, (0.0, 0.0, 0.0), "warehouse")
 
 
+@pytest.mark.slow
 def test_down_a_narrow_aisle_round_the_shelf_end_and_back_up_the_wide_one_on_mujoco():
     occupancy = warehouse()
     start = (9.0, 1.5, 0.0)  # in the 2.6 m aisle, facing the shelves' east end
@@ -54,6 +56,7 @@ def test_down_a_narrow_aisle_round_the_shelf_end_and_back_up_the_wide_one_on_muj
     assert capsule_clearance(Costmap.inflate(occupancy), path[:, :3], GEOMETRY.cart_capsule).min() > GEOMETRY.d_safe
 
 
+@pytest.mark.slow
 def test_a_heading_reversal_across_the_nav2_depot_on_mujoco():
     """The depot as navigation2 ships it (the walls and pillars become 1327 MuJoCo boxes):
     the cart turns round between the pillars to a goal facing back."""
