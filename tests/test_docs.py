@@ -2,6 +2,7 @@
 argument parser and names files that exist, every relative link resolves, and the keys the
 docs list for the robot configuration and the profile are the ones the loaders accept."""
 
+import json
 import re
 import shlex
 from pathlib import Path
@@ -128,3 +129,43 @@ def test_the_profile_written_in_the_docs_is_the_shipped_example():
     example = ROOT / "examples" / "linen-trolley.toml"
     assert block in example.read_text()
     assert profile.load_profile(str(example)).name == "linen-trolley"
+
+
+def _documented_metrics() -> dict[str, set[str]]:
+    """{command: keys} of docs/architecture.md's metrics.json table, the keys common to every
+    command included; what a row says in parentheses (values, notes) is not a key."""
+    text = (ROOT / "docs" / "architecture.md").read_text().split("## `metrics.json` (stable keys)", 1)[1]
+    intro, table = text.split("| command | keys |", 1)
+    common = set(re.findall(r"`([a-z_0-9]+)`", intro.split("Further keys by command")[0])) - {"null"}
+    out = {}
+    for line in table.splitlines()[2:]:
+        if not line.startswith("|"):
+            break
+        commands, keys = (c.strip() for c in line.strip().strip("|").split("|"))
+        while re.search(r"\([^()]*\)", keys):
+            keys = re.sub(r"\([^()]*\)", "", keys)
+        for command in re.findall(r"`([a-z-]+)`", commands):
+            out[command] = common | set(re.findall(r"`([a-z_0-9]+)`", keys))
+    return out
+
+
+U_TURN = ROOT / "cartpush" / "scenarios" / "narrow_u_turn.yaml"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("command", "args"), [
+    ("track", ["--reference", ROOT / "examples" / "sharp_sine.csv", "--planner", "lf-mpc"]),
+    ("navigate", ["--map", U_TURN, "--start", "2.2,1.2,0", "--goal", "3.6,1.2,0", "--simulation", "kinematic"]),
+    ("control", ["--controller", "gob", "--task", "step"]),
+])
+def test_the_metrics_documented_are_the_ones_written(tmp_path, cli, command, args):
+    """Short runs of each command (bench's hour-long study is not run here): every key
+    docs/architecture.md lists for it is in its metrics.json, and every key written is listed."""
+    out = tmp_path / "out"
+    r = cli(command, *args, "--out", out)
+    assert r.returncode in (0, 1), r.stderr
+    written = set(json.loads((out / "metrics.json").read_text()))
+    documented = _documented_metrics()[command]
+    optional = {"recording"} if command == "navigate" else set()  # with --record only
+    assert documented - written <= optional, f"listed, not written: {sorted(documented - written - optional)}"
+    assert written <= documented, f"written, not listed: {sorted(written - documented)}"
