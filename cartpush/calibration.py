@@ -14,7 +14,6 @@ base's x axis, straight ahead).
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import tempfile
@@ -126,7 +125,7 @@ def write_calibrated(config_path: str | Path, out_path: str | Path, offsets: dic
         except ConfigError as err:  # the offsets put a joint's range outside its motor's
             raise CalibrationError(str(err).replace(tmp, str(out_path))) from None
         for name, motor in zip(JOINTS, written.motors):
-            if not math.isclose(motor["offset"], offsets[name], rel_tol=0.0, abs_tol=0.0):
+            if motor["offset"] != offsets[name]:
                 raise CalibrationError(f"motor '{name}': the offset written is not the one measured")
         os.link(tmp, out_path)  # fails if out_path appeared meanwhile: never over a file
     finally:

@@ -114,18 +114,20 @@ class Profile:
 
     def load_arms(self):
         """The arms' model: the profile's URDF, its joint limits overridden where the profile says."""
-        import numpy as np
-
         from cartpush._core import DualArm
 
-        if not self.joint_limits:
-            return DualArm(str(self.urdf))
         arms = DualArm(str(self.urdf))
-        lo, hi = np.array(arms.lower, dtype=float), np.array(arms.upper, dtype=float)
+        return DualArm(str(self.urdf), *self.joint_limits_of(arms)) if self.joint_limits else arms
+
+    def joint_limits_of(self, urdf_arms):
+        """(lower, upper) of the six arm joints: the URDF arms' own, with the profile's overrides."""
+        import numpy as np
+
+        lo, hi = np.array(urdf_arms.lower, dtype=float), np.array(urdf_arms.upper, dtype=float)
         for j, name in enumerate(_ARM_JOINTS):
             if name in self.joint_limits:
                 lo[j], hi[j] = self.joint_limits[name]
-        return DualArm(str(self.urdf), lo, hi)
+        return lo, hi
 
 
 #: No capsule overhangs its body's ends by more than the paper cart's does (half its 0.5 m width).
@@ -276,7 +278,6 @@ def _check_reach(profile: Profile, where: str) -> None:
 
     try:
         urdf_arms = DualArm(str(profile.urdf))  # the pose against the URDF's limits, then the profile's
-        arms = profile.load_arms()
     except (RuntimeError, ValueError) as err:
         raise ProfileError(f"{where}: [robot] urdf {profile.urdf.name}: {str(err).splitlines()[0]}") from None
     try:
@@ -285,19 +286,11 @@ def _check_reach(profile: Profile, where: str) -> None:
         raise ProfileError(f"{where}: [cart] grasp_width {profile.grasp_width:g} m at link1_length "
                            f"{profile.link1_length:g} m is out of the arms' reach: they cannot hold the cart "
                            f"in the centred pose") from None
-    lo, hi = joint_limit_arrays(profile, arms)
+    lo, hi = profile.joint_limits_of(urdf_arms)
     for j, name in enumerate(_ARM_JOINTS):
         if not lo[j] <= q[j] <= hi[j]:
             raise ProfileError(f"{where}: the centred pose needs {name} at {q[j]:.3f} rad, outside its limits "
                                f"[{lo[j]:g}, {hi[j]:g}]: the arms cannot hold the cart in the centred pose")
-
-
-def joint_limit_arrays(profile: Profile, arms=None):
-    """(lower, upper) of the six arm joints: the URDF's, with the profile's overrides."""
-    import numpy as np
-
-    arms = arms if arms is not None else profile.load_arms()
-    return np.array(arms.lower, dtype=float), np.array(arms.upper, dtype=float)
 
 
 def shipped_profiles() -> list[str]:

@@ -193,6 +193,13 @@ struct GroupHandle {
 };
 
 // The simulated motors answer on the group's thread, between its send and its read.
+// How long Runtime.run_for / run_lockstep run.
+double run_seconds(const py::handle& seconds_arg) {
+  const double seconds = scalar_arg(seconds_arg, "seconds");
+  if (!(seconds > 0.0 && seconds <= 3600.0)) throw py::value_error("seconds must be in (0, 3600]");
+  return seconds;
+}
+
 void serve_in_cycle(MotorGroup& group, SimulatedMotorBus* sim) {
   sim->set_in_cycle(true);
   group.set_after_send([sim] { sim->serve_pending(); });
@@ -660,8 +667,7 @@ void bind_hardware(py::module_& m) {
       .def(
           "run_for",
           [](Runtime& r, const py::handle& seconds_arg) {
-            const double seconds = scalar_arg(seconds_arg, "seconds");
-            if (!(seconds > 0.0 && seconds <= 3600.0)) throw py::value_error("seconds must be in (0, 3600]");
+            const double seconds = run_seconds(seconds_arg);
             py::gil_scoped_release release;
             r.run_for(seconds);
           },
@@ -669,8 +675,7 @@ void bind_hardware(py::module_& m) {
       .def(
           "run_lockstep",
           [](Runtime& r, const py::handle& seconds_arg) {
-            const double seconds = scalar_arg(seconds_arg, "seconds");
-            if (!(seconds > 0.0 && seconds <= 3600.0)) throw py::value_error("seconds must be in (0, 3600]");
+            const double seconds = run_seconds(seconds_arg);
             py::gil_scoped_release release;
             r.run_lockstep(seconds);
           },

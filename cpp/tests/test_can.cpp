@@ -35,6 +35,19 @@ extern "C" ssize_t send(int fd, const void* buf, size_t len, int flags) {
   }
   return real_send(fd, buf, len, flags);
 }
+// Another reader of the same descriptor winning the race: while stolen_fd is set, recv() on it
+// takes the frame the poll announced and reports that nothing was there.
+static std::atomic<int> stolen_fd{-1};
+extern "C" ssize_t recv(int fd, void* buf, size_t len, int flags) {
+  using recv_fn = ssize_t (*)(int, void*, size_t, int);
+  static const recv_fn real_recv = reinterpret_cast<recv_fn>(dlsym(RTLD_NEXT, "recv"));
+  if (fd == stolen_fd.load()) {
+    real_recv(fd, buf, len, flags);
+    errno = EAGAIN;
+    return -1;
+  }
+  return real_recv(fd, buf, len, flags);
+}
 extern "C" int sendmmsg(int fd, struct mmsghdr* msgs, unsigned int n, int flags) {
   using sendmmsg_fn = int (*)(int, struct mmsghdr*, unsigned int, int);
   static const sendmmsg_fn real_sendmmsg = reinterpret_cast<sendmmsg_fn>(dlsym(RTLD_NEXT, "sendmmsg"));
@@ -736,6 +749,25 @@ void test_a_full_socket_never_blocks_a_send() {
   ::close(fds[1]);
 }
 
+// A frame announced by the poll but taken by another reader (the simulated motors handed
+// between their thread and a host's cycle) is waited on until the deadline, never blocked on.
+void test_a_frame_taken_by_another_reader_is_not_blocked_on() {
+  int fds[2];
+  CHECK(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, fds) == 0);
+  CanBus bus(fds[0], true);
+  can_frame f{};
+  f.can_id = 1, f.len = 8;
+  CHECK(::write(fds[1], &f, sizeof f) == static_cast<ssize_t>(sizeof f));
+  stolen_fd = fds[0];
+  can_frame got{};
+  const int r = bus.receive(got, 20000);  // 20 ms: the poll fires, the frame is gone
+  stolen_fd = -1;
+  CHECK(r == 0 && bus.counters().rx_frames == 0);
+  CHECK(::write(fds[1], &f, sizeof f) == static_cast<ssize_t>(sizeof f));
+  CHECK(bus.receive(got, 20000) == 1 && got.can_id == 1);  // the next one is read as ever
+  ::close(fds[1]);
+}
+
 // Joint units at the boundary: direction, reduction and the joint range in the motor's.
 void test_mounting_validated() {
   const auto problem = [](auto edit) { return config_problem(edit); };
@@ -784,5 +816,6 @@ int main() {
   test_a_full_interface_queue_becomes_the_missed_reply_fault();
   test_a_full_socket_never_blocks_a_send();
   test_mounting_validated();
+  test_a_frame_taken_by_another_reader_is_not_blocked_on();
   return cartpush::test::finish("test_can");
 }

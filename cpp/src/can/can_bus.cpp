@@ -77,7 +77,21 @@ int CanBus::receive(can_frame& f, int64_t timeout_us) {
       ++counters_.rx_errors;
       return -1;
     }
-    const ssize_t n = ::read(fd_, &f, sizeof f);
+    // Never a blocking read: a second reader of the same descriptor (simulated motors handed
+    // between their own thread and a host's cycle) may take the frame the poll announced, and a
+    // blocking read would then wait, holding whatever its caller holds, for a frame that may
+    // never come. The frame gone, wait on until the deadline.
+    ssize_t n;
+    for (;;) {
+      n = is_socket_ ? ::recv(fd_, &f, sizeof f, MSG_DONTWAIT) : ::read(fd_, &f, sizeof f);
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0 && errno == ENOTSOCK && is_socket_) {
+        is_socket_ = false;  // not a socket (a pipe): plain reads from now on
+        continue;
+      }
+      break;
+    }
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) continue;
     if (n == 0) peer_closed_ = true;
     if (n != static_cast<ssize_t>(sizeof f)) {
       ++counters_.rx_errors;
@@ -131,10 +145,7 @@ int CanBus::send_many(const can_frame* frames, int n, char* sent) {
 }
 
 int CanBus::receive_many(can_frame* out, int max, int64_t timeout_us) {
-  if (!batched_) {
-    const int r = receive(out[0], timeout_us);
-    return r;
-  }
+  if (!batched_) return receive(out[0], timeout_us);
   if (timeout_us > 0) {
     pollfd p{fd_, POLLIN, 0};
     timespec ts{static_cast<time_t>(timeout_us / 1000000), static_cast<long>((timeout_us % 1000000) * 1000)};

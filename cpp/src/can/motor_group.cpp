@@ -147,8 +147,8 @@ void MotorGroup::take_reply(size_t i, const MitReply& reply, double now_s) {
 bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleReport& report, bool count_misses) {
   drop_late_replies(report);
   std::fill(got_.begin(), got_.end(), 0);
-  const int sent = bus_.send_many(frames.data(), static_cast<int>(frames.size()), sent_.data());
-  report.sent += sent;
+  const int expected = bus_.send_many(frames.data(), static_cast<int>(frames.size()), sent_.data());
+  report.sent += expected;
   for (size_t i = 0; i < frames.size(); ++i) {
     if (!sent_[i]) {
       got_[i] = 3;  // never sent: no reply will come, and none is waited for
@@ -156,7 +156,6 @@ bool MotorGroup::exchange(std::vector<can_frame>& frames, double now_s, CycleRep
       ++send_failures_;
     }
   }
-  const int expected = sent;
   using clock = std::chrono::steady_clock;
   const auto timeout = std::chrono::microseconds(config_.reply_timeout_us);
   const auto t_end = clock::now() + timeout;  // the replies are due from the send on

@@ -14,9 +14,9 @@
 //   - joint units at this class's interface: each motor's Mounting (direction, reduction,
 //     offset) is applied here, to every command sent and every reply read; the limits below
 //     are the joint's (positions, from the URDF) and the motor's (torque, velocity: its firmware).
-//   - activation reads every joint from the enter-motor-mode replies and refuses (the motors
-//     sent straight out of motor mode, never commanded) when one is outside its limits: a
-//     wrong offset or a motor on the wrong id would otherwise be driven to a limit at once.
+//   - activation reads every joint first, out of motor mode (the replies to exit-motor-mode),
+//     and refuses to enter motor mode when one is outside its limits: a wrong offset or a
+//     motor on the wrong id would otherwise be driven to a limit at once.
 //   - a frame the bus would not take (ENOBUFS on a full interface queue, a full socket) is
 //     counted and not waited for: its motor's reply is missed at once, towards the fault.
 //   - replies accepted only from the master id (a receive filter on the bus) with the motor's

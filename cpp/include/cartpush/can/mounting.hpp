@@ -29,7 +29,7 @@ struct Mounting {
   // A reply's position, velocity and torque, in place.
   void to_joint(double& p, double& v, double& tau) const {
     const double s = scale();
-    p = (p - offset) / s, v /= s, tau *= s;
+    p = position_to_joint(p), v /= s, tau *= s;
   }
   bool identity() const { return direction == 1 && gear_ratio == 1.0 && offset == 0.0; }
 };
