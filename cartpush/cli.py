@@ -207,12 +207,19 @@ def _record_path(path: str | None) -> Path | None:
     return p
 
 
-def _plan_timeout(args) -> float:
+def _navigation_settings(args):
+    """navigate's options as the run's NavigationSettings: the costmap's defaults with unknown
+    space lethal unless --allow-unknown."""
+    from cartpush.navigation.costmap import Inflation
     from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S
+    from cartpush.navigation.navigate import NavigationSettings
 
-    if args.plan_timeout is None:
-        return PLAN_TIMEOUT_S
-    return _bounded("--plan-timeout", args.plan_timeout, 0.01, 3600, " s")
+    timeout = PLAN_TIMEOUT_S if args.plan_timeout is None else _bounded(
+        "--plan-timeout", args.plan_timeout, 0.01, 3600, " s")
+    return NavigationSettings(
+        planner=args.planner, solver=args.solver, pedestrians=_bounded("--pedestrians", args.pedestrians, 0, MAX_PEDESTRIANS),
+        seed=_bounded("--seed", args.seed, 0, MAX_SEED), plan_timeout_s=timeout,
+        inflation=Inflation(unknown_is_lethal=not args.allow_unknown))
 
 
 def _start_recording(record: Path | None, stage: Path):
@@ -258,13 +265,6 @@ def _robot_config(args):
         raise InputError(str(err)) from None
 
 
-def _inflation(args):
-    """The costmap's inflation layer: the defaults, unknown space lethal unless --allow-unknown."""
-    from cartpush.navigation.costmap import Inflation
-
-    return Inflation(unknown_is_lethal=not args.allow_unknown)
-
-
 def _navigate_on_robot(args, config, out: Path) -> int:
     """``navigate --robot CONFIG.toml`` without ``--simulate``: the robot itself, over the CAN
     interface its configuration names, its base pose and scan from ROS 2 topics."""
@@ -282,7 +282,7 @@ def _navigate_on_robot(args, config, out: Path) -> int:
         recorder = _start_recording(record, stage)
         try:
             metrics, run, path = node.navigate_once(config, args.robot, occupancy, goal, recorder,
-                                                    plan_timeout_s=_plan_timeout(args), inflation=_inflation(args))
+                                                    settings=_navigation_settings(args))
         except (ValueError, node.NotStarted) as err:  # the CAN interface, no inputs, no path
             raise InputError(str(err)) from None
         _keep_recording(recorder, record, metrics)
@@ -308,8 +308,7 @@ def cmd_navigate(args) -> int:
     if args.start is None:
         raise InputError("--start X,Y,THETA is required: the cart's pose in the map frame")
     start, goal = _pose(args.start, "--start"), _pose(args.goal, "--goal")
-    _bounded("--pedestrians", args.pedestrians, 0, MAX_PEDESTRIANS)
-    _bounded("--seed", args.seed, 0, MAX_SEED)
+    settings = _navigation_settings(args)
     _bounded("--payload", args.payload, 0, 100, " kg")
     try:
         occupancy = load_map(args.map)
@@ -324,9 +323,8 @@ def cmd_navigate(args) -> int:
         recorder = _start_recording(record, stage)
         try:
             metrics, run, path, peds = run_navigation(
-                occupancy, start, goal, args.planner, args.pedestrians, args.seed, progress=_progress("navigate"),
-                robot=robot, status=_tty_status("navigate"), truth=truth, record=recorder,
-                plan_timeout_s=_plan_timeout(args), inflation=_inflation(args), solver=args.solver)
+                occupancy, start, goal, settings, progress=_progress("navigate"), robot=robot,
+                status=_tty_status("navigate"), truth=truth, record=recorder)
         except ValueError as err:  # the start or goal in collision, outside the map
             raise InputError(str(err)) from None
         except NoPathError as err:

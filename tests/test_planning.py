@@ -1,5 +1,7 @@
 """The MPC planners: solver configurations, warm start, failure policy, CBF avoidance."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -205,7 +207,8 @@ def test_buffered_call_gives_the_dict_call_solution_and_checks_sizes():
         buffered(**dict(args, lbz=0.0))
 
 
-@pytest.mark.parametrize("model_name, config, profile", [(name, SMALL, "paper") for name in PLANNERS.values()]
+@pytest.mark.parametrize("model_name, config, profile", [(spec.model, replace(SMALL, r_reverse=spec.r_reverse), "paper")
+                                                         for spec in PLANNERS.values()]
                          + [("leader_follower", OcpConfig(horizon=15, n_obs=2, cbf_horizon=4), "paper")]
                          + [(name, SMALL, "hospital-cart") for name in ("leader_follower", "whole_body")])
 def test_assembled_stage_derivatives_equal_casadi_ad(model_name, config, profile):

@@ -52,12 +52,12 @@ THROUGH_THE_CLI = ("narrow_u_turn", "tight_u_turn")
 def test_the_proposed_stack_runs_each_scenario(name):
     """Hybrid A* -> LF-MPC with CBF from the simulated scan -> GOB on the MuJoCo robot, from
     the shipped files."""
-    from cartpush.navigation.navigate import run_navigation
+    from cartpush.navigation.navigate import NavigationSettings, run_navigation
     from cartpush.sim.robots import robot_factory
 
     s = SCENARIOS[name]
     occupancy = load_map(s.map_path)
-    m, run, path, peds = run_navigation(occupancy, s.start, s.goal, pedestrians=s.pedestrians, seed=0,
+    m, run, path, peds = run_navigation(occupancy, s.start, s.goal, NavigationSettings(pedestrians=s.pedestrians),
                                         robot=robot_factory("mujoco", occupancy))
     assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None, m
     assert m["simulation"] == "mujoco" and m["replans"] == 0

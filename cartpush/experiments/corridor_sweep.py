@@ -15,7 +15,7 @@ import numpy as np
 
 from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, NoPathError
 from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap
-from cartpush.navigation.navigate import FRAMEWORKS, global_path, run_navigation
+from cartpush.navigation.navigate import FRAMEWORKS, NavigationSettings, global_path, run_navigation
 from cartpush.sim.robots import robot_factory
 
 WIDTHS = (5.6, 5.2, 4.8, 4.4, 4.0, 3.6, 3.2, 2.8, 2.4, 2.0)  # m between the walls
@@ -63,7 +63,7 @@ def corridor_sweep(widths=WIDTHS, simulation: str = "mujoco", frameworks=None, p
             continue
         for framework in frameworks:
             planner, controller = FRAMEWORKS[framework]
-            m, run, _, _ = run_navigation(occupancy, start, goal, planner, path=path,
+            m, run, _, _ = run_navigation(occupancy, start, goal, NavigationSettings(planner), path=path,
                                           robot=robot_factory(simulation, occupancy, controller))
             rows.append({"width_m": width, "framework": framework, "global_path": True, "reached": m["reached"],
                          "ok": m["ok"], "collisions": m["collisions"], "min_clearance_m": m["min_clearance_m"],

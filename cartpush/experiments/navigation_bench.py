@@ -11,7 +11,7 @@ import numpy as np
 
 from cartpush.navigation.hybrid_astar import NoPathError
 from cartpush.navigation.maps import load_map
-from cartpush.navigation.navigate import FRAMEWORKS, global_path, run_navigation
+from cartpush.navigation.navigate import FRAMEWORKS, NavigationSettings, global_path, run_navigation
 from cartpush.sim.robots import robot_factory
 from cartpush.navigation.scenarios import SCENARIOS
 
@@ -63,8 +63,8 @@ def navigation_experiments(out: Path, progress=None, seeds=SEEDS, frameworks=Non
         for framework, (planner, controller) in frameworks.items():
             runs = []
             for seed in seeds if scenario.pedestrians else (0,):
-                m, run, _, peds = run_navigation(occupancy, start, goal, planner,
-                                                 scenario.pedestrians, seed, path=path,
+                settings = NavigationSettings(planner, pedestrians=scenario.pedestrians, seed=seed)
+                m, run, _, peds = run_navigation(occupancy, start, goal, settings, path=path,
                                                  robot=robot_factory(simulation, occupancy, controller))
                 runs.append({"scenario": scenario.name, "framework": framework, **m})
                 if seed == seeds[0]:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +42,19 @@ from cartpush.planning.tracking import run_tracking
 GOAL_TOLERANCE_M, GOAL_TOLERANCE_RAD = 0.3, 0.35
 #: The paper's navigation frameworks: name -> (local planner, arm controller).
 FRAMEWORKS = {"lf-mpc+gob": ("lf-mpc", "gob"), "nmpc+pd": ("nmpc", "pd"), "wb-mpc+pd": ("wb-mpc", "pd")}
+
+
+@dataclass(frozen=True)
+class NavigationSettings:
+    """What a navigation run is asked to do, apart from the map, the poses and the robot: one
+    object the command line, the ROS node and the studies build and hand to run_navigation."""
+
+    planner: str = "lf-mpc"  # planning.mpc.PLANNERS
+    solver: str = DEFAULT_SOLVER  # planning.solvers.SOLVER_NAMES
+    pedestrians: int = 0  # walkers of navigation.pedestrians
+    seed: int = 0  # their seed
+    plan_timeout_s: float = PLAN_TIMEOUT_S  # of each global search, the first and every re-plan
+    inflation: Inflation | None = None  # the costmap's inflation layer (None: Inflation(), the active cart)
 
 
 def capsule_clearance(costmap: Costmap, poses, capsules: Capsule | tuple[Capsule, ...]) -> np.ndarray:
@@ -72,22 +86,21 @@ def map_obstacle_points(costmap: Costmap, scanner: bool) -> np.ndarray:
     return costmap.unknown_points() if scanner else costmap.obstacle_points()
 
 
-def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc", pedestrians: int = 0,
-                   seed: int = 0, progress=None, robot=None, path: np.ndarray | None = None, status=None,
-                   truth: OccupancyMap | None = None, record=None, observer=None,
-                   plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation | None = None,
-                   solver: str = DEFAULT_SOLVER):
-    """One navigation run on the robot `robot(start_cart_pose)` makes (a factory with `name`,
-    `controller` and `scanner`; the kinematic simulator if None). `path` reuses a global
-    path already planned for start and goal; `status(text)` hears when the (slow) global
-    search starts, once the poses are accepted; `truth` is the world as it is, when it holds
-    more than the map (a simulation's unmapped obstacles): clearance and collisions are
-    measured on it; `record` (a cartpush.recording.Recorder) gets the run as ROS 2 messages,
-    `observer` sees every planning tick (see run_tracking); each global search (the first and
-    every re-plan) has `plan_timeout_s`; `inflation` is the costmap's inflation layer (one
-    costmap for the global search, the local planner's map points and the metrics); `solver`
-    is the local planner's (planning.solvers.SOLVER_NAMES).
+def run_navigation(occupancy: OccupancyMap, start, goal, settings: NavigationSettings = NavigationSettings(), *,
+                   robot=None, path: np.ndarray | None = None, progress=None, status=None,
+                   truth: OccupancyMap | None = None, record=None, observer=None):
+    """One navigation run with `settings` on the robot `robot(start_cart_pose)` makes (a
+    factory with `name`, `controller` and `scanner`; the kinematic simulator if None). `path`
+    reuses a global path already planned for start and goal; `status(text)` hears when the
+    (slow) global search starts, once the poses are accepted; `truth` is the world as it is,
+    when it holds more than the map (a simulation's unmapped obstacles): clearance and
+    collisions are measured on it; `record` (a cartpush.recording.Recorder) gets the run as
+    ROS 2 messages, `observer` sees every planning tick (see run_tracking). One costmap (with
+    the settings' inflation) serves the global search, the local planner's map points and the
+    metrics.
     Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
+    planner, pedestrians, seed = settings.planner, settings.pedestrians, settings.seed
+    plan_timeout_s, inflation = settings.plan_timeout_s, settings.inflation
     robot = robot if robot is not None else KinematicFactory()
     costmap = Costmap.inflate(occupancy, 0.0, inflation)
     global_plan_ms = None  # a path handed in was planned elsewhere
@@ -103,7 +116,7 @@ def run_navigation(occupancy: OccupancyMap, start, goal, planner: str = "lf-mpc"
     obstacles = ObstacleSet(points=points) if len(points) else None
     # a real-time robot (on the bus, not stepped by the loop) gets a solve that fits the tick
     real_time = {"max_iter": REAL_TIME_MAX_ITER} if getattr(robot, "real_time", False) else {}
-    mpc = MpcPlanner(planner, solver, **real_time)
+    mpc = MpcPlanner(planner, settings.solver, **real_time)
     walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
     replanner = Replanner(occupancy, goal, path, plan_timeout_s=plan_timeout_s, inflation=inflation)
     replanner.follow(reference)

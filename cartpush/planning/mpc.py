@@ -9,7 +9,7 @@ robot stops (zero velocities); after a failure the next solve starts cold.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -18,12 +18,25 @@ from cartpush.planning.models import ReducedModel, make_model
 from cartpush.planning.ocp import OcpConfig, build_ocp
 from cartpush.planning.solvers import DEFAULT_SOLVER, make_solver
 
-#: Planner names of the command line and the paper, and their reduced-order models.
+@dataclass(frozen=True)
+class PlannerSpec:
+    """A planner of the paper: its reduced-order model and what it changes of the paper's cost."""
+
+    model: str  # planning.models.make_model's name
+    # OcpConfig.r_reverse where the config leaves it None. LF-MPC's 10 is beyond the paper:
+    # under the paper's cost it reaches the static U-turn pose behind it with a cusp, backing up
+    # for a tick to swing the arms round; 10 is the least of 2, 10 that keeps that pose free of
+    # the cusp. The baselines keep the paper's cost (0): with 10 NMPC and WB-MPC no longer reach
+    # the U-turn pose, which they do by reversing.
+    r_reverse: float = 0.0
+
+
+#: Planner names of the command line and the paper.
 PLANNERS = {
-    "nmpc": "unicycle",
-    "wb-mpc": "whole_body",
-    "tt-mpc": "truck_trailer",
-    "lf-mpc": "leader_follower",
+    "nmpc": PlannerSpec("unicycle"),
+    "wb-mpc": PlannerSpec("whole_body"),
+    "tt-mpc": PlannerSpec("truck_trailer"),
+    "lf-mpc": PlannerSpec("leader_follower", r_reverse=10.0),
 }
 
 
@@ -70,7 +83,10 @@ class MpcPlanner:
             raise ValueError(f"unknown planner '{planner}' (choose from {', '.join(PLANNERS)})")
         self.name = planner
         self.solver_name = solver
-        self.model: ReducedModel = make_model(PLANNERS[planner])
+        spec = PLANNERS[planner]
+        self.model: ReducedModel = make_model(spec.model)
+        if config.r_reverse is None:
+            config = replace(config, r_reverse=spec.r_reverse)
         self.config = config
         self.ocp = build_ocp(self.model, config)
         self.cold_solver = make_solver(self.ocp, solver, max_iter=max_iter)

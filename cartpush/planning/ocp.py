@@ -23,7 +23,6 @@ FAR = 1.0e3  # where unused obstacle slots are parked (h is large there)
 REF_WIDTH = 4
 REVERSE_SMOOTHING = 0.05  # m/s: the reversal penalty's corner, rounded (0.01: FATROP fails solves near v = 0)
 REVERSE_STEP_M = 1e-3  # a stage's reference moving back more than this along its heading: backward
-LF_REVERSE_WEIGHT = 10.0  # the least of 2, 10 that keeps the U-turn pose free of the cusp
 SETTLE_RADIUS_M = 0.3  # within this of a resting reference pose the cart may reverse (the goal tolerance)
 # The stage functions merge common subexpressions: every obstacle point's SDF shares the
 # capsule's sin and cos (LF-MPC, 10 points: the stage Jacobian 3946 -> 2901 operations).
@@ -47,12 +46,9 @@ class OcpConfig:
     q_arm: float = 0.1
     r_input: float = 0.1
     # Beyond the paper: r_reverse x |the first input (a speed in every model) against the
-    # reference's direction of travel| per stage (smoothed; see travel_direction). Under the
-    # paper's cost LF-MPC finds it worth backing up: from rest, the static goal pose behind the
-    # cart (the paper's U-turn pose) is reached with a cusp, the cart reversing at full speed
-    # for a tick to swing the arms round. None: LF-MPC's LF_REVERSE_WEIGHT, the baselines 0 (the
-    # paper's cost; with 10 NMPC and WB-MPC no longer reach the U-turn pose, which they do by
-    # reversing). A reference that reverses itself is still followed backward.
+    # reference's direction of travel| per stage (smoothed; see travel_direction). A reference
+    # that reverses itself is still followed backward. None: the planner's own default
+    # (mpc.PLANNERS; build_ocp alone takes it as 0, the paper's cost).
     r_reverse: float | None = None
 
 
@@ -227,10 +223,8 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     stage_cost = ca.mtimes([err.T, q, err]) + ca.mtimes([u.T, r, u])
     # a smoothed |min(0, s)|: linear, not quadratic, so that even a slow reversal costs
     s_fwd = xref[3] * u[0]
-    r_reverse = config.r_reverse if config.r_reverse is not None else (
-        LF_REVERSE_WEIGHT if model.name == "leader_follower" else 0.0)
-    if r_reverse:
-        stage_cost += 0.5 * r_reverse * (ca.sqrt(s_fwd**2 + REVERSE_SMOOTHING**2) - s_fwd)
+    if config.r_reverse:
+        stage_cost += 0.5 * config.r_reverse * (ca.sqrt(s_fwd**2 + REVERSE_SMOOTHING**2) - s_fwd)
     path, path_lo, path_hi = [], [], []
     if model.arm_inequality.size1_out(0):
         path.append(model.arm_inequality(x))

@@ -30,6 +30,7 @@ import numpy as np
 from cartpush.hardware import JOINTS, RobotConfig, open_bus
 from cartpush.navigation.costmap import Inflation
 from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S
+from cartpush.navigation.navigate import NavigationSettings
 from cartpush.planning.geometry import GEOMETRY, capsule_outline
 from cartpush.ros.messages import fill_pose, occupancy_from_grid, planar, scan_points
 from cartpush.runtime_robot import RuntimeRobot
@@ -147,13 +148,13 @@ class CartpushNode:
         self.node = rclpy.create_node("cartpush")
         p = self.node.declare_parameter
         self.robot_config = p("robot_config", config_path).value
-        self.planner = p("planner", "lf-mpc").value
         pose_topic = p("pose_topic", "/odom").value
         pose_type = p("pose_type", "odometry").value
         self.max_input_age_s = float(p("max_input_age_s", 0.5).value)
-        self.plan_timeout_s = float(p("plan_timeout_s", PLAN_TIMEOUT_S).value)
-        # Nav2's allow_unknown: plan and drive through the map's unknown cells (default: lethal)
-        self.inflation = Inflation(unknown_is_lethal=not bool(p("allow_unknown", False).value))
+        self.settings = NavigationSettings(
+            planner=p("planner", "lf-mpc").value, plan_timeout_s=float(p("plan_timeout_s", PLAN_TIMEOUT_S).value),
+            # Nav2's allow_unknown: plan and drive through the map's unknown cells (default: lethal)
+            inflation=Inflation(unknown_is_lethal=not bool(p("allow_unknown", False).value)))
         if pose_type not in ("odometry", "pose"):
             raise ValueError(f"pose_type must be 'odometry' or 'pose', got '{pose_type}'")
         # the robot configuration is the source of truth: a parameter may only agree with it
@@ -293,14 +294,13 @@ class CartpushNode:
                 raise RuntimeError(self.robot.failure)
             start = chain_state(obs, self.robot.arm).cart
             t0 = time.perf_counter()
-            path = global_path(self.occupancy, tuple(start), goal, self.plan_timeout_s,
-                               self.inflation)  # the robot waits, at rest
+            path = global_path(self.occupancy, tuple(start), goal, self.settings.plan_timeout_s,
+                               self.settings.inflation)  # the robot waits, at rest
             plan_ms = (time.perf_counter() - t0) * 1e3
             self.pub["plan"].publish(self._path(path))
             metrics, run, path, _ = run_navigation(
-                self.occupancy, tuple(start), goal, self.planner, robot=RobotOnce(self.robot, self.config.controller),
-                path=path, observer=self._observe_tick, record=self.record, plan_timeout_s=self.plan_timeout_s,
-                inflation=self.inflation)
+                self.occupancy, tuple(start), goal, self.settings, robot=RobotOnce(self.robot, self.config.controller),
+                path=path, observer=self._observe_tick, record=self.record)
             metrics["global_plan_ms"] = plan_ms
             self.last_run = (metrics, run, path)
         except (ValueError, NoPathError, RuntimeError) as err:
@@ -389,11 +389,12 @@ def _wait_for_inputs(node: CartpushNode, stopped: threading.Event) -> None:
 
 
 def navigate_once(config: RobotConfig, config_path: str, occupancy, goal, record=None, ros_args=None,
-                  plan_timeout_s: float | None = None, inflation: Inflation | None = None):
+                  settings: NavigationSettings | None = None):
     """``cartpush navigate --robot CONFIG.toml`` on a robot: one goal on a map from its file.
     Opens the CAN interface the configuration names (ValueError naming it if it cannot), waits
     for the base pose and a scan on their topics, drives the cart to `goal` and returns
-    (metrics, tracking run, global path); the start is where the robot is. SIGINT / SIGTERM
+    (metrics, tracking run, global path); the start is where the robot is; `settings` (the
+    command line's) replace the node's parameters. SIGINT / SIGTERM
     end the run at its next tick with the base stopped."""
     try:
         bus, _ = open_bus(config)
@@ -401,10 +402,8 @@ def navigate_once(config: RobotConfig, config_path: str, occupancy, goal, record
         raise ValueError(f"{config_path}: {err}") from None
     _ros_context(ros_args)
     node = CartpushNode(config, config_path, record, occupancy=occupancy)
-    if plan_timeout_s is not None:
-        node.plan_timeout_s = plan_timeout_s
-    if inflation is not None:
-        node.inflation = inflation
+    if settings is not None:
+        node.settings = settings
     executor = _spin(node)
     stopped = _stop_on_signals(node)
     try:
