@@ -27,6 +27,7 @@ pytestmark = pytest.mark.serial
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
 SCENARIO = SCENARIOS["narrow_u_turn"]
+SHORT_GOAL = (5.2, 2.0, 0.0)  # a short drive down the dead end (9.5 s, the U-turn 30 s)
 
 
 def _pose(p):
@@ -56,9 +57,10 @@ def test_external_motors_apply_their_impedance_law_at_the_state_they_are_given()
 
 
 def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli):
-    """With the shipped configuration as it is (1.5 ms reply timeout, 3 missed replies latch)."""
+    """With the shipped configuration as it is (1.5 ms reply timeout, 3 missed replies latch),
+    through the command line; the U-turn on the same robot is test_kinematic_mujoco_and_hil_runs_agree's."""
     out = tmp_path / "out"
-    res = cli("navigate", "--map", SCENARIO.map_path, "--start", _pose(SCENARIO.start), "--goal", _pose(SCENARIO.goal),
+    res = cli("navigate", "--map", SCENARIO.map_path, "--start", _pose(SCENARIO.start), "--goal", _pose(SHORT_GOAL),
               "--robot", EXAMPLE, "--simulate", "--out", out)
     m = json.loads((out / "metrics.json").read_text())
     print(json.dumps(m["runtime"]))  # whole, in the captured output of a failure (the message is cut short)

@@ -28,10 +28,17 @@ def _pose(p) -> str:
     return ",".join(f"{v:.6f}" for v in p)
 
 
+# The global search's and maneuver's budget where they share the machine with other tests: the
+# hospital cart's maneuver takes 5 s of the default 10 s on an idle machine, and a search cut
+# short by the wall clock would make the test depend on the load.
+PLAN_TIMEOUT_S = 60.0
+
+
 def _navigate(tmp_path, profile: str, simulation: str, map_path, start, goal) -> dict:
     out = tmp_path / f"{profile}-{simulation}"
     r = cartpush("navigate", "--profile", profile, "--simulation", simulation, "--map", str(map_path),
-                 "--start", _pose(start), "--goal", _pose(goal), "--out", str(out))
+                 "--start", _pose(start), "--goal", _pose(goal), "--plan-timeout", str(PLAN_TIMEOUT_S),
+                 "--out", str(out))
     assert r.returncode in (0, 1), r.stderr[-2000:]  # 1: the run ended without reaching the goal
     m = json.loads((out / "metrics.json").read_text())
     assert r.returncode == (0 if m["ok"] else 1)
@@ -54,7 +61,6 @@ def test_the_wheelchair_turns_round_in_the_narrow_u_turn_on_mujoco(tmp_path):
     assert m["min_clearance_m"] > 0.0 and m["cart_slip_max_mps"] < 0.05
 
 
-@pytest.mark.serial  # its maneuver's solver runs near its wall-clock limit: alone, as on a robot
 @pytest.mark.slow
 def test_the_hospital_cart_turns_round_or_says_why_and_how_narrow_it_can(tmp_path):
     """Pushed from its caster end, 1.2 m long, the hospital cart reaches the narrow U-turn's
@@ -69,7 +75,7 @@ def test_the_hospital_cart_turns_round_or_says_why_and_how_narrow_it_can(tmp_pat
 
     before = activate(load_profile("hospital-cart"))
     try:
-        sweep = corridor_sweep((5.6, 4.8), "mujoco", ["lf-mpc+gob"])
+        sweep = corridor_sweep((5.6, 4.8), "mujoco", ["lf-mpc+gob"], plan_timeout_s=PLAN_TIMEOUT_S)
     finally:
         activate(before)
     assert sweep["narrowest"]["lf-mpc+gob"] is not None, sweep["rows"]

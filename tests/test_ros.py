@@ -17,12 +17,15 @@ import pytest
 
 from cartpush.navigation.scenarios import SCENARIOS
 
-# Real-time loops: run with the machine to themselves (pytest -m serial).
-pytestmark = pytest.mark.serial
+# The two processes' real-time loops run with the machine to themselves (pytest -m serial).
+serial = pytest.mark.serial
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "robot_ros_sim.toml"
 SCENARIO = SCENARIOS["narrow_u_turn"]
+# A short drive down the dead end (9.5 s, where the U-turn takes 30 s): these tests check the
+# processes, topics and faults, not the turn (tests/test_hil.py and test_scenarios.py drive it).
+ROUTE = (SCENARIO.start, (5.2, 2.0, 0.0))
 
 
 def _pose(p):
@@ -42,7 +45,7 @@ def _in_private_network(tmp_path, *scenario_args) -> dict:
     config, sock = _ros_config(tmp_path)
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "MPLBACKEND": "Agg"}
     script = (f"ip link set lo up && exec {sys.executable} {ROOT / 'tests' / 'ros_scenario.py'} "
-              f"--map {SCENARIO.map_path} --start={_pose(SCENARIO.start)} --goal={_pose(SCENARIO.goal)} "
+              f"--map {SCENARIO.map_path} --start={_pose(ROUTE[0])} --goal={_pose(ROUTE[1])} "
               f"--config {config} --socket {sock} " + " ".join(map(str, scenario_args)))
     # run away from the source tree: `python -m cartpush` must find the installed package
     res = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, env=env, timeout=240,
@@ -59,6 +62,7 @@ def _without_repeats(states):
     return out
 
 
+@serial
 def test_a_goal_sent_to_the_node_is_reached_on_the_simulated_robot(tmp_path):
     record = tmp_path / "run.mcap"
     out = _in_private_network(tmp_path, "--record", record)
@@ -66,7 +70,7 @@ def test_a_goal_sent_to_the_node_is_reached_on_the_simulated_robot(tmp_path):
         {k: out["final"].get(k) for k in ("failure", "cusps", "min_clearance_m", "replans", "runtime")}
     final = out["final"]
     assert final["collisions"] == 0 and final["reached"] and final["failure"] is None
-    assert final["goal"] == pytest.approx(list(SCENARIO.goal))
+    assert final["goal"] == pytest.approx(list(ROUTE[1]))
     assert out["cmd_after_end"] and all(v == 0.0 and w == 0.0 for v, w in out["cmd_after_end"])
     assert out["node_rc"] == 0
     from mcap_ros2.reader import read_ros2_messages
@@ -77,6 +81,7 @@ def test_a_goal_sent_to_the_node_is_reached_on_the_simulated_robot(tmp_path):
     assert topics == set(TOPICS)  # the controller's errors and disturbance estimate from the runtime too
 
 
+@serial
 def test_a_dead_simulation_stops_the_base_and_fails_naming_the_lost_motors(tmp_path):
     """The simulation's motors die with it: the bus's sends fail at once (the socket's peer
     is gone), each a missed reply, and the reply-timeout fault latches in three bus cycles,
@@ -91,6 +96,7 @@ def test_a_dead_simulation_stops_the_base_and_fails_naming_the_lost_motors(tmp_p
     assert out["cmd_after_end"] and all(v == 0.0 and w == 0.0 for v, w in out["cmd_after_end"])
 
 
+@serial
 def test_navigate_on_the_robot_opens_the_configured_interface_and_reaches_the_goal(tmp_path):
     """``cartpush navigate --robot CONFIG.toml`` without --simulate, as on a robot: the motors
     over the interface the file names (here the ros-sim's socket), pose and scan from topics,

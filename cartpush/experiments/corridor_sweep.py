@@ -43,9 +43,11 @@ def poses(width: float):
     return p.axle_pose((2.2, WALL + width / 4, 0.0)), p.axle_pose((2.5, WALL + 3 * width / 4, math.pi))
 
 
-def corridor_sweep(widths=WIDTHS, simulation: str = "mujoco", frameworks=None, progress=None) -> dict:
+def corridor_sweep(widths=WIDTHS, simulation: str = "mujoco", frameworks=None, progress=None,
+                   plan_timeout_s: float = PLAN_TIMEOUT_S) -> dict:
     """{"rows": one per (width, framework), "narrowest": framework -> width or None,
-    "runs": (width, framework) -> (occupancy, run, path) of the passing runs}."""
+    "runs": (width, framework) -> (occupancy, run, path) of the passing runs}; each width's
+    global search has `plan_timeout_s`."""
     frameworks = list(frameworks or FRAMEWORKS)
     rows, narrowest, runs = [], {f: None for f in frameworks}, {}
     jobs, done = len(widths) * len(frameworks), 0
@@ -53,7 +55,7 @@ def corridor_sweep(widths=WIDTHS, simulation: str = "mujoco", frameworks=None, p
         occupancy = dead_end(width)
         start, goal = poses(width)
         try:
-            path = global_path(occupancy, start, goal, PLAN_TIMEOUT_S)
+            path = global_path(occupancy, start, goal, plan_timeout_s)
         except NoPathError as err:
             rows += [{"width_m": width, "framework": f, "global_path": False, "reached": False, "ok": False,
                       "collisions": None, "min_clearance_m": None, "cusps": None, "why": str(err)} for f in frameworks]
