@@ -112,6 +112,7 @@ class SimulatedMotors:
         external: bool = False,
         fd: int = -1,
         offsets: ArrayLike | None = None,
+        positions: ArrayLike | None = None,
     ) -> None: ...
     @property
     def bus(self) -> CanBus | None: ...

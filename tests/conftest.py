@@ -36,6 +36,14 @@ def _report_hang(config, nodeid: str) -> None:
     os._exit(HANG_EXIT_CODE)
 
 
+def pytest_collection_modifyitems(config, items):
+    """The whole runs of the stack (marked slow) first, the short tests after them: on the
+    parallel step's workers the long ones then start early and the short ones fill in the
+    end, instead of one long test starting last on one core while the other idles. A stable
+    sort: every xdist worker collects the same order."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
     timer = threading.Timer(HANG_LIMIT_S, _report_hang, args=(item.config, item.nodeid))

@@ -114,8 +114,9 @@ def _serve_motors(path: str, config, true_offsets, joints):
 
     def serve():
         conn, _ = server.accept()
-        held["motors"] = _core.SimulatedMotors(config.group_config(), fd=os.dup(conn.fileno()), offsets=true_offsets)
-        held["motors"].set_positions(joints)
+        # at their positions from the first frame: the host may have sent before they were built
+        held["motors"] = _core.SimulatedMotors(config.group_config(), fd=os.dup(conn.fileno()), offsets=true_offsets,
+                                               positions=joints)
         held["ready"].set()
         conn.close()
         server.close()
@@ -124,6 +125,19 @@ def _serve_motors(path: str, config, true_offsets, joints):
     t = threading.Thread(target=serve, daemon=True)
     t.start()
     return t, held
+
+
+def test_simulated_motors_power_up_at_the_positions_given(tmp_path):
+    config = load_config(EXAMPLE)
+    q = np.array([0.3, -1.1, 0.8, 2.0, -0.2, -2.4])
+    np.testing.assert_allclose(_core.SimulatedMotors(config.group_config(), positions=q).positions(), q)
+    for name in ("positions", "offsets"):
+        with pytest.raises(ValueError) as err:
+            _core.SimulatedMotors(config.group_config(), **{name: q[:5]})
+        assert str(err.value) == f"{name} must have shape (6,), got (5,)"
+    with pytest.raises(ValueError) as err:
+        _core.SimulatedMotors(config.group_config(), positions=[0.0, np.nan, 0.0, 0.0, 0.0, 0.0])
+    assert str(err.value) == "positions must be finite, got nan at index 1"
 
 
 def test_calibration_writes_the_true_offsets_and_they_hold_without_set_zero(tmp_path, cli):

@@ -304,21 +304,27 @@ void bind_hardware(py::module_& m) {
   py::class_<SimulatedMotors>(m, "SimulatedMotors",
                               "Simulated MIT motors (impedance law on an inertia, own limits) on a socketpair,\n"
                               "served on their own thread; .bus is the host's end. Built from a motor group\n"
-                              "configuration: the same ids, ranges, joint limits and master id.")
+                              "configuration: the same ids, ranges, joint limits and master id. `offsets`: the\n"
+                              "motors' true offsets (default: the configuration's); `positions`: the joints at rest\n"
+                              "at power-up (default 0), set before the first frame is answered.")
       .def(py::init([](const py::handle& config, double step_s, double inertia, int reply_length, bool external,
-                       int fd, const py::handle& offsets) {
+                       int fd, const py::handle& offsets, const py::handle& positions) {
              const GroupConfig gc = group_config_from(config);
-             std::vector<double> true_offsets;
+             std::vector<double> true_offsets, joints(gc.motors.size(), 0.0);
              for (const MotorConfig& mc : gc.motors) true_offsets.push_back(mc.mounting.offset);
-             if (!offsets.is_none()) {
-               const Array a = to_array(offsets, "offsets");
+             // one value a motor, finite: in place of the default where given
+             auto per_motor = [&](const py::handle& h, const char* name, std::vector<double>& out) {
+               if (h.is_none()) return;
+               const Array a = to_array(h, name);
                if (a.ndim() != 1 || a.shape(0) != static_cast<py::ssize_t>(gc.motors.size())) {
-                 throw py::value_error("offsets must have shape (" + std::to_string(gc.motors.size()) + ",), got " +
-                                       shape_str(a));
+                 throw py::value_error(std::string(name) + " must have shape (" + std::to_string(gc.motors.size()) +
+                                       ",), got " + shape_str(a));
                }
-               check_finite(a, "offsets");
-               std::copy(a.data(), a.data() + a.shape(0), true_offsets.begin());
-             }
+               check_finite(a, name);
+               std::copy(a.data(), a.data() + a.shape(0), out.begin());
+             };
+             per_motor(offsets, "offsets", true_offsets);
+             per_motor(positions, "positions", joints);
              if (!(step_s > 0.0 && std::isfinite(step_s))) throw py::value_error("step_s must be positive");
              if (!(inertia > 0.0 && std::isfinite(inertia))) throw py::value_error("inertia must be positive");
              if (reply_length < 6 || reply_length > 8) throw py::value_error("reply_length must be 6, 7 or 8");
@@ -329,6 +335,7 @@ void bind_hardware(py::module_& m) {
                SimulatedMotor sm;
                sm.id = mc.id;
                sm.direction = mc.mounting.direction, sm.gear_ratio = mc.mounting.gear_ratio;
+               sm.p = joints[motors.size()];
                sm.offset = true_offsets[motors.size()];
                sm.temperature_offset = mc.temperature_offset;
                sm.range = mc.range;
@@ -347,7 +354,8 @@ void bind_hardware(py::module_& m) {
              return h;
            }),
            py::arg("config"), py::arg("step_s") = 1.0 / 500.0, py::arg("inertia") = 0.02, py::arg("reply_length") = 8,
-           py::arg("external") = false, py::arg("fd") = -1, py::arg("offsets") = py::none())
+           py::arg("external") = false, py::arg("fd") = -1, py::arg("offsets") = py::none(),
+           py::arg("positions") = py::none())
       .def(
           "exchange",
           [](SimulatedMotors& s, const py::handle& q, const py::handle& dq) {

@@ -14,6 +14,19 @@
 
 namespace cartpush {
 
+namespace detail {
+struct PinocchioModel {
+  pinocchio::Model model;
+};
+struct PinocchioData {
+  explicit PinocchioData(const pinocchio::Model& m)
+      : data(m), q(pinocchio::neutral(m)), frame_jacobian(pinocchio::Data::Matrix6x::Zero(6, m.nv)) {}
+  pinocchio::Data data;
+  Eigen::VectorXd q;                         // Pinocchio configuration
+  pinocchio::Data::Matrix6x frame_jacobian;  // 6 x nv scratch
+};
+}  // namespace detail
+
 const std::array<std::string, 6> DualArmModel::kJointNames = {
     "left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist"};
 
@@ -71,7 +84,8 @@ PlanarArm extract_arm(const pinocchio::Model& model, pinocchio::Data& data, cons
 
 }  // namespace
 
-DualArmModel::DualArmModel(const std::string& urdf_path) : joint_names_(kJointNames) {
+DualArmModel::DualArmModel(const std::string& urdf_path)
+    : model_(std::make_shared<detail::PinocchioModel>()), joint_names_(kJointNames) {
   if (!std::ifstream(urdf_path).good()) throw std::invalid_argument("robot URDF not found: " + urdf_path);
   pinocchio::Model full;
   try {
@@ -90,29 +104,30 @@ DualArmModel::DualArmModel(const std::string& urdf_path) : joint_names_(kJointNa
     for (const auto& name : kJointNames) is_arm = is_arm || full.names[j] == name;
     if (!is_arm) locked.push_back(j);
   }
-  model_ = pinocchio::buildReducedModel(full, locked, pinocchio::neutral(full));
-  if (model_.nq != 6 || model_.nv != 6) throw std::invalid_argument("robot URDF arm joints must be six 1-DoF joints");
+  pinocchio::Model& model = model_->model;
+  model = pinocchio::buildReducedModel(full, locked, pinocchio::neutral(full));
+  if (model.nq != 6 || model.nv != 6) throw std::invalid_argument("robot URDF arm joints must be six 1-DoF joints");
 
-  base_frame_ = require_frame(model_, "arm_base");
-  gripper_frames_ = {require_frame(model_, "left_gripper"), require_frame(model_, "right_gripper")};
+  base_frame_ = require_frame(model, "arm_base");
+  gripper_frames_ = {require_frame(model, "left_gripper"), require_frame(model, "right_gripper")};
 
   std::array<int, 6> joint_ids{};
   for (int i = 0; i < 6; ++i) {
-    joint_ids[i] = static_cast<int>(model_.getJointId(kJointNames[i]));
-    q_index_[i] = model_.idx_qs[joint_ids[i]];
-    lower_[i] = model_.lowerPositionLimit[q_index_[i]];
-    upper_[i] = model_.upperPositionLimit[q_index_[i]];
-    effort_[i] = model_.effortLimit[q_index_[i]];
-    velocity_[i] = model_.velocityLimit[q_index_[i]];
+    joint_ids[i] = static_cast<int>(model.getJointId(kJointNames[i]));
+    q_index_[i] = model.idx_qs[joint_ids[i]];
+    lower_[i] = model.lowerPositionLimit[q_index_[i]];
+    upper_[i] = model.upperPositionLimit[q_index_[i]];
+    effort_[i] = model.effortLimit[q_index_[i]];
+    velocity_[i] = model.velocityLimit[q_index_[i]];
     if (!(lower_[i] < upper_[i]) || !(effort_[i] > 0.0) || !(velocity_[i] > 0.0)) {
       throw std::invalid_argument("joint '" + kJointNames[i] +
                                   "' needs limits with lower < upper and positive effort and velocity");
     }
   }
-  pinocchio::Data data(model_);
+  pinocchio::Data data(model);
   const char* sides[2] = {"left", "right"};
   for (int s = 0; s < 2; ++s) {
-    arms_[s] = extract_arm(model_, data, {joint_ids[3 * s], joint_ids[3 * s + 1], joint_ids[3 * s + 2]}, base_frame_,
+    arms_[s] = extract_arm(model, data, {joint_ids[3 * s], joint_ids[3 * s + 1], joint_ids[3 * s + 2]}, base_frame_,
                            gripper_frames_[s], sides[s]);
     arms_[s].first_joint = 3 * s;
   }
@@ -134,8 +149,8 @@ void DualArmModel::set_position_limits(const Vector6d& lower, const Vector6d& up
   lower_ = lower;
   upper_ = upper;
   for (int i = 0; i < 6; ++i) {
-    model_.lowerPositionLimit[q_index_[i]] = lower[i];
-    model_.upperPositionLimit[q_index_[i]] = upper[i];
+    model_->model.lowerPositionLimit[q_index_[i]] = lower[i];
+    model_->model.upperPositionLimit[q_index_[i]] = upper[i];
   }
   for (int s = 0; s < 2; ++s) {
     arms_[s].lower = lower_.segment<3>(3 * s);
@@ -144,19 +159,25 @@ void DualArmModel::set_position_limits(const Vector6d& lower, const Vector6d& up
 }
 
 DualArmData::DualArmData(const DualArmModel& model)
-    : data(model.pinocchio_model()),
-      q(pinocchio::neutral(model.pinocchio_model())),
-      frame_jacobian(pinocchio::Data::Matrix6x::Zero(6, model.pinocchio_model().nv)) {}
+    : data_(std::make_unique<detail::PinocchioData>(model.pinocchio_model().model)) {}
+DualArmData::DualArmData(const DualArmData& other) : data_(std::make_unique<detail::PinocchioData>(*other.data_)) {}
+DualArmData& DualArmData::operator=(const DualArmData& other) {
+  if (this != &other) data_ = std::make_unique<detail::PinocchioData>(*other.data_);
+  return *this;
+}
+DualArmData::DualArmData(DualArmData&&) noexcept = default;
+DualArmData& DualArmData::operator=(DualArmData&&) noexcept = default;
+DualArmData::~DualArmData() = default;
 
 namespace {
 
-void load_q(const DualArmModel& model, DualArmData& data, const Vector6d& q) {
+void load_q(const DualArmModel& model, detail::PinocchioData& data, const Vector6d& q) {
   for (int i = 0; i < 6; ++i) data.q[model.q_index(i)] = q[i];
 }
 
 // Rows (vx, vy, wz) in B of the frame Jacobian, columns of one arm.
-void planar_jacobian(const DualArmModel& model, DualArmData& data, Side side, Eigen::Matrix3d& j) {
-  const auto& pm = model.pinocchio_model();
+void planar_jacobian(const DualArmModel& model, detail::PinocchioData& data, Side side, Eigen::Matrix3d& j) {
+  const pinocchio::Model& pm = model.pinocchio_model().model;
   data.frame_jacobian.setZero();
   pinocchio::getFrameJacobian(pm, data.data, model.gripper_frame(side), pinocchio::LOCAL_WORLD_ALIGNED,
                               data.frame_jacobian);
@@ -174,8 +195,9 @@ void planar_jacobian(const DualArmModel& model, DualArmData& data, Side side, Ei
 
 }  // namespace
 
-void gripper_poses(const DualArmModel& model, DualArmData& data, const Vector6d& q, Pose2& left, Pose2& right) {
-  const auto& pm = model.pinocchio_model();
+void gripper_poses(const DualArmModel& model, DualArmData& workspace, const Vector6d& q, Pose2& left, Pose2& right) {
+  const pinocchio::Model& pm = model.pinocchio_model().model;
+  detail::PinocchioData& data = workspace.pinocchio();
   load_q(model, data, q);
   pinocchio::forwardKinematics(pm, data.data, data.q);
   const pinocchio::SE3& o_m_b = pinocchio::updateFramePlacement(pm, data.data, model.base_frame());
@@ -189,9 +211,10 @@ void gripper_jacobians(const DualArmModel& model, DualArmData& data, const Vecto
   gripper_poses_and_jacobians(model, data, q, left, right, j_left, j_right);
 }
 
-void gripper_poses_and_jacobians(const DualArmModel& model, DualArmData& data, const Vector6d& q, Pose2& left,
+void gripper_poses_and_jacobians(const DualArmModel& model, DualArmData& workspace, const Vector6d& q, Pose2& left,
                                  Pose2& right, Eigen::Matrix3d& j_left, Eigen::Matrix3d& j_right) {
-  const auto& pm = model.pinocchio_model();
+  const pinocchio::Model& pm = model.pinocchio_model().model;
+  detail::PinocchioData& data = workspace.pinocchio();
   load_q(model, data, q);
   pinocchio::computeJointJacobians(pm, data.data, data.q);  // runs the forward kinematics too
   const pinocchio::SE3& o_m_b = pinocchio::updateFramePlacement(pm, data.data, model.base_frame());

@@ -3,6 +3,8 @@
 #include <cstdio>
 #include <random>
 
+#include <Eigen/LU>
+
 #include "cartpush/dual_arm.hpp"
 #include "cartpush/local_coordinates.hpp"
 #include "check.hpp"

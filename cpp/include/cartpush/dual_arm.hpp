@@ -4,20 +4,27 @@
 // q = (left shoulder, elbow, wrist, right shoulder, elbow, wrist). Poses are SE(2)
 // (x, y, yaw) of the gripper frames in the base frame B (link "arm_base", Joint1).
 // Nothing here allocates after construction; errors come back as KinematicsResult.
+// Pinocchio's own types stay in dual_arm.cpp: every file that includes this one would
+// otherwise parse Pinocchio's headers (about 6 s of compiling each).
 #pragma once
 
 #include <array>
+#include <cstddef>
+#include <memory>
 #include <string>
 
 #include <Eigen/Core>
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/model.hpp>
 
 #include "cartpush/kinematics_result.hpp"
 #include "cartpush/local_coordinates.hpp"
 #include "cartpush/planar_arm.hpp"
 
 namespace cartpush {
+
+namespace detail {
+struct PinocchioModel;  // a pinocchio::Model
+struct PinocchioData;   // its pinocchio::Data and scratch
+}  // namespace detail
 
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 
@@ -30,7 +37,7 @@ class DualArmModel {
   // URDF's); throws std::invalid_argument unless lower < upper for every joint.
   DualArmModel(const std::string& urdf_path, const Vector6d& lower, const Vector6d& upper);
 
-  const pinocchio::Model& pinocchio_model() const { return model_; }
+  const detail::PinocchioModel& pinocchio_model() const { return *model_; }
   const PlanarArm& arm(Side side) const { return arms_[static_cast<int>(side)]; }
   const std::array<std::string, 6>& joint_names() const { return joint_names_; }
   const Vector6d& lower() const { return lower_; }
@@ -39,8 +46,8 @@ class DualArmModel {
   const Vector6d& velocity_limit() const { return velocity_; }
 
   // Indices into the Pinocchio model.
-  pinocchio::FrameIndex base_frame() const { return base_frame_; }
-  pinocchio::FrameIndex gripper_frame(Side side) const { return gripper_frames_[static_cast<int>(side)]; }
+  std::size_t base_frame() const { return base_frame_; }
+  std::size_t gripper_frame(Side side) const { return gripper_frames_[static_cast<int>(side)]; }
   int q_index(int i) const { return q_index_[i]; }  // our q[i] -> Pinocchio q / v index
 
   static const std::array<std::string, 6> kJointNames;
@@ -48,20 +55,30 @@ class DualArmModel {
  private:
   void set_position_limits(const Vector6d& lower, const Vector6d& upper);
 
-  pinocchio::Model model_;
+  // fixed once constructed: copies of the model share it
+  std::shared_ptr<detail::PinocchioModel> model_;
   std::array<PlanarArm, 2> arms_;
   std::array<std::string, 6> joint_names_;
   Vector6d lower_, upper_, effort_, velocity_;
-  pinocchio::FrameIndex base_frame_ = 0;
-  std::array<pinocchio::FrameIndex, 2> gripper_frames_{};
+  std::size_t base_frame_ = 0;
+  std::array<std::size_t, 2> gripper_frames_{};
   std::array<int, 6> q_index_{};
 };
 
-struct DualArmData {
+// The workspace of one user of a DualArmModel (allocated here, never in the calls below).
+class DualArmData {
+ public:
   explicit DualArmData(const DualArmModel& model);
-  pinocchio::Data data;
-  Eigen::VectorXd q;                       // Pinocchio configuration
-  pinocchio::Data::Matrix6x frame_jacobian;  // 6 x nv scratch
+  DualArmData(const DualArmData& other);
+  DualArmData& operator=(const DualArmData& other);
+  DualArmData(DualArmData&&) noexcept;
+  DualArmData& operator=(DualArmData&&) noexcept;
+  ~DualArmData();
+
+  detail::PinocchioData& pinocchio() { return *data_; }
+
+ private:
+  std::unique_ptr<detail::PinocchioData> data_;
 };
 
 // Forward kinematics of both grippers with Pinocchio.
