@@ -28,11 +28,20 @@ class InputError(Exception):
     """Bad input from the command line: reported as one line, exit status 2."""
 
 
+class UsageError(Exception):
+    """A command line the parser refuses: `prog` (``cartpush track``) and argparse's message."""
+
+    def __init__(self, prog: str, message: str):
+        super().__init__(f"{prog}: error: {message}")
+        self.prog, self.message = prog, message
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with its errors in one line (no usage dump), exit status 2."""
+    """argparse whose errors are raised (UsageError), for main to say in one line (no usage
+    dump) with exit status 2, and for a sweep's SPEC to be checked by the same parser."""
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        raise UsageError(self.prog, message)
 
 
 def _out_dir(path: str) -> Path:
@@ -470,6 +479,37 @@ def cmd_bench(args) -> int:
     return 0 if metrics["ok"] else 1
 
 
+# ---------------------------------------------------------------------- sweep
+MAX_WORKERS = 1024
+
+
+def cmd_sweep(args) -> int:
+    from cartpush.study import SpecError, load_spec, sweep
+
+    if args.workers is not None:
+        _bounded("--workers", args.workers, 1, MAX_WORKERS)
+    if args.run_timeout is not None:
+        _bounded("--run-timeout", args.run_timeout, 1, 7 * 24 * 3600, " s")
+    out = _out_dir(args.out)
+    try:
+        runs = len(load_spec(args.spec))  # refused before anything is written
+    except SpecError as err:
+        raise InputError(str(err)) from None
+    try:
+        result = sweep(args.spec, out, args.workers, args.ray_address, args.force, args.run_timeout)
+    except RuntimeError as err:  # no Ray
+        raise InputError(str(err)) from None
+    except KeyboardInterrupt:
+        done = sum(1 for p in (out / "runs").glob("*/run.json"))
+        sys.stderr.write(f"\ncartpush sweep: interrupted; the {done} runs done are kept in {out}: the same "
+                         "command goes on from there\n")
+        return 130
+    print(f"sweep: {runs} runs ({result.ran} run now), {result.errors} with an error"
+          + (f", {result.lost} lost with their workers (run the sweep again)" if result.lost else "")
+          + f" -> {out / 'summary.md'}")
+    return 1 if result.lost else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from cartpush._core import CONTROLLER_NAMES
     from cartpush.sim.robots import SIMULATIONS
@@ -568,6 +608,20 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES))
     bench.set_defaults(run=cmd_bench)
 
+    study = sub.add_parser("sweep", help="a study: every run of a SPEC (YAML) on this machine's cores or a Ray "
+                                         "cluster, resumable; results.csv, summary.md, sweep.png (docs/studies.md)")
+    study.add_argument("spec", metavar="SPEC.yaml")
+    study.add_argument("--out", required=True, metavar="DIR")
+    where = study.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="runs at a time on this machine (default: all of its cores)")
+    where.add_argument("--ray-address", default=None, metavar="ADDR",
+                       help="run on the Ray cluster at ADDR, e.g. 127.0.0.1:6379 (pip install 'cartpush[ray]')")
+    study.add_argument("--force", action="store_true", help="run every run again, done or not")
+    study.add_argument("--run-timeout", type=float, default=None, metavar="S",
+                       help="stop a run still going after S s: a row with its error")
+    study.set_defaults(run=cmd_sweep)
+
     profiles = sub.add_parser("profiles", help="the shipped cart and robot profiles (for --profile)")
     profiles.set_defaults(run=cmd_profiles)
     for command in (demo, track, nav, control, ros, ros_sim):
@@ -608,6 +662,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if hasattr(args, "profile"):
             _activate_profile(args)
         return args.run(args)
+    except UsageError as err:
+        print(err, file=sys.stderr)
+        return 2
     except InputError as err:
         print(f"cartpush {args.command}: error: {err}", file=sys.stderr)
         return 2
