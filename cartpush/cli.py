@@ -355,17 +355,26 @@ def cmd_control(args) -> int:
     _bounded("--payload", args.payload, 0, 100, " kg")
     _bounded("--impact", args.impact, -5000, 5000, " N")
     _bounded("--can-hz", args.can_hz, 1, 3000, " Hz")
+    params = None
+    if args.params is not None:
+        from cartpush.control import load_params
+
+        try:
+            params = load_params(args.params, args.controller)
+        except ValueError as err:
+            raise InputError(str(err)) from None
     with staged(out) as stage:
         if args.task == "transport":
             from cartpush.sim.transport import run_transport
 
             run = run_transport(args.controller, args.payload, args.arm_failure, can_hz=args.can_hz,
-                                impact_n=args.impact)
+                                impact_n=args.impact, params=params)
         else:
-            run = run_control(args.controller, args.payload, args.arm_failure, args.impact, can_hz=args.can_hz)
+            run = run_control(args.controller, args.payload, args.arm_failure, args.impact, can_hz=args.can_hz,
+                              params=params)
         m = run.metrics()
         m.update({"arm_failure": args.arm_failure, "impact_n": args.impact, "can_hz": args.can_hz,
-                  "warnings": run.warnings})
+                  "warnings": run.warnings, "params": params or {}})
         return _finish(
             out, stage, m, lambda d: plot_control(run, d),
             f"{args.controller}, {args.payload:g} kg: rmse {m['rmse_rad']:.4f} rad, max {m['max_error_rad']:.4f} rad, "
@@ -510,6 +519,56 @@ def cmd_sweep(args) -> int:
     return 1 if result.lost else 0
 
 
+# ---------------------------------------------------------------------- tune
+MAX_TRIALS = 100_000
+
+
+def _payloads(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"--payloads must be KG,KG,... (numbers), got '{text}'") from None
+    for v in values:
+        _bounded("--payloads", v, 0, 100, " kg")
+    if len(set(values)) != len(values):
+        raise InputError(f"--payloads names a payload twice: '{text}'")
+    return values
+
+
+def cmd_tune(args) -> int:
+    from cartpush.study.tune import TuneError, tune
+
+    payloads = _payloads(args.payloads)
+    _bounded("--trials", args.trials, 1, MAX_TRIALS)
+    if args.workers is not None:
+        _bounded("--workers", args.workers, 1, MAX_WORKERS)
+    if args.run_timeout is not None:
+        _bounded("--run-timeout", args.run_timeout, 1, 7 * 24 * 3600, " s")
+    _bounded("--seed", args.seed, 0, MAX_SEED)
+    try:
+        import optuna  # noqa: F401
+    except ImportError:
+        raise InputError("needs Optuna: pip install 'cartpush[tune]'") from None
+    if args.storage is not None and "://" not in args.storage:
+        raise InputError(f"--storage must be a database URL (sqlite:///FILE, postgresql://...), got '{args.storage}'")
+    out = _out_dir(args.out)
+    tasks = list(dict.fromkeys(args.task or ["transport"]))
+    workers = args.workers or os.cpu_count() or 1
+    try:
+        result = tune(args.controller, payloads, args.trials, out, tasks, workers, args.ray_address, args.storage,
+                      args.seed, args.run_timeout, progress=None)
+    except TuneError as err:
+        raise InputError(str(err)) from None
+    except KeyboardInterrupt:
+        sys.stderr.write(f"\ncartpush tune: interrupted; the trials told are kept in the study ({out}): the same "
+                         "command goes on from there\n")
+        return 130
+    paper = f" (defaults {result.default_value:.4f} rad)" if result.default_value is not None else ""
+    print(f"tune {args.controller}: {result.trials} trials ({result.ran} now), best mean theta1 RMSE "
+          f"{result.best_value:.4f} rad{paper} -> {out / 'best.json'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from cartpush._core import CONTROLLER_NAMES
     from cartpush.sim.robots import SIMULATIONS
@@ -579,6 +638,9 @@ def build_parser() -> argparse.ArgumentParser:
     control.add_argument("--impact", type=float, default=0.0, metavar="N",
                          help="lateral push on the cart at t = 3 s")
     control.add_argument("--can-hz", type=float, default=120.0, help="motor command rate (default 120, the paper's)")
+    control.add_argument("--params", metavar="FILE.json", default=None,
+                         help="the controller's parameters over its defaults: {name: value}, or a best.json of "
+                              "cartpush tune")
     control.add_argument("--out", required=True, metavar="DIR")
     control.set_defaults(run=cmd_control)
 
@@ -621,6 +683,24 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--run-timeout", type=float, default=None, metavar="S",
                        help="stop a run still going after S s: a row with its error")
     study.set_defaults(run=cmd_sweep)
+
+    tune_ = sub.add_parser("tune", help="Optuna searches a controller's tunable parameters for the smallest theta1 "
+                                        "RMSE of the control experiment across payloads (docs/studies.md)")
+    tune_.add_argument("--controller", required=True, choices=list(CONTROLLER_NAMES))
+    tune_.add_argument("--payloads", required=True, metavar="KG,KG,...", help="the payloads every trial runs")
+    tune_.add_argument("--trials", required=True, type=int, metavar="N", help="trials to add to the study")
+    tune_.add_argument("--task", action="append", choices=["transport", "step"], default=None,
+                       help="the control experiment's task (repeat for both; default transport)")
+    tune_.add_argument("--out", required=True, metavar="DIR")
+    tune_.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="runs at a time (default: this machine's cores; with --ray-address: tasks in flight)")
+    tune_.add_argument("--ray-address", default=None, metavar="ADDR", help="run the trials' runs on a Ray cluster")
+    tune_.add_argument("--storage", default=None, metavar="URL",
+                       help="the study's database (default sqlite:///DIR/study.db; postgresql://... for many machines)")
+    tune_.add_argument("--seed", type=int, default=0, help="the sampler's seed")
+    tune_.add_argument("--run-timeout", type=float, default=None, metavar="S",
+                       help="stop a run still going after S s (it scores as a run that did not finish)")
+    tune_.set_defaults(run=cmd_tune)
 
     profiles = sub.add_parser("profiles", help="the shipped cart and robot profiles (for --profile)")
     profiles.set_defaults(run=cmd_profiles)

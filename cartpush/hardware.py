@@ -30,7 +30,7 @@ _TABLES = {
     "rates": {"control_hz", "can_hz", "plan_timeout_s", "thread_priority"},
     "safety": {"watchdog_timeout_s", "damping_kd", "damping_duration_s", "reply_timeout_us", "max_missed_replies",
                "activation_attempts", "max_temperature_c"},
-    "controller": {"name"},
+    "controller": {"name", "params"},
     "calibration": {"reference_pose"},
 }
 _MOTOR_KEYS = {"name", "id", "model", "torque_limit", "velocity_limit", "direction", "gear_ratio", "offset"}
@@ -66,6 +66,7 @@ class RobotConfig:
     models: dict = field(default_factory=dict)  # model name -> {"firmware": ..., ranges}
     profile: str | None = None  # the cart and robot profile it names (cartpush.profile), if any
     reference_pose: tuple = (0.0,) * 6  # rad per joint (JOINTS order): where calibration holds the arms
+    controller_params: dict = field(default_factory=dict)  # [controller] params: its file's, over the defaults
 
     def group_config(self) -> dict:
         """The motor group's configuration: the motors with their joints' position limits
@@ -248,7 +249,19 @@ def load_config(path: str | Path) -> RobotConfig:
     if controller not in _core.CONTROLLER_NAMES:
         raise ConfigError(f"{path}: [controller] name must be one of {', '.join(_core.CONTROLLER_NAMES)}")
     reference_pose = _reference_pose(tables["calibration"], f"{path}: [calibration]")
-    config = RobotConfig(interface, bitrate, motors, group, runtime, controller, models, profile, reference_pose)
+    params = {}
+    if "params" in tables["controller"]:  # a JSON file (cartpush tune's best.json), beside the configuration
+        from cartpush.control import load_params
+
+        file = tables["controller"]["params"]
+        if not isinstance(file, str) or not file:
+            raise ConfigError(f"{path}: [controller] params must name a JSON file, got {file!r}")
+        try:
+            params = load_params(Path(path).parent / file, controller)
+        except ValueError as err:
+            raise ConfigError(f"{path}: [controller] params: {err}") from None
+    config = RobotConfig(interface, bitrate, motors, group, runtime, controller, models, profile, reference_pose,
+                         params)
     try:  # what the C++ core checks as well: limits within the ranges, ids, the rate relation, ...
         _core.validate_robot_config(config.group_config(), config.runtime)
     except ValueError as err:
@@ -316,7 +329,8 @@ def open_bus(config: RobotConfig, simulate: bool = False):
 def make_runtime(config: RobotConfig, motors: ArmMotors, base=None):
     """The on-robot runtime for a configuration; `base` is the base driver (simulated if None)."""
     base = base if base is not None else _core.SimulatedBase()
-    return _core.Runtime(load_robot(), motors.group, base, config.controller, config.runtime), base
+    return _core.Runtime(load_robot(), motors.group, base, config.controller, config.runtime,
+                         config.controller_params), base
 
 
 __all__ = [

@@ -75,8 +75,6 @@ def test_a_sweep_gives_the_command_lines_metrics_and_a_second_call_runs_nothing(
     assert again.returncode == 0, again.stderr
     assert again.stdout == f"sweep: 4 runs (0 run now), 0 with an error -> {out / 'summary.md'}\n"
     assert {p: p.stat().st_mtime_ns for p in out.glob("runs/*/run.json")} == stamps
-    forced = _sweep(spec, "--out", out, "--force", "--workers", "2")
-    assert forced.stdout.startswith("sweep: 4 runs (4 run now)"), forced.stderr
 
 
 @pytest.mark.slow
@@ -98,6 +96,11 @@ def test_a_run_that_fails_or_overruns_is_a_row_with_its_error(tmp_path):
     assert res.returncode == 0, res.stderr
     (row,) = _rows(tmp_path / "long-out")
     assert (row["status"], row["error"]) == ("error", "timed out after 1 s")
+    # a failed run is done too, until --force runs it again
+    res = _sweep(long_spec, "--out", tmp_path / "long-out", "--run-timeout", "1")
+    assert res.stdout.startswith("sweep: 1 runs (0 run now), 1 with an error"), res.stdout
+    res = _sweep(long_spec, "--out", tmp_path / "long-out", "--run-timeout", "1", "--force")
+    assert res.stdout.startswith("sweep: 1 runs (1 run now), 1 with an error"), res.stdout
 
 
 @pytest.mark.slow
@@ -150,7 +153,7 @@ def test_a_bad_spec_is_refused_in_one_line_and_nothing_is_written(tmp_path, cli,
     prefix = f"cartpush sweep: error: {path}: "
     assert res.stderr.startswith(prefix), res.stderr
     if message is None:
-        assert res.stderr.startswith(prefix + "not a readable YAML file ("), res.stderr
+        assert res.stderr.startswith(prefix + "not valid YAML: "), res.stderr
     else:
         assert res.stderr == prefix + message.format(folder=folder) + "\n"
     assert not out.exists()
@@ -161,7 +164,7 @@ def test_bad_sweep_options_are_one_line(tmp_path, cli):
     res = cli("sweep", spec, "--out", tmp_path / "out", "--workers", "0")
     assert (res.returncode, res.stderr) == (2, "cartpush sweep: error: --workers must be between 1 and 1024, got 0\n")
     res = cli("sweep", tmp_path / "none.yaml", "--out", tmp_path / "out")
-    assert (res.returncode, res.stderr) == (2, f"cartpush sweep: error: {tmp_path / 'none.yaml'}: no such file\n")
+    assert (res.returncode, res.stderr) == (2, f"cartpush sweep: error: study SPEC not found: {tmp_path / 'none.yaml'}\n")
     res = cli("sweep", spec, "--out", tmp_path / "out", "--workers", "2", "--ray-address", "127.0.0.1:1")
     assert res.returncode == 2 and "not allowed with argument" in res.stderr
     assert not (tmp_path / "out").exists()
@@ -180,8 +183,7 @@ def test_run_ids_are_the_options_as_the_spec_writes_them(tmp_path):
     assert a[0].argv()[:2] == ["track", "--planner=lf-mpc"]
 
 
-@pytest.mark.serial  # a Ray cluster: a dozen processes of its own
-@pytest.mark.slow
+@pytest.mark.slow  # no real-time loop: the cluster shares the cores with the other tests
 def test_a_sweep_on_a_local_ray_cluster_equals_the_local_one(tmp_path):
     import ray  # noqa: F401  (the test install has the Ray extra)
     if shutil.which("unshare") is None or os.geteuid() != 0:

@@ -117,10 +117,12 @@ def run_control(
     duration_s: float = DURATION_S,
     reference=yaw_reference,
     payload_schedule=None,
+    params: dict | None = None,
 ) -> ControlRun:
     """One run. `reference` maps time to the cart's yaw; `payload_schedule` maps time to the
-    payload mass (kg), for a load put on and taken off during the run."""
-    drive = ArmDrive(controller, CONTROL_HZ, can_hz, arm_failure)  # ValueError for a bad arm or rate
+    payload mass (kg), for a load put on and taken off during the run; `params`: the
+    controller's parameters over its defaults."""
+    drive = ArmDrive(controller, CONTROL_HZ, can_hz, arm_failure, **(params or {}))  # ValueError: a bad arm, rate, parameter
     if payload_schedule is not None:
         payload_kg = max(payload_kg, 1e-3)  # the payload body must exist to change its mass
     sim = CartPushSim(Scenario(payload_kg=payload_kg))

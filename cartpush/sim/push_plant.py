@@ -60,12 +60,13 @@ class MujocoPushPlant:
 
     def __init__(self, cart_pose, controller: str = "gob", payload_kg: float = 0.0, can_hz: float = CAN_HZ,
                  geom: ChainGeometry = GEOMETRY, arm_failure: str | None = None, impact_n: float = 0.0,
-                 world=(), lidar: LidarConfig | None = None):
+                 world=(), lidar: LidarConfig | None = None, params: dict | None = None):
         """`impact_n`: a push on the cart's front, sideways, at IMPACT_AT_S for IMPACT_DURATION_S;
-        `world`: the boxes around the robot (cartpush.sim.world); `lidar`: a scanner on the base."""
+        `world`: the boxes around the robot (cartpush.sim.world); `lidar`: a scanner on the base;
+        `params`: the controller's parameters over its defaults."""
         self.geom = geom
         self.impact_n = float(impact_n)
-        self.drive = ArmDrive(controller, CONTROL_HZ, can_hz, arm_failure)
+        self.drive = ArmDrive(controller, CONTROL_HZ, can_hz, arm_failure, **(params or {}))
         self.sim = CartPushSim(Scenario(payload_kg=payload_kg, world=tuple(world)))
         m, d = self.sim.model, self.sim.data
         m.opt.timestep = self.drive.dt

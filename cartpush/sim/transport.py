@@ -30,11 +30,13 @@ def transport_reference() -> Reference:
 
 
 def run_transport(controller: str, payload_kg: float = 0.0, arm_failure: str | None = None,
-                  can_hz: float | None = None, planner: MpcPlanner | None = None, impact_n: float = 0.0) -> ControlRun:
+                  can_hz: float | None = None, planner: MpcPlanner | None = None, impact_n: float = 0.0,
+                  params: dict | None = None) -> ControlRun:
     """One transport run; `impact_n` pushes the cart sideways at IMPACT_AT_S (the largest
-    theta1 error in the second after it is reported)."""
+    theta1 error in the second after it is reported); `params`: the controller's parameters
+    over its defaults."""
     make = PlantFactory(controller=controller, payload_kg=payload_kg, arm_failure=arm_failure, impact_n=impact_n,
-                        **({} if can_hz is None else {"can_hz": can_hz}))
+                        params=params, **({} if can_hz is None else {"can_hz": can_hz}))
     wall0 = time.perf_counter()
     run = run_tracking(transport_reference(), planner or MpcPlanner("lf-mpc"), settle_s=3.0, plant=make)
     plant = make.plant

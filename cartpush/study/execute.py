@@ -112,30 +112,30 @@ class Processes:
             _stop(proc)
 
 
-def _record(out: Path, run: Run, result: dict) -> dict:
+def _record(folder: Path, run: Run, result: dict) -> dict:
     record = {"run_id": run.run_id, "command": run.command, "options": run.options, "labels": run.labels, **result}
-    write_json_atomic(run_dir(out, run) / "run.json", record)
+    write_json_atomic(folder / "run.json", record)
     return record
 
 
-def run_locally(runs: list[Run], out: Path, workers: int, timeout_s: float | None, progress) -> None:
-    """The runs on `workers` processes at a time on this machine; `progress(record)` after
-    each. Ctrl-C stops every run and re-raises KeyboardInterrupt."""
+def run_locally(jobs: list[tuple[Run, Path]], workers: int, timeout_s: float | None, progress) -> None:
+    """Each run into its folder (its --out), `workers` processes at a time on this machine;
+    `progress(record)` after each. Ctrl-C stops every run and re-raises KeyboardInterrupt."""
     procs = Processes()
 
-    def one(run: Run) -> dict:
-        return procs.run(run.argv(), run_dir(out, run), timeout_s)
+    def one(run: Run, folder: Path) -> dict:
+        return procs.run(run.argv(), folder, timeout_s)
 
     pool = ThreadPoolExecutor(max_workers=workers)
-    pending = {pool.submit(one, run): run for run in runs}
+    pending = {pool.submit(one, run, folder): (run, folder) for run, folder in jobs}
     try:
         while pending:
             done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             for future in done:
-                run = pending.pop(future)
+                run, folder = pending.pop(future)
                 result = future.result()
                 if result["status"] != "interrupted":
-                    progress(_record(out, run, result))
+                    progress(_record(folder, run, result))
     except KeyboardInterrupt:
         procs.stop_all()
         for future in pending:
@@ -179,10 +179,11 @@ def run_shipped(run: Run, inputs: dict[str, dict[str, bytes]], timeout_s: float 
         return result
 
 
-def run_on_ray(runs: list[Run], out: Path, address: str, timeout_s: float | None, progress) -> int:
-    """The runs as tasks on the Ray cluster at `address` (one CPU each); `progress(record)`
-    after each. Returns how many runs were lost with their workers (no run.json: a sweep
-    started again runs them). Ctrl-C cancels the tasks and re-raises KeyboardInterrupt."""
+def run_on_ray(jobs: list[tuple[Run, Path]], address: str, timeout_s: float | None, progress) -> int:
+    """Each run as a task on the Ray cluster at `address` (one CPU each), its files back into
+    its folder; `progress(record)` after each. Returns how many runs were lost with their
+    workers (no run.json: a sweep started again runs them). Ctrl-C cancels the tasks and
+    re-raises KeyboardInterrupt."""
     try:
         import ray
     except ImportError:
@@ -190,25 +191,24 @@ def run_on_ray(runs: list[Run], out: Path, address: str, timeout_s: float | None
     ray.init(address=address, log_to_driver=False, configure_logging=False)
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(run_shipped)
-        pending = {task.remote(run, _shipped(run), timeout_s): run for run in runs}
+        pending = {task.remote(run, _shipped(run), timeout_s): (run, folder) for run, folder in jobs}
         lost = 0
         try:
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
                 for ref in done:
-                    run = pending.pop(ref)
+                    run, folder = pending.pop(ref)
                     try:
                         result = ray.get(ref)
                     except ray.exceptions.RayError:  # the worker or its node died: not the run's doing
                         lost += 1
                         continue
-                    folder = run_dir(out, run)
                     if folder.exists():
                         shutil.rmtree(folder)
                     for rel, data in result.pop("outputs").items():
                         (folder / rel).parent.mkdir(parents=True, exist_ok=True)
                         (folder / rel).write_bytes(data)
-                    progress(_record(out, run, result))
+                    progress(_record(folder, run, result))
         except KeyboardInterrupt:
             for ref in pending:
                 ray.cancel(ref, force=True)

@@ -116,13 +116,10 @@ def load_spec(path: str | Path) -> list[Run]:
     """The runs of the SPEC file at `path`, in a stable order; SpecError naming the problem."""
     import yaml
 
+    from cartpush.documents import read_document
+
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise SpecError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
-        raise SpecError(f"{path}: not a readable YAML file ({' '.join(str(err).split())})") from None
+    data = read_document(path, yaml.safe_load, (yaml.YAMLError,), "YAML", SpecError, "study SPEC", "SPEC")
     return runs_of(data, path)
 
 

@@ -71,11 +71,12 @@ def sweep(spec: str | Path, out: str | Path, workers: int | None = None, ray_add
     todo = [r for r in runs if finished(out, r) is None]
     progress = progress if progress is not None else Progress(len(todo))
     lost = 0
-    if todo:
+    jobs = [(run, run_dir(out, run)) for run in todo]
+    if jobs:
         if ray_address is not None:
-            lost = run_on_ray(todo, out, ray_address, run_timeout_s, progress)
+            lost = run_on_ray(jobs, ray_address, run_timeout_s, progress)
         else:
-            run_locally(todo, out, workers or os.cpu_count() or 1, run_timeout_s, progress)
+            run_locally(jobs, workers or os.cpu_count() or 1, run_timeout_s, progress)
     records, metrics = [], []
     for run in runs:
         record = finished(out, run)

@@ -8,25 +8,11 @@
 #include "cartpush/controllers.hpp"
 #include "cartpush/local_plant.hpp"
 #include "dual_arm_handle.hpp"
+#include "parameters.hpp"
 
 namespace cartpush::bind {
 
 namespace {
-
-ParameterList to_parameters(const py::dict& kwargs) {
-  ParameterList out;
-  for (const auto& [key, value] : kwargs) {
-    const std::string name = py::str(key);
-    double v;
-    try {
-      v = value.cast<double>();
-    } catch (const py::cast_error&) {
-      throw py::value_error("parameter " + name + " must be a number");
-    }
-    out.emplace_back(name, v);
-  }
-  return out;
-}
 
 Measurement measurement_arg(const py::handle& q, const py::handle& dq) {
   Measurement m;
@@ -103,6 +89,14 @@ void bind_controllers(py::module_& m) {
             return d;
           },
           "The parameter set in force, by name.")
+      .def_property_readonly(
+          "tunable",
+          [](const ControllerHandle& h) {
+            py::dict d;
+            for (const TunableRange& r : h.c->tunable()) d[py::str(r.name)] = py::make_tuple(r.lo, r.hi);
+            return d;
+          },
+          "The parameters the controller declares tunable, name -> (lo, hi): the ranges cartpush tune searches.")
       .def_property_readonly("nonfinite_count", [](const ControllerHandle& h) { return h.c->nonfinite_count(); })
       .def_property_readonly("invalid_state_count",
                              [](const ControllerHandle& h) { return h.c->invalid_state_count(); })

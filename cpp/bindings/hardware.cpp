@@ -17,6 +17,7 @@
 #include "cartpush/controllers.hpp"
 #include "cartpush/runtime.hpp"
 #include "dual_arm_handle.hpp"
+#include "parameters.hpp"
 
 namespace cartpush::bind {
 
@@ -651,16 +652,18 @@ void bind_hardware(py::module_& m) {
   py::class_<Runtime>(m, "Runtime",
                       "The on-robot loops: controller at control_hz, motor bus at can_hz, plans from Python.")
       .def(py::init([](DualArm& arm, GroupHandle& group, std::shared_ptr<SimulatedBase> base,
-                       const std::string& controller, const py::handle& config) {
+                       const std::string& controller, const py::handle& config, const py::dict& params) {
              const RuntimeConfig rc = runtime_config_from(config);
              try {
-               return new Runtime(arm.model, *group.group, *base, make_controller(controller, arm.model), rc);
+               return new Runtime(arm.model, *group.group, *base,
+                                  make_controller(controller, arm.model, to_parameters(params)), rc);
              } catch (const std::invalid_argument& e) {
                throw py::value_error(e.what());
              }
            }),
            py::arg("arm"), py::arg("group"), py::arg("base"), py::arg("controller") = "gob",
-           py::arg("config") = py::dict(), py::keep_alive<1, 2>(), py::keep_alive<1, 3>(), py::keep_alive<1, 4>())
+           py::arg("config") = py::dict(), py::arg("params") = py::dict(), py::keep_alive<1, 2>(),
+           py::keep_alive<1, 3>(), py::keep_alive<1, 4>())
       .def(
           "set_plan",
           [](Runtime& r, const py::handle& z, const py::handle& grasp_width, const py::handle& v0,

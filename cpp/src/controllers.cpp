@@ -26,8 +26,15 @@ Controller::Controller(const DualArmModel& model, std::string name)
   expose("eta", &eta_, Sign::kNonNegative);
 }
 
-void Controller::expose(const char* name, double* field, Sign sign) {
-  table_.push_back({name, field, sign});
+void Controller::expose(const char* name, double* field, Sign sign, ParameterRange tune) {
+  table_.push_back({name, field, sign, tune});
+}
+
+std::vector<TunableRange> Controller::tunable() const {
+  std::vector<TunableRange> out;
+  for (const Entry& e : table_)
+    if (e.tune.hi > e.tune.lo) out.push_back({e.name, e.tune.lo, e.tune.hi});
+  return out;
 }
 
 void Controller::validate() const {
@@ -149,11 +156,11 @@ class DisturbanceRejection final : public Controller {
  public:
   DisturbanceRejection(const DualArmModel& model, bool geometric, const ParameterList& overrides)
       : Controller(model, geometric ? "gob" : "leso"), geometric_(geometric) {
-    expose("td_r_theta", &td_r_theta_, Sign::kPositive);
+    expose("td_r_theta", &td_r_theta_, Sign::kPositive, {10.0, 160.0});
     expose("td_r_radius", &td_r_radius_, Sign::kPositive);
-    expose("l1", &l1_, Sign::kPositive);
-    expose("l2", &l2_, Sign::kPositive);
-    expose("l3", &l3_, Sign::kPositive);
+    expose("l1", &l1_, Sign::kPositive, {3.0, 48.0});
+    expose("l2", &l2_, Sign::kPositive, {12.0, 192.0});
+    expose("l3", &l3_, Sign::kPositive, {15.0, 240.0});
     expose("sigma1", &sigma1_, Sign::kPositive);
     expose("delta1", &delta1_, Sign::kPositive);
     expose("sigma2", &sigma2_, Sign::kPositive);
@@ -163,19 +170,19 @@ class DisturbanceRejection final : public Controller {
     expose("xi_min", &xi_min_, Sign::kAny);
     expose("xi_max", &xi_max_, Sign::kAny);
     expose("leso_bandwidth_radius", &leso_bw_radius_, Sign::kPositive);
-    expose("b_theta1", &b_[0], Sign::kPositive);
+    expose("b_theta1", &b_[0], Sign::kPositive, {0.025, 0.4});
     expose("b_theta2", &b_[1], Sign::kPositive);
     expose("b_radius", &b_[2], Sign::kPositive);
-    expose("beta1_theta", &beta1_theta_, Sign::kPositive);
-    expose("beta2_theta", &beta2_theta_, Sign::kPositive);
+    expose("beta1_theta", &beta1_theta_, Sign::kPositive, {2.0, 32.0});
+    expose("beta2_theta", &beta2_theta_, Sign::kPositive, {1.0, 16.0});
     expose("beta1_radius", &beta1_radius_, Sign::kPositive);
     expose("beta2_radius", &beta2_radius_, Sign::kPositive);
     expose("fb_sigma1", &fb_sigma1_, Sign::kPositive);
     expose("fb_delta1", &fb_delta1_, Sign::kPositive);
     expose("fb_sigma2", &fb_sigma2_, Sign::kPositive);
     expose("fb_delta2", &fb_delta2_, Sign::kPositive);
-    expose("kp_joint", &kp_joint_, Sign::kNonNegative);
-    expose("kd_joint", &kd_joint_, Sign::kNonNegative);
+    expose("kp_joint", &kp_joint_, Sign::kNonNegative, {0.5, 8.0});
+    expose("kd_joint", &kd_joint_, Sign::kNonNegative, {0.075, 1.2});
     set_parameters(overrides);
     if (!(xi_min_ < xi_max_)) throw std::invalid_argument(name() + " parameter xi_min must be below xi_max");
     configure();
@@ -275,8 +282,8 @@ class DisturbanceRejection final : public Controller {
 class JointPD final : public Controller {
  public:
   JointPD(const DualArmModel& model, const ParameterList& overrides) : Controller(model, "pd") {
-    expose("kp", &kp_, Sign::kPositive);
-    expose("kd", &kd_, Sign::kNonNegative);
+    expose("kp", &kp_, Sign::kPositive, {3.75, 60.0});
+    expose("kd", &kd_, Sign::kNonNegative, {1.4, 22.0});
     set_parameters(overrides);
   }
 
@@ -318,10 +325,10 @@ struct VelocityFilter {
 class JointPDLocal final : public Controller {
  public:
   JointPDLocal(const DualArmModel& model, const ParameterList& overrides) : Controller(model, "pd+l") {
-    expose("kp_joint", &kp_joint_, Sign::kPositive);
-    expose("kd_joint", &kd_joint_, Sign::kNonNegative);
-    expose("kp_local", &kp_local_, Sign::kPositive);
-    expose("kd_local", &kd_local_, Sign::kNonNegative);
+    expose("kp_joint", &kp_joint_, Sign::kPositive, {1.25, 20.0});
+    expose("kd_joint", &kd_joint_, Sign::kNonNegative, {0.8, 12.6});
+    expose("kp_local", &kp_local_, Sign::kPositive, {5.0, 80.0});
+    expose("kd_local", &kd_local_, Sign::kNonNegative, {1.6, 25.0});
     expose("filter_q", &filter_q_, Sign::kPositive);
     expose("filter_r", &filter_r_, Sign::kPositive);
     set_parameters(overrides);
@@ -352,10 +359,10 @@ class JointPDLocal final : public Controller {
 class DualLoopPD final : public Controller {
  public:
   DualLoopPD(const DualArmModel& model, const ParameterList& overrides) : Controller(model, "dpd") {
-    expose("ki_local", &ki_, Sign::kPositive);
-    expose("max_offset", &max_offset_, Sign::kPositive);
-    expose("kp_joint", &kp_joint_, Sign::kPositive);
-    expose("kd_joint", &kd_joint_, Sign::kNonNegative);
+    expose("ki_local", &ki_, Sign::kPositive, {0.25, 4.0});
+    expose("max_offset", &max_offset_, Sign::kPositive, {0.1, 0.6});
+    expose("kp_joint", &kp_joint_, Sign::kPositive, {3.75, 60.0});
+    expose("kd_joint", &kd_joint_, Sign::kNonNegative, {1.4, 22.0});
     set_parameters(overrides);
   }
   Eigen::Vector3d shaped_reference() const override { return z_c_; }
@@ -392,17 +399,17 @@ class DualLoopPD final : public Controller {
 class ModelReferenceAdaptive final : public Controller {
  public:
   ModelReferenceAdaptive(const DualArmModel& model, const ParameterList& overrides) : Controller(model, "mrac") {
-    expose("a_m", &a_m_, Sign::kPositive);
-    expose("b_m", &b_m_, Sign::kPositive);
-    expose("gamma_z", &gamma_z_, Sign::kNonNegative);
-    expose("gamma_r", &gamma_r_, Sign::kNonNegative);
-    expose("gamma_bias", &gamma_bias_, Sign::kNonNegative);
+    expose("a_m", &a_m_, Sign::kPositive, {1.25, 20.0});
+    expose("b_m", &b_m_, Sign::kPositive, {6.25, 100.0});
+    expose("gamma_z", &gamma_z_, Sign::kNonNegative, {1.25, 20.0});
+    expose("gamma_r", &gamma_r_, Sign::kNonNegative, {1.25, 20.0});
+    expose("gamma_bias", &gamma_bias_, Sign::kNonNegative, {5.0, 80.0});
     expose("leakage", &leakage_, Sign::kNonNegative);
     expose("lowpass_tau", &lowpass_tau_, Sign::kPositive);
     expose("b_nominal_theta", &b_nominal_[0], Sign::kPositive);
     expose("b_nominal_radius", &b_nominal_[1], Sign::kPositive);
-    expose("kp_joint", &kp_joint_, Sign::kNonNegative);
-    expose("kd_joint", &kd_joint_, Sign::kNonNegative);
+    expose("kp_joint", &kp_joint_, Sign::kNonNegative, {0.5, 8.0});
+    expose("kd_joint", &kd_joint_, Sign::kNonNegative, {0.075, 1.2});
     set_parameters(overrides);
     // P solves A_m^T P + P A_m = -I for A_m = [0 1; -a^2 -2a]; only its second column is used.
     const double k = a_m_ * a_m_, c = 2.0 * a_m_;

@@ -50,6 +50,15 @@ struct Reference {
 
 // Named scalar parameters, read and written by name at configuration time.
 using ParameterList = std::vector<std::pair<std::string, double>>;
+// Where a tuner may search a parameter: [lo, hi] (hi > lo), or nowhere (the default).
+struct ParameterRange {
+  double lo = 0.0, hi = 0.0;
+};
+// A parameter a tuner may search, over [lo, hi] (log-uniform where lo > 0).
+struct TunableRange {
+  std::string name;
+  double lo, hi;
+};
 
 class Controller {
  public:
@@ -70,6 +79,9 @@ class Controller {
 
   const std::string& name() const { return name_; }
   ParameterList parameters() const;
+  // The parameters this controller declares tunable, and the ranges it declares for them:
+  // around the defaults, wide enough to matter, narrow enough to stay a controller.
+  std::vector<TunableRange> tunable() const;
   const Vector6d& last_command() const { return command_; }
   long nonfinite_count() const { return nonfinite_; }        // rejected non-finite inputs or outputs
   long invalid_state_count() const { return invalid_state_; }  // q outside the joint limits
@@ -88,7 +100,7 @@ class Controller {
   // What a parameter's value may be: gains and time constants are positive, rates and
   // damping non-negative; only bounds such as xi_min may take any sign.
   enum class Sign { kPositive, kNonNegative, kAny };
-  void expose(const char* name, double* field, Sign sign);
+  void expose(const char* name, double* field, Sign sign, ParameterRange tune = {});
   void validate() const;
   void set_parameters(const ParameterList& overrides);
 
@@ -119,6 +131,7 @@ class Controller {
     std::string name;
     double* field;
     Sign sign;
+    ParameterRange tune;
   };
   std::string name_;
   std::vector<Entry> table_;
