@@ -164,11 +164,19 @@ def cmd_track(args) -> int:
         reference = read_csv(args.reference)
     except ReferenceError as err:
         raise InputError(str(err)) from None
+    if args.controller is not None and args.simulation != "mujoco":
+        raise InputError("--controller drives the MuJoCo robot's arms: add --simulation mujoco")
     with staged(out) as stage:
         planner = MpcPlanner(args.planner, args.solver)
+        plant = None
+        if args.simulation == "mujoco":  # the plan executed by the robot, its arms by the controller, the wheels holding
+            from cartpush.sim.push_plant import PlantFactory
+
+            plant = PlantFactory(controller=args.controller or "gob")
         run = run_tracking(reference, planner, pose_noise=args.noise, seed=args.seed,
-                           progress=_progress(f"track {args.planner}"))
-        m = run.metrics()
+                           progress=_progress(f"track {args.planner}"), plant=plant)
+        m = {**run.metrics(), "simulation": args.simulation,
+             "controller": plant.controller if plant is not None else None}
         return _finish(
             out, stage, m, lambda d: plot_tracking(run, d),
             f"{args.planner} ({args.solver}) on {reference.name}: mean e {m['mean_error']:.4f}, "
@@ -592,6 +600,11 @@ def build_parser() -> argparse.ArgumentParser:
     track.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES))
     track.add_argument("--noise", type=float, default=0.0, help="std of the measured pose noise (m)")
     track.add_argument("--seed", type=int, default=0)
+    track.add_argument("--simulation", default="kinematic", choices=["kinematic", "mujoco"],
+                       help="kinematic (default): the planner's commands executed exactly, the cart's axle free to "
+                            "slide; mujoco: the robot and cart, the arms under --controller, the wheels holding")
+    track.add_argument("--controller", default=None, choices=list(CONTROLLER_NAMES),
+                       help="the arm controller with --simulation mujoco (default gob)")
     track.add_argument("--out", required=True, metavar="DIR")
     track.set_defaults(run=cmd_track)
 

@@ -71,23 +71,19 @@ def test_control_command_writes_metrics_and_refuses_bad_input(tmp_path):
         return subprocess.run([sys.executable, "-m", "cartpush", "control", *args], capture_output=True, text=True,
                               cwd=tempfile.gettempdir())
 
-    out = tmp_path / "c"
-    res = run("--controller", "leso", "--payload", "5.1", "--out", str(out))
+    out = tmp_path / "c"  # the transport, pushed at 3 s
+    res = run("--controller", "leso", "--payload", "5.1", "--impact", "200", "--out", str(out))
     assert res.returncode == 0, res.stderr
     m = json.loads((out / "metrics.json").read_text())
     for key in ("ok", "controller", "payload_kg", "rmse_rad", "max_error_rad", "lag_s"):
         assert key in m
     assert m["controller"] == "leso" and m["payload_kg"] == 5.1 and (out / "theta1.png").exists()
     assert m["task"] == "transport" and m["reached"]
+    assert m["impact_n"] == 200.0 and m["max_error_after_impact_rad"] > 0.0
     step = tmp_path / "s"
     res = run("--controller", "gob", "--task", "step", "--impact", "200", "--out", str(step))
     assert res.returncode == 0, res.stderr
     assert json.loads((step / "metrics.json").read_text())["task"] == "step"
-    pushed = tmp_path / "p"
-    res = run("--controller", "gob", "--impact", "200", "--out", str(pushed))
-    assert res.returncode == 0, res.stderr
-    m = json.loads((pushed / "metrics.json").read_text())
-    assert m["task"] == "transport" and m["impact_n"] == 200.0 and m["max_error_after_impact_rad"] > 0.0
     bad = run("--controller", "gob", "--payload", "nan", "--out", str(tmp_path / "bad"))
     assert bad.returncode == 2
     assert bad.stderr == "cartpush control: error: --payload must be between 0 and 100 kg, got nan\n"

@@ -22,12 +22,12 @@ from cartpush.sim.hil import HilFactory, SimWorld
 from cartpush.sim.robots import robot_factory
 from cartpush.sim.world import wall_boxes
 
-# Real-time loops: run with the machine to themselves (pytest -m serial).
-pytestmark = pytest.mark.serial
+# The real-time loops run with the machine to themselves (pytest -m serial).
+serial = pytest.mark.serial
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "robot.toml"
 SCENARIO = SCENARIOS["narrow_u_turn"]
-SHORT_GOAL = (5.2, 2.0, 0.0)  # a short drive down the dead end (9.5 s, the U-turn 30 s)
+SHORT_GOAL = (4.4, 1.2, 0.0)  # a short drive down the dead end, past the pillar (6.5 s, the U-turn 30 s)
 
 
 def _pose(p):
@@ -56,6 +56,7 @@ def test_external_motors_apply_their_impedance_law_at_the_state_they_are_given()
         sim.exchange(q[:5], dq)
 
 
+@serial
 def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli):
     """With the shipped configuration as it is (1.5 ms reply timeout, 3 missed replies latch),
     through the command line; the U-turn on the same robot is test_kinematic_mujoco_and_hil_runs_agree's."""
@@ -74,6 +75,7 @@ def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli):
     assert rt["control_ticks"] / rt["can_cycles"] == pytest.approx(6.0, rel=0.05)
 
 
+@serial
 def test_a_motor_fault_during_a_hil_run_stops_the_base_and_names_the_motor():
     occupancy = load_map(SCENARIO.map_path)
     factory = HilFactory(load_config(EXAMPLE), world=wall_boxes(occupancy))
@@ -92,24 +94,30 @@ def test_a_motor_fault_during_a_hil_run_stops_the_base_and_names_the_motor():
     assert 3.0 <= run.t[-1] < 3.5  # the run ended at the fault, not at the goal
 
 
-def test_kinematic_mujoco_and_hil_runs_agree():
-    """The same global path for all three robots; local plans that track it alike."""
+def _agrees_with_the_kinematic_run(name: str, factory) -> None:
+    """The same global path as the kinematic robot's; a local plan that tracks it alike."""
     occupancy = load_map(SCENARIO.map_path)
     path = global_path(occupancy, SCENARIO.start, SCENARIO.goal)
     runs = {}
-    for name, factory in (("kinematic", robot_factory("kinematic", occupancy)),
-                          ("mujoco", robot_factory("mujoco", occupancy)),
-                          ("hil", robot_factory("mujoco", occupancy, robot_config=load_config(EXAMPLE)))):
-        m, run, used, _ = run_navigation(occupancy, SCENARIO.start, SCENARIO.goal, robot=factory)
-        assert m["ok"] and m["replans"] == 0, (name, m["failure"], m["replans"], m.get("runtime"), m)
+    for which, make in (("kinematic", robot_factory("kinematic", occupancy)), (name, factory(occupancy))):
+        m, run, used, _ = run_navigation(occupancy, SCENARIO.start, SCENARIO.goal, robot=make)
+        assert m["ok"] and m["replans"] == 0, (which, m["failure"], m["replans"], m.get("runtime"), m)
         np.testing.assert_array_equal(used, path)
-        runs[name] = run
-    ref = runs["kinematic"]
-    for name in ("mujoco", "hil"):
-        run = runs[name]
-        k = min(len(run.t), len(ref.t))
-        gap = np.hypot(*(run.cart[:k, :2] - ref.cart[:k, :2]).T)
-        assert np.max(gap) < 0.35 and np.mean(gap) < 0.12, (name, float(np.max(gap)), float(np.mean(gap)))
+        runs[which] = run
+    ref, run = runs["kinematic"], runs[name]
+    k = min(len(run.t), len(ref.t))
+    gap = np.hypot(*(run.cart[:k, :2] - ref.cart[:k, :2]).T)
+    assert np.max(gap) < 0.35 and np.mean(gap) < 0.12, (name, float(np.max(gap)), float(np.mean(gap)))
+
+
+@serial
+def test_the_hil_run_agrees_with_the_kinematic_one():
+    _agrees_with_the_kinematic_run("hil", lambda occ: robot_factory("mujoco", occ, robot_config=load_config(EXAMPLE)))
+
+
+@pytest.mark.slow  # no real-time loop: with the other tests, not in the serial step
+def test_the_mujoco_run_agrees_with_the_kinematic_one():
+    _agrees_with_the_kinematic_run("mujoco", lambda occ: robot_factory("mujoco", occ))
 
 
 def test_the_arm_actuators_apply_the_motors_impedance_law_at_every_physics_step():
@@ -140,6 +148,7 @@ def test_the_arm_actuators_apply_the_motors_impedance_law_at_every_physics_step(
     motors.deactivate()
 
 
+@serial
 def test_a_stalled_physics_skips_ahead_instead_of_running_faster_than_real_time():
     """Held off for 0.2 s (here by the lock a sensor read takes), the physics skips all but
     one bus period of the stall, counted: it does not run the plant several times faster than

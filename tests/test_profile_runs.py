@@ -64,8 +64,8 @@ def test_the_wheelchair_turns_round_in_the_narrow_u_turn_on_mujoco(tmp_path):
 @pytest.mark.slow
 def test_the_hospital_cart_turns_round_or_says_why_and_how_narrow_it_can(tmp_path):
     """Pushed from its caster end, 1.2 m long, the hospital cart reaches the narrow U-turn's
-    goal without collision, or its run names why it stopped (no collision either way) and the
-    corridor sweep gives the narrowest dead end it does turn round in."""
+    goal without collision, or its run names why it stopped (no collision either way) and it
+    does turn round in a dead end as wide without the pillar and the cabinet."""
     m = _narrow_u_turn(tmp_path, "hospital-cart")
     if m["reached"]:
         assert m["failure"] is None and m["min_clearance_m"] > 0.0, m
@@ -75,7 +75,8 @@ def test_the_hospital_cart_turns_round_or_says_why_and_how_narrow_it_can(tmp_pat
 
     before = activate(load_profile("hospital-cart"))
     try:
-        sweep = corridor_sweep((5.6, 4.8), "mujoco", ["lf-mpc+gob"], plan_timeout_s=PLAN_TIMEOUT_S)
+        # 4.8 m: the shipped dead end's width, without its pillar and cabinet
+        sweep = corridor_sweep((4.8,), "mujoco", ["lf-mpc+gob"], plan_timeout_s=PLAN_TIMEOUT_S)
     finally:
         activate(before)
     assert sweep["narrowest"]["lf-mpc+gob"] is not None, sweep["rows"]

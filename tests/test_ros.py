@@ -23,9 +23,10 @@ serial = pytest.mark.serial
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "robot_ros_sim.toml"
 SCENARIO = SCENARIOS["narrow_u_turn"]
-# A short drive down the dead end (9.5 s, where the U-turn takes 30 s): these tests check the
-# processes, topics and faults, not the turn (tests/test_hil.py and test_scenarios.py drive it).
-ROUTE = (SCENARIO.start, (5.2, 2.0, 0.0))
+# A short drive down the dead end, past the pillar (6.5 s, where the U-turn takes 30 s): these
+# tests check the processes, topics and faults, not the turn (tests/test_hil.py and
+# test_scenarios.py drive it).
+ROUTE = (SCENARIO.start, (4.4, 1.2, 0.0))
 
 
 def _pose(p):

@@ -14,16 +14,20 @@ from cartpush.report.files import write_metrics
 from cartpush.report.plots import plot_tracking_grid
 
 
-def tracking_table(solver: str, progress=None) -> tuple[list[dict], dict]:
-    """All four planners on the five references (the paper's motion-planning experiment)."""
+def tracking_table(solver: str, progress=None, simulation: str = "kinematic") -> tuple[list[dict], dict]:
+    """All four planners on the five references (the paper's motion-planning experiment), in
+    the kinematic simulator (the cart's axle free to slide) or on the MuJoCo robot and cart
+    (the wheels holding; the arms under GOB), as ``cartpush track --simulation`` runs them."""
+    from cartpush.sim.push_plant import PlantFactory
+
     rows, runs_by_ref = [], {name: [] for name in GENERATORS}
     total, done = len(PLANNERS) * len(GENERATORS), 0
     for planner_name in PLANNERS:
         planner = MpcPlanner(planner_name, solver)
         for ref_name, make in GENERATORS.items():
-            run = run_tracking(make(), planner)
+            run = run_tracking(make(), planner, plant=PlantFactory(controller="gob") if simulation == "mujoco" else None)
             runs_by_ref[ref_name].append(run)
-            rows.append(run.metrics())
+            rows.append({**run.metrics(), "simulation": simulation})
             done += 1
             if progress:
                 progress(done, total)
@@ -79,8 +83,15 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
     out = Path(out)
     t0 = time.time()
     rows, runs_by_ref = tracking_table(solver, progress("tracking: 4 planners x 5 references") if progress else None)
+    dyn_rows, dyn_runs = tracking_table(solver, progress("tracking on MuJoCo: 4 planners x 5 references")
+                                        if progress else None, simulation="mujoco")
     out.mkdir(parents=True, exist_ok=True)
     grid = plot_tracking_grid(runs_by_ref, out / "tracking.png")
+    dyn_grid = plot_tracking_grid(dyn_runs, out / "tracking_mujoco.png")
+    both = [{"planner": k["planner"], "reference": k["reference"], "kinematic_mean_error": k["mean_error"],
+             "kinematic_slip_mps": k["cart_slip_max_mps"], "mujoco_mean_error": d["mean_error"],
+             "mujoco_slip_mps": d["cart_slip_max_mps"], "mujoco_ok": d["ok"], "mujoco_cusps": d["cusps"]}
+            for k, d in zip(rows, dyn_rows)]
     from cartpush.experiments.control_bench import control_experiments
 
     control = control_experiments(out, progress("control: MuJoCo experiments") if progress else None)
@@ -113,6 +124,17 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         _markdown_table(rows, columns),
         "",
         f"![tracking]({grid.name})",
+        "",
+        "### The same on the MuJoCo robot and cart, where the wheels hold",
+        "",
+        "Each planner's plan executed by the MuJoCo robot, its arms under GOB at 3 kHz, the cart on its fixed "
+        "wheels (`cartpush track --simulation mujoco`), beside the kinematic run: a planner whose model lets the "
+        "cart skid shows it here as error, not slip.",
+        "",
+        _markdown_table(both, ["planner", "reference", "kinematic_mean_error", "kinematic_slip_mps",
+                               "mujoco_mean_error", "mujoco_slip_mps", "mujoco_ok", "mujoco_cusps"]),
+        "",
+        f"![tracking on MuJoCo]({dyn_grid.name})",
         "",
         "## Adaptive control (MuJoCo): controllers × payloads",
         "",
@@ -178,10 +200,11 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "ok": lf_ok and control["ok"] and nav["ok"],
         "solver": solver,
         "tracking": rows,
+        "tracking_mujoco": dyn_rows,
         "control": {k: v for k, v in control.items() if k != "figures"},
         "navigation": {k: v for k, v in nav.items() if k != "figures"},
         "corridor_sweep": {"rows": sweep["rows"], "narrowest_m": sweep["narrowest"]},
-        "figures": [grid.name] + control["figures"] + nav["figures"] + [sweep_png],
+        "figures": [grid.name, dyn_grid.name] + control["figures"] + nav["figures"] + [sweep_png],
         "report": "report.md",
     }
     write_metrics(out, metrics)
