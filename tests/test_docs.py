@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from cartpush import hardware, profile
-from cartpush.cli import _join_negative_values, build_parser
+from cartpush.cli import UsageError, _join_negative_values, build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -63,8 +63,10 @@ def test_every_command_line_shown_parses_and_names_files_that_exist(line):
         return
     try:
         parsed = parser.parse_args(_join_negative_values(args))
-    except SystemExit:
-        pytest.fail(f"does not parse: {line}")
+    except UsageError as err:
+        pytest.fail(f"does not parse: {line}: {err}")
+    if parsed.command == "sweep":  # its SPEC
+        assert (ROOT / parsed.spec).is_file(), f"{parsed.spec}: not in the repository"
     for option, value in zip(args, args[1:]):
         if option in INPUT_FILES or (option == "--profile" and value.endswith(".toml")):
             assert (ROOT / value).is_file(), f"{option} {value}: not in the repository"
