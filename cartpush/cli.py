@@ -501,7 +501,7 @@ MAX_WORKERS = 1024
 
 
 def cmd_sweep(args) -> int:
-    from cartpush.study import SpecError, load_spec, sweep
+    from cartpush.study import SpecError, sweep
 
     if args.workers is not None:
         _bounded("--workers", args.workers, 1, MAX_WORKERS)
@@ -509,19 +509,15 @@ def cmd_sweep(args) -> int:
         _bounded("--run-timeout", args.run_timeout, 1, 7 * 24 * 3600, " s")
     out = _out_dir(args.out)
     try:
-        runs = len(load_spec(args.spec))  # refused before anything is written
-    except SpecError as err:
-        raise InputError(str(err)) from None
-    try:
         result = sweep(args.spec, out, args.workers, args.ray_address, args.force, args.run_timeout)
-    except RuntimeError as err:  # no Ray
+    except (SpecError, RuntimeError) as err:  # a bad SPEC (before anything is written), no Ray
         raise InputError(str(err)) from None
     except KeyboardInterrupt:
         done = sum(1 for p in (out / "runs").glob("*/run.json"))
         sys.stderr.write(f"\ncartpush sweep: interrupted; the {done} runs done are kept in {out}: the same "
                          "command goes on from there\n")
         return 130
-    print(f"sweep: {runs} runs ({result.ran} run now), {result.errors} with an error"
+    print(f"sweep: {result.runs} runs ({result.ran} run now), {result.errors} with an error"
           + (f", {result.lost} lost with their workers (run the sweep again)" if result.lost else "")
           + f" -> {out / 'summary.md'}")
     return 1 if result.lost else 0

@@ -191,11 +191,11 @@ def test_a_sweep_on_a_local_ray_cluster_equals_the_local_one(tmp_path):
     spec = _study(tmp_path / "study", GRID)
     local = _sweep(spec, "--out", tmp_path / "local", "--workers", "2")
     assert local.returncode == 0, local.stderr
-    ray = shutil.which("ray", path=os.path.dirname(sys.executable))
-    script = (f"ip link set lo up && {ray} start --head --node-ip-address 127.0.0.1 --port 6379 --num-cpus 2 "
+    ray_cli = shutil.which("ray", path=os.path.dirname(sys.executable))
+    script = (f"ip link set lo up && {ray_cli} start --head --node-ip-address 127.0.0.1 --port 6379 --num-cpus 2 "
               "--disable-usage-stats --include-dashboard false > /dev/null && "
               f"{sys.executable} -m cartpush sweep {spec} --out {tmp_path / 'ray'} --ray-address 127.0.0.1:6379; "
-              f"rc=$?; {ray} stop --force > /dev/null 2>&1; exit $rc")
+              f"rc=$?; {ray_cli} stop --force > /dev/null 2>&1; exit $rc")
     # Ray 2.61 authenticates every client with a token: the cluster's and the sweep's the same
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
     res = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, timeout=600,

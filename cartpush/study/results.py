@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from cartpush.report.files import write_text_atomic
+from cartpush.study.spec import option_text
 
 # The metrics a summary shows per command: (metrics.json key, heading, how it aggregates).
 HEADLINES = {
@@ -36,9 +37,8 @@ def _scalars(metrics: dict, prefix: str = "") -> dict:
 
 
 def _text(value) -> str:
-    if isinstance(value, (list, tuple)):
-        return ",".join(map(str, value))
-    return "" if value is None else str(value)
+    """A table cell: an option or metric as the command line writes it, blank for none."""
+    return "" if value is None else option_text(value)
 
 
 def rows(records: list[dict], metrics: list[dict | None]) -> list[dict]:
@@ -87,7 +87,8 @@ def write_table(out: Path, table: list[dict]) -> list[Path]:
     return [*written, out / "results.parquet"]
 
 
-def _aggregate(values: list, how: str) -> float | None:
+def _mean(values: list) -> float | None:
+    """The mean of the finite numbers (a flag counts as 0 or 1: a rate), None if there are none."""
     v = [float(x) for x in values if isinstance(x, (bool, int, float)) and math.isfinite(float(x))]
     if not v:
         return None
@@ -106,8 +107,8 @@ def groups(command: str, table: list[dict], by: list[str]) -> list[dict]:
             members = [r for r in table if r.get(option, "") == value]
             done = [r for r in members if r["status"] == "done"]
             entry = {"option": option, "value": value, "runs": len(members), "errors": len(members) - len(done)}
-            for key, _, how in HEADLINES[command]:
-                entry[key] = _aggregate([r.get(key) for r in done], how)
+            for key, _, _ in HEADLINES[command]:
+                entry[key] = _mean([r.get(key) for r in done])
             out.append(entry)
     return out
 

@@ -74,14 +74,14 @@ class Run:
             elif value is False or value is None:
                 continue
             else:
-                out.append(f"--{name}={_text(value)}")
+                out.append(f"--{name}={option_text(value)}")
         return out
 
 
-def _text(value) -> str:
+def option_text(value) -> str:
     """A SPEC value as its command-line text: a list is comma-separated (a pose X,Y,TH)."""
     if isinstance(value, (list, tuple)):
-        return ",".join(_text(v) for v in value)
+        return ",".join(option_text(v) for v in value)
     if isinstance(value, float):
         return repr(value) if math.isfinite(value) else str(value)
     return str(value)

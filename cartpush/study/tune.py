@@ -98,6 +98,7 @@ def tune(controller: str, payloads: list[float], trials: int, out: str | Path, t
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    progress = progress if progress is not None else (lambda record: None)
     ranges = tunable(controller)
     if not ranges:
         raise TuneError(f"{controller} declares no tunable parameters")
@@ -131,9 +132,9 @@ def tune(controller: str, payloads: list[float], trials: int, out: str | Path, t
             jobs += [(folder, r) for r in runs_of[trial.number][1]]
         jobs = [(r, run_dir(folder, r)) for folder, r in jobs]
         if ray_address is not None:
-            run_on_ray(jobs, ray_address, run_timeout_s, progress or (lambda record: None))
+            run_on_ray(jobs, ray_address, run_timeout_s, progress)
         else:
-            run_locally(jobs, workers, run_timeout_s, progress or (lambda record: None))
+            run_locally(jobs, workers, run_timeout_s, progress)
         for trial in asked_now:
             folder, runs = runs_of[trial.number]
             scores = {f"{r.options['task']}@{r.options['payload']:g}kg": _score(folder, r) for r in runs}
