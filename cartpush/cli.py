@@ -153,15 +153,16 @@ def cmd_profiles(args) -> int:
 # ---------------------------------------------------------------------- track
 def cmd_track(args) -> int:
     from cartpush.planning.mpc import MpcPlanner
-    from cartpush.planning.references import ReferenceError, read_csv
+    from cartpush.planning.references import GENERATORS, ReferenceError, read_csv
     from cartpush.planning.tracking import run_tracking
     from cartpush.report.plots import plot_tracking
+    from cartpush.report.trace import write_trace
 
     out = _out_dir(args.out)
     _bounded("--noise", args.noise, 0, 1, " m")
     _bounded("--seed", args.seed, 0, MAX_SEED)
-    try:
-        reference = read_csv(args.reference)
+    try:  # one of the paper's references by name, else a CSV file
+        reference = GENERATORS[args.reference]() if args.reference in GENERATORS else read_csv(args.reference)
     except ReferenceError as err:
         raise InputError(str(err)) from None
     if args.controller is not None and args.simulation != "mujoco":
@@ -176,7 +177,9 @@ def cmd_track(args) -> int:
         run = run_tracking(reference, planner, pose_noise=args.noise, seed=args.seed,
                            progress=_progress(f"track {args.planner}"), plant=plant)
         m = {**run.metrics(), "simulation": args.simulation,
-             "controller": plant.controller if plant is not None else None}
+             "controller": plant.controller if plant is not None else None,
+             "trace": write_trace(stage, t=run.t, cart=run.cart, base=run.base, arms=run.arms, error=run.error,
+                                  ref_poses=run.ref_poses)}
         return _finish(
             out, stage, m, lambda d: plot_tracking(run, d),
             f"{args.planner} ({args.solver}) on {reference.name}: mean e {m['mean_error']:.4f}, "
@@ -282,6 +285,15 @@ def _robot_config(args):
         raise InputError(str(err)) from None
 
 
+def _navigation_trace(stage: Path, run, path, peds) -> str:
+    """A navigation run's trace.npz: the cart, base and arms per tick, the global path and the
+    pedestrians."""
+    from cartpush.report.trace import write_trace
+
+    return write_trace(stage, t=run.t, cart=run.cart, base=run.base, arms=run.arms, error=run.error, path=path,
+                       pedestrians=peds)
+
+
 def _navigate_on_robot(args, config, out: Path) -> int:
     """``navigate --robot CONFIG.toml`` without ``--simulate``: the robot itself, over the CAN
     interface its configuration names, its base pose and scan from ROS 2 topics."""
@@ -303,6 +315,7 @@ def _navigate_on_robot(args, config, out: Path) -> int:
         except (ValueError, node.NotStarted) as err:  # the CAN interface, no inputs, no path
             raise InputError(str(err)) from None
         _keep_recording(recorder, record, metrics)
+        metrics["trace"] = _navigation_trace(stage, run, path, None)
         return _finish(
             out, stage, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, None, ()),
             f"navigate (robot): {'reached' if metrics['reached'] else 'did NOT reach'} the goal, "
@@ -347,6 +360,7 @@ def cmd_navigate(args) -> int:
         except NoPathError as err:
             raise InputError(f"goal unreachable: {err}") from None
         _keep_recording(recorder, record, metrics)
+        metrics["trace"] = _navigation_trace(stage, run, path, peds)
         return _finish(
             out, stage, metrics, lambda d: navigation_figures(occupancy, run, path, d, metrics, goal, peds, boxes),
             f"navigate: {'reached' if metrics['reached'] else 'did NOT reach'} the goal, "
@@ -357,12 +371,19 @@ def cmd_navigate(args) -> int:
 # ---------------------------------------------------------------------- control
 def cmd_control(args) -> int:
     from cartpush.report.plots import plot_control
+    from cartpush.report.trace import write_trace
     from cartpush.sim.control_experiment import run_control
 
     out = _out_dir(args.out)
     _bounded("--payload", args.payload, 0, 100, " kg")
     _bounded("--impact", args.impact, -5000, 5000, " N")
     _bounded("--can-hz", args.can_hz, 1, 3000, " Hz")
+    if args.task == "regulation":  # its load is the experiment's own, and nothing else acts on it
+        for option, given in (("--payload", args.payload), ("--arm-failure", args.arm_failure),
+                              ("--impact", args.impact)):
+            if given:
+                raise InputError(f"{option} is not taken by --task regulation: it puts 22.2 kg on at 4 s and "
+                                 "takes it off at 10 s, both arms on, no impact")
     params = None
     if args.params is not None:
         from cartpush.control import load_params
@@ -377,12 +398,17 @@ def cmd_control(args) -> int:
 
             run = run_transport(args.controller, args.payload, args.arm_failure, can_hz=args.can_hz,
                                 impact_n=args.impact, params=params)
+        elif args.task == "regulation":
+            from cartpush.sim.control_experiment import run_regulation
+
+            run = run_regulation(args.controller, args.can_hz, params)
         else:
             run = run_control(args.controller, args.payload, args.arm_failure, args.impact, can_hz=args.can_hz,
                               params=params)
         m = run.metrics()
         m.update({"arm_failure": args.arm_failure, "impact_n": args.impact, "can_hz": args.can_hz,
-                  "warnings": run.warnings, "params": params or {}})
+                  "warnings": run.warnings, "params": params or {},
+                  "trace": write_trace(stage, t=run.t, theta1=run.theta1, theta1_ref=run.theta1_ref)})
         return _finish(
             out, stage, m, lambda d: plot_control(run, d),
             f"{args.controller}, {args.payload:g} kg: rmse {m['rmse_rad']:.4f} rad, max {m['max_error_rad']:.4f} rad, "
@@ -484,15 +510,30 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from cartpush.experiments.bench import run_bench, run_profile_bench
+    from cartpush.experiments.bench import RunsLost, run_bench, run_profile_bench
+    from cartpush.study.sweep import Progress
 
+    profiles = getattr(args, "profiles", None)
+    if profiles and (args.workers is not None or args.ray_address is not None):
+        raise InputError("--workers and --ray-address run the paper's bench; a --profile study runs in this process")
+    if args.workers is not None:
+        _bounded("--workers", args.workers, 1, MAX_WORKERS)
     out = _out_dir(args.out)
     with staged(out) as stage:
-        if getattr(args, "profiles", None):
-            metrics = run_profile_bench(stage, args.profiles, progress=_progress)
+        if profiles:
+            metrics = run_profile_bench(stage, profiles, progress=_progress)
         else:
-            metrics = run_bench(stage, solver=args.solver, progress=_progress)
-    print(f"bench: report in {out / 'report.md'}")
+            try:
+                metrics = run_bench(stage, args.solver, lambda total: Progress(total, what="bench"), args.workers,
+                                    args.ray_address)
+            except RunsLost as err:
+                raise InputError(f"{err}: run the bench again") from None
+            except RuntimeError as err:  # no Ray
+                raise InputError(str(err)) from None
+            for folder in ("runs", "inputs"):  # each run's own output, beside the report
+                shutil.rmtree(out / folder, ignore_errors=True)
+                os.replace(stage / folder, out / folder)
+    print(f"bench: report in {out / 'report.md'}" + ("" if profiles else f", each run's output in {out / 'runs'}"))
     return 0 if metrics["ok"] else 1
 
 
@@ -577,6 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
     from cartpush._core import CONTROLLER_NAMES
     from cartpush.sim.robots import SIMULATIONS
     from cartpush.planning.mpc import PLANNERS
+    from cartpush.planning.references import GENERATORS
     from cartpush.planning.solvers import DEFAULT_SOLVER, SOLVER_NAMES
 
     parser = _Parser(
@@ -591,7 +633,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(run=cmd_demo)
 
     track = sub.add_parser("track", help="kinematic tracking of a reference with one planner")
-    track.add_argument("--reference", required=True, metavar="REF.csv", help="CSV with header x,y,theta[,t]")
+    track.add_argument("--reference", required=True, metavar="NAME|REF.csv",
+                       help="one of the paper's references (" + ", ".join(GENERATORS) + ") or a CSV with the "
+                            "header x,y,theta[,t]")
     track.add_argument("--planner", required=True, choices=list(PLANNERS))
     track.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES))
     track.add_argument("--noise", type=float, default=0.0, help="std of the measured pose noise (m)")
@@ -639,9 +683,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     control = sub.add_parser("control", help="the theta1 tracking experiment in the MuJoCo simulation")
     control.add_argument("--controller", required=True, choices=list(CONTROLLER_NAMES))
-    control.add_argument("--task", choices=["transport", "step"], default="transport",
+    control.add_argument("--task", choices=["transport", "step", "regulation"], default="transport",
                          help="transport: LF-MPC pushes the cart through 10 waypoints and the controller tracks "
-                              "the planned theta1 (default); step: the arms turn the cart in place through a step")
+                              "the planned theta1 (default); step: the arms turn the cart in place through a step; "
+                              "regulation: the cart's yaw held at +/-0.3 rad while 22.2 kg is put on and taken off")
     control.add_argument("--payload", type=float, default=0.0, metavar="KG")
     control.add_argument("--arm-failure", choices=["left", "right"], default=None)
     control.add_argument("--impact", type=float, default=0.0, metavar="N",
@@ -677,6 +722,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="every experiment of the paper: a report with figures")
     bench.add_argument("--out", required=True, metavar="DIR")
     bench.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES))
+    bench_where = bench.add_mutually_exclusive_group()
+    bench_where.add_argument("--workers", type=int, default=None, metavar="N",
+                             help="runs at a time on this machine (default: all of its cores)")
+    bench_where.add_argument("--ray-address", default=None, metavar="ADDR",
+                             help="run the bench's runs on the Ray cluster at ADDR (pip install 'cartpush[ray]')")
     bench.set_defaults(run=cmd_bench)
 
     study = sub.add_parser("sweep", help="a study: every run of a SPEC (YAML) on this machine's cores or a Ray "

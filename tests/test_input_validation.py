@@ -230,6 +230,7 @@ def test_the_map_loader_reads_or_refuses_in_one_line(tmp_path, edits, prefix, pg
     [
         ("image: m.pgm\nresolution: true\norigin: [0, 0, 0]\n", "resolution must be a positive number of m per cell, got True"),
         ("image: [m.pgm]\nresolution: 0.05\norigin: [0, 0, 0]\n", "image must be a file name, got ['m.pgm']"),
+        ("image: \"m\\n.pgm\"\nresolution: 0.05\norigin: [0, 0, 0]\n", "image must be a file name, got 'm\\n.pgm'"),
         ("image: m.pgm\nresolution: 0.05\norigin: [0, true, 0]\n", "origin must be [x, y, yaw], got [0, True, 0]"),
         ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0.5\n", "negate must be 0 or 1, got 0.5"),
         ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nfree_thresh: false\n",

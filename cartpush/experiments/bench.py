@@ -3,35 +3,44 @@ Markdown report with PNG figures and a metrics.json."""
 
 from __future__ import annotations
 
+import math
+import os
 import platform
 import time
 from pathlib import Path
 
-from cartpush.planning.mpc import PLANNERS, MpcPlanner
+from cartpush.experiments.control_bench import control_runs, control_section
+from cartpush.experiments.corridor_sweep import corridor_runs, corridor_section, plot_corridor_sweep
+from cartpush.experiments.navigation_bench import FRAMEWORK_COLOURS, navigation_runs, navigation_section
+from cartpush.experiments.plan import BenchPlan, outcomes
 from cartpush.planning.references import GENERATORS
-from cartpush.planning.tracking import run_tracking
 from cartpush.report.files import write_metrics
 from cartpush.report.plots import plot_tracking_grid
+from cartpush.study.execute import finished, run_dir, run_jobs
+from cartpush.study.spec import Run
 
 
-def tracking_table(solver: str, progress=None, simulation: str = "kinematic") -> tuple[list[dict], dict]:
-    """All four planners on the five references (the paper's motion-planning experiment), in
-    the kinematic simulator (the cart's axle free to slide) or on the MuJoCo robot and cart
-    (the wheels holding; the arms under GOB), as ``cartpush track --simulation`` runs them."""
-    from cartpush.sim.push_plant import PlantFactory
+def tracking_runs(plan: BenchPlan) -> dict:
+    """(simulation, planner, reference) -> the ``cartpush track`` run: every planner on every
+    reference (the paper's motion-planning experiment), in the kinematic simulator (the cart's
+    axle free to slide) and on the MuJoCo robot and cart (the wheels holding; the arms under GOB)."""
+    return {(sim, p, r): Run("track", {"planner": p, "reference": r, "simulation": sim, "solver": plan.solver})
+            for sim in plan.simulations for p in plan.planners for r in plan.references}
 
-    rows, runs_by_ref = [], {name: [] for name in GENERATORS}
-    total, done = len(PLANNERS) * len(GENERATORS), 0
-    for planner_name in PLANNERS:
-        planner = MpcPlanner(planner_name, solver)
-        for ref_name, make in GENERATORS.items():
-            run = run_tracking(make(), planner, plant=PlantFactory(controller="gob") if simulation == "mujoco" else None)
-            runs_by_ref[ref_name].append(run)
-            rows.append({**run.metrics(), "simulation": simulation})
-            done += 1
-            if progress:
-                progress(done, total)
-    return rows, runs_by_ref
+
+def tracking_section(runs: dict, outcomes: dict, simulation: str) -> tuple[list[dict], dict]:
+    """The table's rows (a run that ended in an error: ok false and its error as `why`) and
+    reference -> the runs' traces, for the figure."""
+    rows, by_reference = [], {}
+    for (sim, planner, reference) in (k for k in runs if k[0] == simulation):
+        o = outcomes[(sim, planner, reference)]
+        if o.metrics is None:
+            rows.append({"planner": planner, "reference": reference, "simulation": sim, "ok": False,
+                         "why": o.error or "no result"})
+            continue
+        rows.append(o.metrics)
+        by_reference.setdefault(reference, []).append(o.trace(planner=planner, reference=GENERATORS[reference]()))
+    return rows, by_reference
 
 
 def _markdown_table(rows: list[dict], columns: list[str]) -> str:
@@ -40,20 +49,30 @@ def _markdown_table(rows: list[dict], columns: list[str]) -> str:
             return "yes" if v else "no"
         if isinstance(v, float):
             return f"{v:.4g}"
-        return str(v)
+        return "" if v is None else str(v)
 
     head = "| " + " | ".join(columns) + " |\n|" + "---|" * len(columns) + "\n"
-    return head + "".join("| " + " | ".join(fmt(r[c]) for c in columns) + " |\n" for r in rows)
+    return head + "".join("| " + " | ".join(fmt(r.get(c)) for c in columns) + " |\n" for r in rows)
 
 
 def _ratio_sentence(rows: list[dict]) -> str:
-    """Ours (gob) against the best baseline at the heaviest payload."""
+    """Ours (gob) against the best baseline at the heaviest payload (a run that did not
+    finish scores as infinitely bad)."""
+    def rmse(r):
+        return r["rmse_rad"] if r.get("rmse_rad") is not None else math.inf
+
+    if not rows:
+        return ""
     heavy = max(r["payload_kg"] for r in rows)
     at = [r for r in rows if r["payload_kg"] == heavy]
-    ours = next(r for r in at if r["controller"] == "gob")
-    base = min((r for r in at if r["controller"] in ("pd", "pd+l", "dpd", "mrac")), key=lambda r: r["rmse_rad"])
-    return (f"At {heavy:g} kg: gob {ours['rmse_rad']:.4f} rad against the best baseline, {base['controller']}, "
-            f"{base['rmse_rad']:.4f} rad: ratio **{ours['rmse_rad'] / base['rmse_rad']:.2f}**.")
+    ours = next((r for r in at if r["controller"] == "gob"), None)
+    baselines = [r for r in at if r["controller"] in ("pd", "pd+l", "dpd", "mrac")]
+    if ours is None or not baselines:
+        return ""
+    base = min(baselines, key=rmse)
+    ratio = rmse(ours) / rmse(base) if math.isfinite(rmse(base)) else math.nan
+    return (f"At {heavy:g} kg: gob {rmse(ours):.4f} rad against the best baseline, {base['controller']}, "
+            f"{rmse(base):.4f} rad: ratio **{ratio:.2f}**.")
 
 
 def run_profile_bench(out: Path, profiles, progress=None, **study) -> dict:
@@ -79,31 +98,51 @@ def run_profile_bench(out: Path, profiles, progress=None, **study) -> dict:
     return metrics
 
 
-def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
+class RunsLost(RuntimeError):
+    """Runs lost with their Ray workers: the bench has no report to write."""
+
+
+def bench_runs(plan: BenchPlan, inputs: Path) -> dict:
+    """experiment -> (key -> Run): every run of the bench, the longest experiments first (so
+    that the last runs to start are short ones); the corridors' maps written into `inputs`."""
+    return {"navigation": navigation_runs(plan), "corridor": corridor_runs(plan, inputs),
+            "control": control_runs(plan), "tracking": tracking_runs(plan)}
+
+
+def run_bench(out: Path, solver: str = "fatrop", progress=None, workers: int | None = None,
+              ray_address: str | None = None, plan: BenchPlan | None = None) -> dict:
+    """Every run of `plan` (the paper's bench by default) into out/runs/ID (each a command's
+    output folder), on `workers` processes here (default: every core) or the Ray cluster at
+    `ray_address`; then report.md, the figures and metrics.json in `out`. `progress(total)`
+    gives what hears of each run as it ends (`callback(record)`). RunsLost if Ray workers
+    were lost."""
     out = Path(out)
+    plan = plan if plan is not None else BenchPlan(solver=solver)
     t0 = time.time()
-    rows, runs_by_ref = tracking_table(solver, progress("tracking: 4 planners x 5 references") if progress else None)
-    dyn_rows, dyn_runs = tracking_table(solver, progress("tracking on MuJoCo: 4 planners x 5 references")
-                                        if progress else None, simulation="mujoco")
-    out.mkdir(parents=True, exist_ok=True)
-    grid = plot_tracking_grid(runs_by_ref, out / "tracking.png")
-    dyn_grid = plot_tracking_grid(dyn_runs, out / "tracking_mujoco.png")
-    both = [{"planner": k["planner"], "reference": k["reference"], "kinematic_mean_error": k["mean_error"],
-             "kinematic_slip_mps": k["cart_slip_max_mps"], "mujoco_mean_error": d["mean_error"],
-             "mujoco_slip_mps": d["cart_slip_max_mps"], "mujoco_ok": d["ok"], "mujoco_cusps": d["cusps"]}
-            for k, d in zip(rows, dyn_rows)]
-    from cartpush.experiments.control_bench import control_experiments
-
-    control = control_experiments(out, progress("control: MuJoCo experiments") if progress else None)
-    from cartpush.experiments.navigation_bench import SEEDS, navigation_experiments
-
-    nav = navigation_experiments(out, progress("navigation: 3 scenarios x 3 frameworks (MuJoCo)") if progress else None)
-    from cartpush.experiments.corridor_sweep import WIDTHS, corridor_sweep, plot_corridor_sweep
-    from cartpush.experiments.navigation_bench import FRAMEWORK_COLOURS
-
-    sweep = corridor_sweep(progress=progress(f"narrow-corridor sweep: {len(WIDTHS)} widths x 3 frameworks (MuJoCo)")
-                           if progress else None)
-    sweep_png = plot_corridor_sweep(sweep, out / "corridor_sweep.png", FRAMEWORK_COLOURS).name
+    experiments = bench_runs(plan, out / "inputs")
+    every = {run.run_id: run for runs in experiments.values() for run in runs.values()}
+    todo = [(run, run_dir(out, run)) for run in every.values() if finished(out, run) is None]
+    lost = run_jobs(todo, workers, ray_address, None, progress(len(todo)) if progress else (lambda record: None))
+    if lost:
+        raise RunsLost(f"{lost} of the bench's {len(every)} runs were lost with their Ray workers")
+    got = {name: outcomes(out, runs) for name, runs in experiments.items()}
+    track = experiments["tracking"]
+    rows, runs_by_ref = tracking_section(track, got["tracking"], "kinematic")
+    dyn_rows, dyn_runs = tracking_section(track, got["tracking"], "mujoco")
+    grid = plot_tracking_grid(runs_by_ref, out / "tracking.png") if runs_by_ref else None
+    dyn_grid = plot_tracking_grid(dyn_runs, out / "tracking_mujoco.png") if dyn_runs else None
+    mujoco = {(r["planner"], r["reference"]): r for r in dyn_rows}
+    both = [{"planner": k["planner"], "reference": k["reference"], "kinematic_mean_error": k.get("mean_error"),
+             "kinematic_slip_mps": k.get("cart_slip_max_mps"), "mujoco_mean_error": d.get("mean_error"),
+             "mujoco_slip_mps": d.get("cart_slip_max_mps"), "mujoco_ok": d.get("ok"), "mujoco_cusps": d.get("cusps")}
+            for k in rows for d in [mujoco.get((k["planner"], k["reference"]), {})]]
+    control = control_section(out, experiments["control"], got["control"])
+    nav = navigation_section(out, experiments["navigation"], got["navigation"], plan.simulation)
+    sweep = corridor_section(experiments["corridor"], got["corridor"])
+    sweep_png = plot_corridor_sweep(sweep, out / "corridor_sweep.png", FRAMEWORK_COLOURS,
+                                    {"mujoco": "MuJoCo"}.get(plan.simulation, plan.simulation)).name
+    seeds = len(plan.seeds)
+    where = f"on the Ray cluster at {ray_address}" if ray_address else f"{workers or os.cpu_count() or 1} workers"
     lf_rows = [r for r in rows if r["planner"] == "lf-mpc"]
     lf_ok = all(r["ok"] and r["cusps"] == 0 and not r["diverged"] for r in lf_rows)
     columns = ["planner", "reference", "ok", "mean_error", "max_error", "final_error", "cusps", "diverged",
@@ -112,7 +151,7 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "# cartpush bench",
         "",
         f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
-        f"solver `{solver}`; {time.time() - t0:.0f} s.",
+        f"solver `{plan.solver}`; {len(every)} runs ({where}), {time.time() - t0:.0f} s.",
         "",
         "## Motion planning: reference tracking (kinematic simulation)",
         "",
@@ -123,7 +162,7 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "",
         _markdown_table(rows, columns),
         "",
-        f"![tracking]({grid.name})",
+        f"![tracking]({grid.name})" if grid else "",
         "",
         "### The same on the MuJoCo robot and cart, where the wheels hold",
         "",
@@ -134,7 +173,7 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         _markdown_table(both, ["planner", "reference", "kinematic_mean_error", "kinematic_slip_mps",
                                "mujoco_mean_error", "mujoco_slip_mps", "mujoco_ok", "mujoco_cusps"]),
         "",
-        f"![tracking on MuJoCo]({dyn_grid.name})",
+        f"![tracking on MuJoCo]({dyn_grid.name})" if dyn_grid else "",
         "",
         "## Adaptive control (MuJoCo): controllers × payloads",
         "",
@@ -172,8 +211,10 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "## Navigation (MuJoCo): the three scenarios, framework × scenario",
         "",
         "Hybrid A* (TT) global path, local planner with CBF from the 5 nearest map/pedestrian points per "
-        "capsule, arm controller at 3 kHz with MIT commands at 120 Hz, on the MuJoCo robot and cart. "
-        f"The crowded hall runs over {len(SEEDS)} pedestrian seeds; `stopped` counts runs ended because an arm "
+        "capsule, arm controller at 3 kHz with MIT commands at 120 Hz, on the MuJoCo robot and cart. Each run "
+        "plans its own global path; the search is deterministic, so the frameworks of a scenario share one, as in "
+        f"the paper: **{'yes' if nav['same_global_path'] else 'no'}**. "
+        f"The crowded hall runs over {seeds} pedestrian seeds; `stopped` counts runs ended because an arm "
         "was forced out of its workspace or the simulation diverged. The proposed framework reaches every "
         f"goal without collision: **{'yes' if nav['ok'] else 'no'}**.",
         "",
@@ -185,8 +226,9 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
         "### Narrow-corridor sweep: the narrowest dead end each framework turns round in",
         "",
         "A dead end 8 m long, the cart starting a quarter of the width from one wall, its goal a quarter from the "
-        "other, facing back; the global path (Hybrid A* on the TT model) shared by the frameworks, none run where "
-        "the search finds no path. Narrowest width passed (reached, no collision): "
+        "other, facing back; the global path (Hybrid A* on the TT model, else a maneuver with the arms) planned by "
+        "each run, the same for every framework; where the search finds none, the row says so. Narrowest width "
+        "passed (reached, no collision): "
         + ", ".join(f"**{f}** {w:.1f} m" if w else f"**{f}** none" for f, w in sweep["narrowest"].items()) + ".",
         "",
         _markdown_table(sweep["rows"], ["width_m", "framework", "global_path", "reached", "ok", "collisions",
@@ -198,13 +240,15 @@ def run_bench(out: Path, solver: str = "fatrop", progress=None) -> dict:
     (out / "report.md").write_text("\n".join(report))
     metrics = {
         "ok": lf_ok and control["ok"] and nav["ok"],
-        "solver": solver,
+        "solver": plan.solver,
+        "runs": len(every),
+        "where": where,
         "tracking": rows,
         "tracking_mujoco": dyn_rows,
         "control": {k: v for k, v in control.items() if k != "figures"},
         "navigation": {k: v for k, v in nav.items() if k != "figures"},
         "corridor_sweep": {"rows": sweep["rows"], "narrowest_m": sweep["narrowest"]},
-        "figures": [grid.name, dyn_grid.name] + control["figures"] + nav["figures"] + [sweep_png],
+        "figures": [g.name for g in (grid, dyn_grid) if g] + control["figures"] + nav["figures"] + [sweep_png],
         "report": "report.md",
     }
     write_metrics(out, metrics)

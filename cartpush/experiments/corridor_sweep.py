@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from cartpush.experiments.plan import WIDTHS, navigate_run
 from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, NoPathError
-from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap
+from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap, load_map, write_map
 from cartpush.navigation.navigate import FRAMEWORKS, NavigationSettings, global_path, run_navigation
 from cartpush.sim.robots import robot_factory
 
-WIDTHS = (5.6, 5.2, 4.8, 4.4, 4.0, 3.6, 3.2, 2.8, 2.4, 2.0)  # m between the walls
 LENGTH = 8.0
 WALL = 0.2
 RES = 0.05
@@ -43,13 +43,29 @@ def poses(width: float):
     return p.axle_pose((2.2, WALL + width / 4, 0.0)), p.axle_pose((2.5, WALL + 3 * width / 4, math.pi))
 
 
+def _row(width: float, framework: str, m: dict | None, why: str | None = None, planned: bool = True) -> dict:
+    """One row of the sweep: a run's metrics, or (m None) a run that did not happen or ended
+    in an error; `planned`: the global search found a path."""
+    if m is None:
+        return {"width_m": width, "framework": framework, "global_path": planned, "reached": False, "ok": False,
+                "collisions": None, "min_clearance_m": None, "cusps": None, "why": why}
+    return {"width_m": width, "framework": framework, "global_path": True, "reached": m["reached"], "ok": m["ok"],
+            "collisions": m["collisions"], "min_clearance_m": m["min_clearance_m"], "cusps": m["cusps"],
+            "why": m["failure"]}
+
+
+def _narrowest(rows: list[dict], frameworks) -> dict:
+    passed = {f: [r["width_m"] for r in rows if r["framework"] == f and r["ok"]] for f in frameworks}
+    return {f: min(w) if w else None for f, w in passed.items()}
+
+
 def corridor_sweep(widths=WIDTHS, simulation: str = "mujoco", frameworks=None, progress=None,
                    plan_timeout_s: float = PLAN_TIMEOUT_S) -> dict:
     """{"rows": one per (width, framework), "narrowest": framework -> width or None,
-    "runs": (width, framework) -> (occupancy, run, path) of the passing runs}; each width's
-    global search has `plan_timeout_s`."""
+    "runs": (width, framework) -> (occupancy, run, path) of the passing runs}, in this
+    process; each width's global search has `plan_timeout_s`."""
     frameworks = list(frameworks or FRAMEWORKS)
-    rows, narrowest, runs = [], {f: None for f in frameworks}, {}
+    rows, runs = [], {}
     jobs, done = len(widths) * len(frameworks), 0
     for width in sorted(widths, reverse=True):
         occupancy = dead_end(width)
@@ -57,8 +73,7 @@ def corridor_sweep(widths=WIDTHS, simulation: str = "mujoco", frameworks=None, p
         try:
             path = global_path(occupancy, start, goal, plan_timeout_s)
         except NoPathError as err:
-            rows += [{"width_m": width, "framework": f, "global_path": False, "reached": False, "ok": False,
-                      "collisions": None, "min_clearance_m": None, "cusps": None, "why": str(err)} for f in frameworks]
+            rows += [_row(width, f, None, str(err), planned=False) for f in frameworks]
             done += len(frameworks)
             if progress:
                 progress(done, jobs)
@@ -67,16 +82,49 @@ def corridor_sweep(widths=WIDTHS, simulation: str = "mujoco", frameworks=None, p
             planner, controller = FRAMEWORKS[framework]
             m, run, _, _ = run_navigation(occupancy, start, goal, NavigationSettings(planner), path=path,
                                           robot=robot_factory(simulation, occupancy, controller))
-            rows.append({"width_m": width, "framework": framework, "global_path": True, "reached": m["reached"],
-                         "ok": m["ok"], "collisions": m["collisions"], "min_clearance_m": m["min_clearance_m"],
-                         "cusps": m["cusps"], "why": m["failure"]})
+            rows.append(_row(width, framework, m))
             if m["ok"]:
-                narrowest[framework] = width if narrowest[framework] is None else min(narrowest[framework], width)
                 runs[(width, framework)] = (occupancy, run, path)
             done += 1
             if progress:
                 progress(done, jobs)
-    return {"rows": rows, "narrowest": narrowest, "runs": runs}
+    return {"rows": rows, "narrowest": _narrowest(rows, frameworks), "runs": runs}
+
+
+def corridor_runs(plan, inputs: Path) -> dict:
+    """(width, framework) -> the ``cartpush navigate`` run of the bench; the corridors' maps
+    written into `inputs`."""
+    inputs.mkdir(parents=True, exist_ok=True)
+    runs = {}
+    for width in sorted(plan.widths, reverse=True):
+        occupancy = dead_end(width)
+        map_file = write_map(occupancy, inputs / f"{occupancy.name}.yaml")
+        start, goal = poses(width)
+        for framework in plan.frameworks:
+            runs[(width, framework)] = navigate_run(map_file.name, map_file, start, goal, framework, plan.simulation)
+    return runs
+
+
+# the navigate command's refusal when the search finds no path (cartpush.cli.cmd_navigate)
+NO_PATH = "goal unreachable: "
+
+
+def corridor_section(runs: dict, outcomes: dict) -> dict:
+    """The sweep as corridor_sweep returns it, from the bench's runs (each planned its own
+    global path: where the search found none, the run was refused with NO_PATH)."""
+    rows, passing = [], {}
+    for (width, framework), run in runs.items():
+        o = outcomes[(width, framework)]
+        if o.metrics is None:
+            why = o.error or "no result"
+            rows.append(_row(width, framework, None, why.removeprefix(NO_PATH), planned=not why.startswith(NO_PATH)))
+            continue
+        rows.append(_row(width, framework, o.metrics))
+        if o.metrics["ok"]:
+            trace = o.trace()
+            passing[(width, framework)] = (load_map(run.files["map"]), trace, trace.path)
+    frameworks = list(dict.fromkeys(f for _, f in runs))
+    return {"rows": rows, "narrowest": _narrowest(rows, frameworks), "runs": passing}
 
 
 def plot_corridor_sweep(sweep: dict, path: Path, colours: dict, simulation: str = "MuJoCo") -> Path:

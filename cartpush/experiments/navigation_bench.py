@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
+from cartpush.experiments.plan import SEEDS, navigate_run
 from cartpush.navigation.hybrid_astar import NoPathError
 from cartpush.navigation.maps import load_map
 from cartpush.navigation.navigate import FRAMEWORKS, NavigationSettings, global_path, run_navigation
 from cartpush.sim.robots import robot_factory
 from cartpush.navigation.scenarios import SCENARIOS
 
-SEEDS = tuple(range(10))
 FRAMEWORK_COLOURS = {"lf-mpc+gob": "tab:cyan", "nmpc+pd": "tab:blue", "wb-mpc+pd": "tab:purple"}
 
 
@@ -78,6 +78,58 @@ def navigation_experiments(out: Path, progress=None, seeds=SEEDS, frameworks=Non
     proposed = [r for r in rows if r["framework"] == "lf-mpc+gob"]
     ok = all(r["ok"] == r["runs"] and r["collisions"] == 0 for r in proposed)
     return {"ok": ok, "table": rows, "runs": runs_out, "figures": figures}
+
+
+def navigation_runs(plan) -> dict:
+    """(scenario, framework, seed) -> the ``cartpush navigate`` run of the bench: every
+    scenario by every framework, a crowded one over the plan's seeds."""
+    runs = {}
+    for name in plan.scenarios:
+        scenario = SCENARIOS[name]
+        start, goal = scenario.route()
+        for framework in plan.frameworks:
+            for seed in plan.seeds if scenario.pedestrians else (0,):
+                runs[(name, framework, seed)] = navigate_run(
+                    scenario.map_path.name, scenario.map_path, start, goal, framework, plan.simulation,
+                    pedestrians=scenario.pedestrians, seed=seed)
+    return runs
+
+
+def navigation_section(out: Path, runs: dict, outcomes: dict, simulation: str = "mujoco") -> dict:
+    """navigation_experiments' result from the bench's runs: each run planned its own global
+    path (the search is deterministic: the same path for every framework, as the paper shares
+    one; `same_global_path` says whether it was); the figures of each scenario's first seed."""
+    rows, runs_out, figures = [], [], []
+    same_path = True
+    for name in dict.fromkeys(k[0] for k in runs):
+        scenario = SCENARIOS[name]
+        keys = [k for k in runs if k[0] == name]
+        shown, lengths, first = {}, set(), min(k[2] for k in keys)
+        for framework in dict.fromkeys(k[1] for k in keys):
+            done, errors = [], []
+            for key in (k for k in keys if k[1] == framework):
+                o = outcomes[key]
+                if o.metrics is None:
+                    errors.append(o.error or "no result")
+                    continue
+                done.append({"scenario": name, "framework": framework, **o.metrics})
+                lengths.add(round(o.metrics["global_path_length_m"], 6))
+                if key[2] == first:
+                    trace = o.trace()
+                    shown[framework] = (trace, o.metrics, trace.pedestrians)
+            row = _summary(framework, name, done)
+            if errors and row["why"] is None:
+                row["why"] = errors[0]
+            rows.append(row)
+            runs_out += done
+        same_path &= len(lengths) <= 1
+        if shown:
+            occupancy = load_map(scenario.map_path)
+            path = next(iter(shown.values()))[0].path
+            figures.append(_plot_scenario(out, scenario, occupancy, path, shown, scenario.route()[1], "", simulation))
+    proposed = [r for r in rows if r["framework"] == "lf-mpc+gob"]
+    ok = all(r["ok"] == r["runs"] and r["runs"] and r["collisions"] == 0 for r in proposed)
+    return {"ok": ok, "table": rows, "runs": runs_out, "figures": figures, "same_global_path": same_path}
 
 
 def _plot_scenario(out: Path, scenario, occupancy, path, shown, goal=None, prefix: str = "",

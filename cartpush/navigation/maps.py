@@ -208,7 +208,8 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
     for key in ("image", "resolution", "origin"):
         if key not in meta:
             raise MapError(f"{path}: missing key '{key}'")
-    if not isinstance(meta["image"], str) or not meta["image"].strip():
+    # a file name on one line (a name with a line break or NUL names no file, and would break the message)
+    if not isinstance(meta["image"], str) or not meta["image"].strip() or any(c in meta["image"] for c in "\r\n\0"):
         raise MapError(f"{path}: image must be a file name, got {meta['image']!r}")
     res = meta["resolution"]
     if not _is_number(res) or not math.isfinite(res) or not 0 < res <= 100:
@@ -237,3 +238,23 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
     cells[values < 0] = UNKNOWN
     cells[values >= LETHAL] = OCCUPIED
     return OccupancyMap(cells, float(res), tuple(float(v) for v in origin), path.stem, values)
+
+
+# map_saver's grey values for the three kinds of cell (trinary, thresholds 0.65 / 0.196)
+_GREY = {FREE: 254, UNKNOWN: 205, OCCUPIED: 0}
+
+
+def write_map(occupancy: OccupancyMap, yaml_path: str | Path) -> Path:
+    """`occupancy` as map_saver writes a trinary map: NAME.pgm (binary, 254 free, 0 occupied,
+    205 unknown) beside NAME.yaml; load_map reads the same cells back."""
+    path = Path(yaml_path)
+    grey = np.empty(occupancy.shape, dtype=np.uint8)
+    for kind, value in _GREY.items():
+        grey[occupancy.cells == kind] = value
+    grey = grey[::-1]  # the image's first row is the map's top
+    image = path.with_suffix(".pgm")
+    image.write_bytes(f"P5\n{grey.shape[1]} {grey.shape[0]}\n255\n".encode() + grey.tobytes())
+    x, y, yaw = (float(v) for v in occupancy.origin)
+    path.write_text(f"image: {image.name}\nresolution: {float(occupancy.resolution)!r}\norigin: [{x!r}, {y!r}, {yaw!r}]\n"
+                    "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    return path

@@ -112,15 +112,13 @@ def draw(scenario: Scenario) -> np.ndarray:
 
 def write_scenario_maps(directory: Path = SCENARIO_DIR) -> list[Path]:
     """Writes NAME.pgm and NAME.yaml for every scenario (the shipped maps)."""
+    from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap, write_map
+
     directory.mkdir(parents=True, exist_ok=True)
     written = []
     for s in SCENARIOS.values():
-        img = draw(s)
-        (directory / f"{s.name}.pgm").write_bytes(f"P5\n{img.shape[1]} {img.shape[0]}\n255\n".encode() + img.tobytes())
-        y = directory / f"{s.name}.yaml"
-        y.write_text(f"image: {s.name}.pgm\nresolution: {RESOLUTION}\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
-                     "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
-        written.append(y)
+        cells = np.where(draw(s)[::-1] == 0, OCCUPIED, FREE).astype(np.int8)
+        written.append(write_map(OccupancyMap(cells, RESOLUTION, (0.0, 0.0, 0.0), s.name), directory / f"{s.name}.yaml"))
     return written
 
 

@@ -159,17 +159,24 @@ def run_control(
             warnings.append(f"simulation diverged at t = {t:.3f} s (mjWARN_BADQACC)")
             t_log, th, th_ref, ff_log = t_log[: k + 1], th[: k + 1], th_ref[: k + 1], ff_log[: k + 1]
             break
-    return ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, drive.can_updates, ff_log, drive.hold_every,
-                      time.perf_counter() - wall0)
+    run = ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, drive.can_updates, ff_log,
+                     drive.hold_every, time.perf_counter() - wall0)
+    if impact_n:  # the impact test: how long theta1 takes to come back, and how far it went
+        after = (t_log >= IMPACT_AT_S) & (t_log < IMPACT_AT_S + 1.0)
+        run.extra = {"impact_n": impact_n, "impact_recovery_s": run.impact_recovery_s(),
+                     "max_error_after_impact_rad": float(np.max(np.abs(th - th_ref)[after], initial=0.0))}
+    return run
 
 
-def run_regulation(controller: str) -> ControlRun:
+def run_regulation(controller: str, can_hz: float = CAN_HZ, params: dict | None = None) -> ControlRun:
     """The regulation experiment: +/-0.3 rad of cart yaw, 22.2 kg put on at 4 s, off at 10 s."""
     run = run_control(
         controller,
+        can_hz=can_hz,
         duration_s=REGULATION_S,
         reference=regulation_reference,
         payload_schedule=lambda t: 22.2 if PAYLOAD_ON_S <= t < PAYLOAD_OFF_S else 0.0,
+        params=params,
     )
-    run.payload_kg = 22.2
+    run.payload_kg, run.task = 22.2, "regulation"
     return run

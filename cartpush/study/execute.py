@@ -216,3 +216,16 @@ def run_on_ray(jobs: list[tuple[Run, Path]], address: str, timeout_s: float | No
         return lost
     finally:
         ray.shutdown()
+
+
+def run_jobs(jobs: list[tuple[Run, Path]], workers: int | None, ray_address: str | None,
+             timeout_s: float | None, progress) -> int:
+    """Each run into its folder: on the Ray cluster at `ray_address`, else `workers`
+    processes at a time here (default: all of this machine's cores). Returns how many runs
+    were lost with their Ray workers."""
+    if not jobs:
+        return 0
+    if ray_address is not None:
+        return run_on_ray(jobs, ray_address, timeout_s, progress)
+    run_locally(jobs, workers or os.cpu_count() or 1, timeout_s, progress)
+    return 0

@@ -196,11 +196,13 @@ def runs_of(data, path: Path) -> list[Run]:
 
 def _files(opts: dict, folder: Path) -> dict:
     """The input files among the options, resolved against the SPEC's folder (a --profile
-    that names a shipped profile is not a file)."""
+    that names a shipped profile, a --reference that names one of the paper's, is not a file)."""
+    from cartpush.planning.references import GENERATORS
+
     out = {}
     for name, value in opts.items():
         if name in FILE_OPTIONS and isinstance(value, str):
-            if name == "profile" and not value.endswith(".toml"):
+            if (name == "profile" and not value.endswith(".toml")) or (name == "reference" and value in GENERATORS):
                 continue
             out[name] = str((folder / value).resolve())
     return out

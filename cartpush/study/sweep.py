@@ -4,14 +4,13 @@ cores or a Ray cluster, then the study's table, summary and figure over all of i
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from cartpush.study.execute import finished, run_dir, run_locally, run_on_ray
+from cartpush.study.execute import finished, run_dir, run_jobs
 from cartpush.study.results import rows, write_figure, write_summary, write_table
 from cartpush.study.spec import Run, load_spec
 
@@ -29,8 +28,8 @@ class Progress:
     """runs done / failed / remaining and the ETA on stderr: redrawn in place on a terminal,
     a line per 10 % in a log."""
 
-    def __init__(self, total: int, stream=sys.stderr):
-        self.total, self.done, self.failed = total, 0, 0
+    def __init__(self, total: int, stream=sys.stderr, what: str = "sweep"):
+        self.total, self.done, self.failed, self.what = total, 0, 0, what
         self.stream, self.t0, self._shown = stream, time.monotonic(), -1
         self.tty = stream.isatty()
 
@@ -40,7 +39,7 @@ class Progress:
         left = self.total - self.done
         rate = self.done / max(time.monotonic() - self.t0, 1e-9)
         eta = f"{left / rate:.0f} s" if left else "0 s"
-        line = f"sweep: {self.done} done ({self.failed} failed), {left} remaining, ETA {eta}"
+        line = f"{self.what}: {self.done} done ({self.failed} failed), {left} remaining, ETA {eta}"
         if self.tty:
             self.stream.write("\r" + line + ("\n" if not left else ""))
         elif self.done * 10 // self.total > self._shown or not left:
@@ -70,13 +69,7 @@ def sweep(spec: str | Path, out: str | Path, workers: int | None = None, ray_add
             shutil.rmtree(run_dir(out, run), ignore_errors=True)
     todo = [r for r in runs if finished(out, r) is None]
     progress = progress if progress is not None else Progress(len(todo))
-    lost = 0
-    jobs = [(run, run_dir(out, run)) for run in todo]
-    if jobs:
-        if ray_address is not None:
-            lost = run_on_ray(jobs, ray_address, run_timeout_s, progress)
-        else:
-            run_locally(jobs, workers or os.cpu_count() or 1, run_timeout_s, progress)
+    lost = run_jobs([(run, run_dir(out, run)) for run in todo], workers, ray_address, run_timeout_s, progress)
     records, metrics = [], []
     for run in runs:
         record = finished(out, run)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cartpush.report.files import write_json_atomic
-from cartpush.study.execute import finished, run_dir, run_locally, run_on_ray
+from cartpush.study.execute import finished, run_dir, run_jobs
 from cartpush.study.spec import Run
 
 #: The score of a run that did not finish its task (diverged, the arms out of reach): worse
@@ -131,10 +131,7 @@ def tune(controller: str, payloads: list[float], trials: int, out: str | Path, t
             runs_of[trial.number] = (folder, _runs(controller, params_file, payloads, tasks))
             jobs += [(folder, r) for r in runs_of[trial.number][1]]
         jobs = [(r, run_dir(folder, r)) for folder, r in jobs]
-        if ray_address is not None:
-            run_on_ray(jobs, ray_address, run_timeout_s, progress)
-        else:
-            run_locally(jobs, workers, run_timeout_s, progress)
+        run_jobs(jobs, workers, ray_address, run_timeout_s, progress)
         for trial in asked_now:
             folder, runs = runs_of[trial.number]
             scores = {f"{r.options['task']}@{r.options['payload']:g}kg": _score(folder, r) for r in runs}
