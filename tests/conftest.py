@@ -102,3 +102,13 @@ def cli():
                               cwd=tempfile.gettempdir())
 
     return run
+
+
+@pytest.fixture
+def profile_active():
+    """Activates a profile (a name or a file) for one test and restores the one before it."""
+    from cartpush.profile import activate, active, load_profile
+
+    before = active()
+    yield lambda name: activate(load_profile(name))
+    activate(before)

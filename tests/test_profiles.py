@@ -17,18 +17,10 @@ from cartpush import robot
 from cartpush.planning.cbf import capsule_sdf_batch
 from cartpush.planning.geometry import PAPER_GEOMETRY
 from cartpush.planning.models import Limits
-from cartpush.profile import PROFILE_DIR, ProfileError, activate, active, load_profile, shipped_profiles
+from cartpush.profile import PROFILE_DIR, ProfileError, active, load_profile, shipped_profiles
 from cartpush.sim.cart_model import add_cart
 
 SHIPPED = ("hospital-cart", "mp500-long-arms", "paper", "wheelchair")
-
-
-@pytest.fixture
-def profile_active():
-    """Activates a profile for one test and restores the one before it."""
-    before = active()
-    yield lambda name: activate(load_profile(name))
-    activate(before)
 
 
 def test_the_shipped_profiles_are_listed():

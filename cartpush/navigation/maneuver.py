@@ -88,7 +88,7 @@ def plan_maneuver(costmap: Costmap, start, goal, time_budget_s: float = 10.0,
             cost += config.rate_weight * ca.sumsqr(U[:, k] - U[:, k - 1])
     for k in range(n + 1):
         x = X[:, k]
-        bound(model.arm_inequality(x), -lim.heading_max, lim.heading_max)
+        bound(model.arm_inequality(x), model.arm_lower, model.arm_upper)
         for body, caps in zip(capsule_poses(model, x), geom.capsules):
             for (centre, heading), cap in zip(body, caps):
                 axis = ca.vertcat(ca.cos(heading), ca.sin(heading))

@@ -64,8 +64,13 @@ class ReducedModel:
     # CasADi functions, built in make_model
     f: ca.Function = field(repr=False)  # (x, u) -> x'
     full_inputs: ca.Function = field(repr=False)  # (x, u) -> (v0, w0, theta1', theta2')
-    arm_inequality: ca.Function = field(repr=False)  # (x) -> theta1 + theta2 (bounded), or empty
+    # (x) -> the arm rows: theta1 + theta2 (where theta2 moves), then the joint-limit rows of
+    # planning.joint_limits that can be active in the box; arm_lower <= rows <= arm_upper
+    arm_inequality: ca.Function = field(repr=False)
     derived_base_velocity: bool = False  # (v0, w0) are outputs of (x, u), not inputs
+    arm_lower: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    arm_upper: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    arm_row_names: tuple[str, ...] = ()  # "heading", then the joints' names
 
     @property
     def nx(self) -> int:
@@ -108,11 +113,35 @@ def _cart_velocity_from_unicycle_cart(v_c, w_c, thc):
     return ca.vertcat(v_c * ca.cos(thc), v_c * ca.sin(thc), w_c)
 
 
-def make_model(name: str, geom: ChainGeometry = GEOMETRY, limits: Limits | None = None) -> ReducedModel:
+def _arm_rows(name: str, x, lim: Limits, joints) -> tuple:
+    """(rows, lower, upper, names): |theta1 + theta2| <= heading_max where theta2 moves, and
+    the joint-limit rows (`joints`, a planning.joint_limits.JointRows, or None)."""
+    rows, lo, hi, names = [], [], [], []
+    if name in ("whole_body", "leader_follower"):
+        rows.append(x[3] + x[4])
+        lo.append(-lim.heading_max)
+        hi.append(lim.heading_max)
+        names.append("heading")
+    if joints is not None and joints.size and name != "unicycle":
+        rows.append(joints.function(x[3], x[4] if name != "truck_trailer" else 0.0))
+        lo += list(joints.lower)
+        hi += list(joints.upper)
+        names += list(joints.names)
+    return (ca.vertcat(*rows) if rows else ca.SX(0, 1)), np.array(lo), np.array(hi), tuple(names)
+
+
+def make_model(name: str, geom: ChainGeometry = GEOMETRY, limits: Limits | None = None,
+               joints="profile") -> ReducedModel:
     """Builds one of ``unicycle``, ``whole_body``, ``truck_trailer``, ``leader_follower`` for a
-    chain geometry and the robot's limits (both the active profile's unless given)."""
+    chain geometry and the robot's limits (both the active profile's unless given). `joints`:
+    the joint-limit rows (planning.joint_limits.JointRows; "profile": the active profile's
+    arms at its centred push pose; None: none)."""
     geom = resolve(geom)
     lim = limits if limits is not None else active().limits
+    if isinstance(joints, str):  # "profile"; the unicycle holds its arms in the centred pose
+        from cartpush.planning.joint_limits import profile_joint_rows
+
+        joints = profile_joint_rows(lim, theta2_fixed=name == "truck_trailer") if name != "unicycle" else None
     V_MAX, W_BASE_MAX, W_ARM_MAX = lim.v_max, lim.w_base_max, lim.w_arm_max
     W_CART_MAX, ALPHA_MAX = lim.w_cart_max, lim.alpha_max
     L1, R, rF = geom.l1, geom.radius, geom.r_f
@@ -124,7 +153,6 @@ def make_model(name: str, geom: ChainGeometry = GEOMETRY, limits: Limits | None 
         d = geom.rigid_offset  # the cart centre rides rigidly ahead of the axle
         xdot = ca.vertcat(v0 * ca.cos(thc) - d * w0 * ca.sin(thc), v0 * ca.sin(thc) + d * w0 * ca.cos(thc), w0)
         full = ca.vertcat(v0, w0, 0.0, 0.0)
-        ineq = ca.SX(0, 1)
         names, inputs = ("x_c", "y_c", "theta_c"), ("v0", "w0")
         lo, hi = [-V_MAX, -W_BASE_MAX], [V_MAX, W_BASE_MAX]
     elif name == "whole_body":
@@ -137,7 +165,6 @@ def make_model(name: str, geom: ChainGeometry = GEOMETRY, limits: Limits | None 
         pdot = v0 * _h(th0) + rF * w0 * _hp(th0) + R * (w0 + w1) * _hp(phi) + L1 * (w0 + w1 + w2) * _hp(thc)
         xdot = ca.vertcat(pdot, w0 + w1 + w2, w1, w2)
         full = ca.vertcat(v0, w0, w1, w2)
-        ineq = th1 + th2
         names, inputs = ("x_c", "y_c", "theta_c", "theta1", "theta2"), ("v0", "w0", "w1", "w2")
         lo, hi = [-V_MAX, -W_BASE_MAX, -W_ARM_MAX, -W_ARM_MAX], [V_MAX, W_BASE_MAX, W_ARM_MAX, W_ARM_MAX]
     elif name == "truck_trailer":
@@ -151,7 +178,6 @@ def make_model(name: str, geom: ChainGeometry = GEOMETRY, limits: Limits | None 
         v0 = v_c * ca.cos(th1) + hitch * w_c * ca.sin(th1)
         xdot = ca.vertcat(_cart_velocity_from_unicycle_cart(v_c, w_c, thc), w_c - w0)
         full = ca.vertcat(v0, w0, w_c - w0, 0.0)
-        ineq = ca.SX(0, 1)
         names, inputs = ("x_c", "y_c", "theta_c", "theta1"), ("v_c", "alpha")
         lo, hi = [-V_MAX, -ALPHA_MAX], [V_MAX, ALPHA_MAX]
     elif name == "leader_follower":
@@ -165,12 +191,12 @@ def make_model(name: str, geom: ChainGeometry = GEOMETRY, limits: Limits | None 
         w0 = s * ca.sin(th1) / rF
         xdot = ca.vertcat(_cart_velocity_from_unicycle_cart(v_c, w_c, thc), phidot - w0, w_c - phidot)
         full = ca.vertcat(v0, w0, phidot - w0, w_c - phidot)
-        ineq = th1 + th2
         names = ("x_c", "y_c", "theta_c", "theta1", "theta2")
         inputs = ("v_c", "w_c")
         lo, hi = [-V_MAX, -W_CART_MAX], [V_MAX, W_CART_MAX]
     else:
         raise ValueError(f"unknown model '{name}' (choose from {', '.join(MODEL_NAMES)})")
+    ineq, arm_lo, arm_hi, arm_names = _arm_rows(name, x, lim, joints)
     return ReducedModel(
         name=name,
         state_names=names,
@@ -183,6 +209,9 @@ def make_model(name: str, geom: ChainGeometry = GEOMETRY, limits: Limits | None 
         full_inputs=ca.Function(f"full_{name}", [x, u], [full]),
         arm_inequality=ca.Function(f"ineq_{name}", [x], [ineq]),
         derived_base_velocity=name in ("truck_trailer", "leader_follower"),
+        arm_lower=arm_lo,
+        arm_upper=arm_hi,
+        arm_row_names=arm_names,
     )
 
 

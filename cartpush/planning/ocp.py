@@ -64,7 +64,7 @@ class Ocp:
     lbg: np.ndarray
     ubg: np.ndarray
     equality: list[bool]
-    heading_rows: np.ndarray  # row of theta1 + theta2 in g for stages 0..N (empty if none)
+    heading_rows: np.ndarray  # first arm row (theta1 + theta2, then the joints') in g for stages 0..N (empty if none)
     curvature_rows: np.ndarray | None = None  # bool per row of g: False for the CBF rows, whose
     # second derivatives the fast solver leaves out of the Lagrangian Hessian
     # SX functions of one stage (see _stage_derivatives), keyed by whether it has CBF rows
@@ -88,11 +88,15 @@ class Ocp:
             rows = ks * stride + i  # state i of stages 1..N
             lbw[rows] = np.minimum(x_lo[i], x0[i] + recovery * ks)
             ubw[rows] = np.maximum(x_hi[i], x0[i] - recovery * ks)
-        if self.heading_rows.size:
-            h0 = x0[3] + x0[4]
+        if self.heading_rows.size:  # the arm rows (theta1 + theta2, the joint limits) likewise
+            v0 = np.asarray(self.model.arm_inequality(x0), dtype=float).ravel()
             k_all = np.arange(self.config.horizon + 1)
-            lbg[self.heading_rows] = np.minimum(lbg[self.heading_rows], h0 + recovery * k_all)
-            ubg[self.heading_rows] = np.maximum(ubg[self.heading_rows], h0 - recovery * k_all)
+            for j, (value, name) in enumerate(zip(v0, self.model.arm_row_names)):
+                # a joint row is a cosine (or the elbow's c2) of the angle, slower than it by up to half
+                rate = recovery if name == "heading" else 0.5 * recovery
+                rows = self.heading_rows + j
+                lbg[rows] = np.minimum(lbg[rows], value + rate * k_all)
+                ubg[rows] = np.maximum(ubg[rows], value - rate * k_all)
         return lbw, ubw, lbg, ubg
 
     def stage_pieces(self, w, p) -> tuple[list, list, list, ca.MX, ca.MX]:
@@ -226,10 +230,10 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     if config.r_reverse:
         stage_cost += 0.5 * config.r_reverse * (ca.sqrt(s_fwd**2 + REVERSE_SMOOTHING**2) - s_fwd)
     path, path_lo, path_hi = [], [], []
-    if model.arm_inequality.size1_out(0):
+    if model.arm_inequality.size1_out(0):  # theta1 + theta2, the joint limits
         path.append(model.arm_inequality(x))
-        path_lo.append(-model.limits.heading_max)
-        path_hi.append(model.limits.heading_max)
+        path_lo += list(model.arm_lower)
+        path_hi += list(model.arm_upper)
     if model.derived_base_velocity:
         # the paper's intermediate variables (v0_bar, w0_bar), eliminated: bounded and penalised
         base_vel = model.full_inputs(x, u)[:2]
@@ -279,7 +283,7 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
         if k == 0:
             add(xs[0] - x_init, [0.0] * nx, [0.0] * nx)
         if model.arm_inequality.size1_out(0):
-            heading_rows.append(len(lbg))  # stage k's path block starts with theta1 + theta2
+            heading_rows.append(len(lbg))  # stage k's path block starts with the arm rows
         if k < n_cbf:
             add(ca.vertcat(P(xs[k], us[k]), cbf(xs[k], us[k], pc_m, pb_m)), path_lo + cbf_lo, path_hi + cbf_hi,
                 n_cbf_rows)
@@ -291,7 +295,7 @@ def build_ocp(model: ReducedModel, config: OcpConfig = OcpConfig()) -> Ocp:
     cost += terminal(xs[n], ref[REF_WIDTH * n : REF_WIDTH * (n + 1)])
     if arm_ineq.size1_out(0):
         heading_rows.append(len(lbg))
-        add(arm_ineq(xs[n]), [-model.limits.heading_max], [model.limits.heading_max])
+        add(arm_ineq(xs[n]), list(model.arm_lower), list(model.arm_upper))
 
     nlp = {
         "x": ca.vertcat(*w),

@@ -84,8 +84,11 @@ def linearization(ocp: Ocp) -> ca.Function:
         G.append(ca.vertcat(jpath, select).T)
         lo, hi = lbw[k * nz : (k + 1) * nz], ubw[k * nz : (k + 1) * nz]
         rows = path_rows[k]
-        lg.append(ca.vertcat(lbg[rows] - path_k, ca.mtimes(select, lo - z)))
-        ug.append(ca.vertcat(ubg[rows] - path_k, ca.mtimes(select, hi - z)))
+        # the bounded entries picked by index: a product with the selection matrix would put
+        # 0 x inf = NaN into every row beside an unbounded entry (x, y, theta), and a NaN bound
+        # binds nothing
+        lg.append(ca.vertcat(lbg[rows] - path_k, (lo - z)[sel.tolist()]))
+        ug.append(ca.vertcat(ubg[rows] - path_k, (hi - z)[sel.tolist()]))
     x_n = xs[n]
     t = derivs[True]
     n_head = t["terminal_hess"].size1_in(3)
@@ -101,8 +104,8 @@ def linearization(ocp: Ocp) -> ca.Function:
         "hN": t["terminal_grad"](x_n, refs[n], 1.0, ca.MX(n_head, 1)),
         "G": ca.horzcat(*G), "lg": ca.vertcat(*lg), "ug": ca.vertcat(*ug),
         "GN": GN.T,
-        "lgN": ca.vertcat(lbg[head_rows] - head, ca.mtimes(select_n, lo_n - x_n)),
-        "ugN": ca.vertcat(ubg[head_rows] - head, ca.mtimes(select_n, hi_n - x_n)),
+        "lgN": ca.vertcat(lbg[head_rows] - head, (lo_n - x_n)[bounded_n.tolist()]),
+        "ugN": ca.vertcat(ubg[head_rows] - head, (hi_n - x_n)[bounded_n.tolist()]),
     }
     dense = {k: ca.densify(v) for k, v in outputs.items()}
     return ca.Function("rti_linearization", [w, p, lbw, ubw, lbg, ubg], list(dense.values()),
