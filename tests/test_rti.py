@@ -143,3 +143,50 @@ def test_lf_mpc_with_one_real_time_iteration_a_tick_tracks_as_fatrops_converged_
             capsule_sdf_batch(b[:2], b[2], centres, GEOMETRY.cap_half_length, GEOMETRY.capsule_radii[1]).min())
         for c, b in zip(run.cart, run.base))
     assert clearance > GEOMETRY.d_safe / 2  # never at a post (the CBF keeps d_safe)
+
+
+@pytest.mark.slow
+def test_a_rejected_step_is_retried_then_solved_to_convergence_and_the_run_goes_on(monkeypatch):
+    """Forced failures: on every 10th tick of the RTI the step's QP fails (the converged
+    fall-back solves the tick), on every 7th no step is feasible enough (RETRIES more steps,
+    then the fall-back). The run tracks the reference as the RTI alone does, and every forced
+    tick is counted as a converged fall-back."""
+    from cartpush.planning import rti
+    from cartpush.planning.mpc import MpcPlanner
+    from cartpush.planning.references import sharp_sine
+    from cartpush.planning.tracking import run_tracking
+
+    free = run_tracking(sharp_sine(), MpcPlanner("lf-mpc", "rti")).metrics()
+    calls = {"ticks": 0, "steps": 0, "forced": 0, "forced_steps": 0}
+    step, solve = rti.RealTimeIteration.step, rti.RealTimeIteration.__call__
+
+    def failing_step(self, w, *args):
+        calls["steps"] += 1
+        w_new, info = step(self, w, *args)
+        return (None, {**info, "return_status": "forced"}) if calls["ticks"] % 10 == 0 else (w_new, info)
+
+    def counted(self, **inputs):
+        calls["ticks"] += 1
+        forced = calls["ticks"] % 10 == 0 or calls["ticks"] % 7 == 0
+        calls["forced"] += forced
+        before = calls["steps"]
+        if calls["ticks"] % 7 == 0:  # every step of this tick found infeasible
+            monkeypatch.setattr(rti, "VIOLATION_TOL", -1.0)
+        try:
+            return solve(self, **inputs)
+        finally:
+            monkeypatch.setattr(rti, "VIOLATION_TOL", 1e-3)
+            if calls["ticks"] % 7 == 0 and calls["ticks"] % 10:
+                calls["forced_steps"] += calls["steps"] - before
+
+    monkeypatch.setattr(rti.RealTimeIteration, "step", failing_step)
+    monkeypatch.setattr(rti.RealTimeIteration, "__call__", counted)
+    run = run_tracking(sharp_sine(), MpcPlanner("lf-mpc", "rti"))
+    m = run.metrics()
+    assert m["ok"] and m["solver_failures"] == free["solver_failures"] == 0
+    assert calls["forced"] > 20
+    assert m["converged_fallbacks"] >= calls["forced"]
+    sevenths = sum(1 for k in range(1, calls["ticks"] + 1) if k % 7 == 0 and k % 10)
+    assert calls["forced_steps"] == sevenths * (1 + rti.RETRIES)  # each retried, then solved to convergence
+    assert m["mean_error"] == pytest.approx(free["mean_error"], rel=0.05)
+    assert {"rti", "converged", "cold"} <= set(run.modes)

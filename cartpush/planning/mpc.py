@@ -66,6 +66,10 @@ class PlanResult:
     status: str  # the solver's word on this tick
     solve_ms: float
     x_plan: np.ndarray | None  # (N+1, nx) predicted states of the executed plan
+    # how the tick was solved: "cold" (no plan to start from: the first tick, after a failure),
+    # "warm" (from the shifted plan); the RTI's own words: "rti", "rti+1" ... (more steps),
+    # "converged" (its fall-back)
+    mode: str = "warm"
 
 
 class MpcPlanner:
@@ -129,16 +133,17 @@ class MpcPlanner:
         good = bool(stats.get("success", False)) and np.all(np.isfinite(w))
         if good and self.deadline_ms is not None and solve_ms > self.deadline_ms:
             good, status = False, f"late ({solve_ms:.1f} ms > {self.deadline_ms:.1f} ms)"
-        return self._accept(w, solve_ms, status) if good else self._fail(solve_ms, status)
+        mode = stats.get("mode", "warm") if warm else "cold"
+        return self._accept(w, solve_ms, status, mode) if good else self._fail(solve_ms, status, mode)
 
-    def _accept(self, w: np.ndarray, solve_ms: float, status: str) -> PlanResult:
+    def _accept(self, w: np.ndarray, solve_ms: float, status: str, mode: str) -> PlanResult:
         xs, us = self.ocp.unpack(w)
         self._plan = (xs, us)
         self._fallbacks = 0
         self._warm = True
-        return PlanResult(us[0].copy(), "solved", status, solve_ms, xs)
+        return PlanResult(us[0].copy(), "solved", status, solve_ms, xs, mode)
 
-    def _fail(self, solve_ms: float, status: str) -> PlanResult:
+    def _fail(self, solve_ms: float, status: str, mode: str = "warm") -> PlanResult:
         self.failures += 1
         self._free_reversal = self.reverse_release_ticks
         self._warm = False  # the next solve starts cold
@@ -147,9 +152,9 @@ class MpcPlanner:
             xs, us = self._plan
             self._plan = (xs[1:], us[1:]) if len(us) > 1 else None
             if self._plan is not None:
-                return PlanResult(self._plan[1][0].copy(), "fallback", status, solve_ms, self._plan[0])
+                return PlanResult(self._plan[1][0].copy(), "fallback", status, solve_ms, self._plan[0], mode)
         self._plan = None
-        return PlanResult(np.zeros(self.model.nu), "stop", status, solve_ms, None)
+        return PlanResult(np.zeros(self.model.nu), "stop", status, solve_ms, None, mode)
 
     def _initial_guess(self, x: np.ndarray) -> np.ndarray:
         n = self.config.horizon

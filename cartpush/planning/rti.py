@@ -29,6 +29,11 @@ QP_TOL = 1e-7
 # solution, where starting the barrier low saves iterations: on 40 QPs captured from the
 # benchmark's run 4.6 a QP at 1e-2 against 5.9 at 1 (4.3 at 1e-3, max 6), all solved.
 QP_MU0 = 1e-2
+# An RTI step is accepted when no constraint of the NLP is violated by more than this at the
+# new iterate (m for the gaps and the CBF rows, rad for the arms); else RETRIES more steps,
+# then a converged solve.
+VIOLATION_TOL = 1e-3
+RETRIES = 2
 
 
 def _stage_rows(ocp: Ocp) -> tuple[list[np.ndarray], np.ndarray]:
@@ -112,6 +117,19 @@ def linearization(ocp: Ocp) -> ca.Function:
                        ["w", "p", "lbw", "ubw", "lbg", "ubg"], list(dense.keys()))
 
 
+def violation(ocp: Ocp) -> ca.Function:
+    """(w, p, lbw, ubw, lbg, ubg) -> the largest violation of any constraint of the NLP at w:
+    the dynamics' gaps, the initial condition, the path and CBF rows, the bounds (0 when w is
+    feasible). An RTI step is accepted when this is within VIOLATION_TOL."""
+    w, p = ca.MX.sym("w", ocp.n_w), ca.MX.sym("p", ocp.nlp["p"].shape[0])
+    lbw, ubw = ca.MX.sym("lbw", ocp.n_w), ca.MX.sym("ubw", ocp.n_w)
+    lbg, ubg = ca.MX.sym("lbg", ocp.lbg.size), ca.MX.sym("ubg", ocp.lbg.size)
+    g = ca.Function("g", [ocp.nlp["x"], ocp.nlp["p"]], [ocp.nlp["g"]])(w, p)
+    worst = ca.mmax(ca.vertcat(lbg - g, g - ubg, lbw - w, w - ubw, 0.0))
+    return ca.Function("rti_violation", [w, p, lbw, ubw, lbg, ubg], [worst],
+                       ["w", "p", "lbw", "ubw", "lbg", "ubg"], ["violation"]).expand()
+
+
 def qp_rows(ocp: Ocp) -> list[int]:
     """The QP's inequality rows per stage (N + 1 entries)."""
     path_rows, head_rows = _stage_rows(ocp)
@@ -121,30 +139,62 @@ def qp_rows(ocp: Ocp) -> list[int]:
 
 class RealTimeIteration:
     """Called like a solver of ``solvers.make_solver``: (x0, p, lbx, ubx, lbg, ubg) -> {"x"},
-    one SQP step from x0; ``stats()`` says whether its QP was solved."""
+    one SQP step from x0, checked: a step whose QP is not solved, or after which a constraint
+    of the NLP is violated by more than VIOLATION_TOL (the linearisation did not hold: an
+    obstacle jumped, a new reference), is followed by up to RETRIES more steps, and then by a
+    converged solve (`converged`: FATROP, warm) from x0. ``stats()`` says which it was
+    (``mode``: "rti", "rti+1", ..., "converged") and whether it succeeded."""
 
-    def __init__(self, ocp: Ocp, linearize):
+    def __init__(self, ocp: Ocp, linearize, check, converged=None, retries: int = RETRIES):
         self.ocp = ocp
         self.linearize = linearize  # a BufferedSolver of `linearization(ocp)`, compiled
+        self.check = check  # a BufferedSolver of `violation(ocp)`, compiled
+        self.converged = converged
+        self.retries = retries
         self.nx, self.nu, self.n = ocp.model.nx, ocp.model.nu, ocp.config.horizon
         self.qp = _core.RiccatiQp(self.nx, self.nu, qp_rows(ocp))
         nz = self.nx + self.nu
         self._z0, self._zn0 = np.zeros((self.n, nz)), np.zeros(self.nx)
         self._stats: dict = {}
 
-    def __call__(self, x0, p, lbx, ubx, lbg, ubg) -> dict:
+    def step(self, w, p, lbx, ubx, lbg, ubg) -> tuple[np.ndarray | None, dict]:
+        """One Gauss-Newton step from w: the new iterate (None if its QP failed) and the QP's word."""
         n, nx, nu = self.n, self.nx, self.nu
         nz = nx + nu
-        q = self.linearize(w=x0, p=p, lbw=lbx, ubw=ubx, lbg=lbg, ubg=ubg)
+        q = self.linearize(w=w, p=p, lbw=lbx, ubw=ubx, lbg=lbg, ubg=ubg)
         res = self.qp.solve(
             q["x0"], q["A"].reshape(n, nx, nx), q["B"].reshape(n, nx, nu), q["b"].reshape(n, nx),
             q["H"].reshape(n, nz, nz), q["h"].reshape(n, nz), q["HN"].reshape(nx, nx), q["hN"],
             q["G"].reshape(-1, nz), q["lg"], q["ug"], q["GN"].reshape(-1, nx), q["lgN"], q["ugN"],
             self._z0, self._zn0, max_iter=QP_MAX_ITER, tol=QP_TOL, mu0=QP_MU0)
-        w = np.asarray(x0, dtype=float) + np.concatenate([res["z"].ravel(), res["zN"]])
-        self._stats = {"success": bool(res["success"]), "return_status": res["status"],
-                       "iter_count": int(res["iterations"])}
-        return {"x": w}
+        info = {"return_status": res["status"], "iter_count": int(res["iterations"])}
+        if not res["success"]:
+            return None, info
+        return np.asarray(w, dtype=float) + np.concatenate([res["z"].ravel(), res["zN"]]), info
+
+    def __call__(self, x0, p, lbx, ubx, lbg, ubg) -> dict:
+        w, qp_iters, worst = np.asarray(x0, dtype=float), 0, None
+        for attempt in range(1 + self.retries):
+            w, info = self.step(w, p, lbx, ubx, lbg, ubg)
+            qp_iters += info["iter_count"]
+            if w is None:
+                break
+            worst = float(self.check(w=w, p=p, lbw=lbx, ubw=ubx, lbg=lbg, ubg=ubg)["violation"][0])
+            if worst <= VIOLATION_TOL:
+                self._stats = {"success": True, "return_status": info["return_status"], "iter_count": qp_iters,
+                               "mode": "rti" if attempt == 0 else f"rti+{attempt}", "violation": worst}
+                return {"x": w}
+        if self.converged is None:
+            self._stats = {"success": False, "return_status": "step rejected", "iter_count": qp_iters,
+                           "mode": "rti", "violation": worst}
+            return {"x": np.asarray(x0, dtype=float) if w is None else w}
+        sol = self.converged(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats = self.converged.stats()
+        self._stats = {"success": bool(stats.get("success", False)),
+                       "return_status": f"converged: {stats.get('return_status')}",
+                       "iter_count": qp_iters + int(stats.get("iter_count", 0)), "mode": "converged",
+                       "violation": worst}
+        return {"x": sol["x"]}
 
     def stats(self) -> dict:
         return self._stats

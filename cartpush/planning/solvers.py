@@ -276,11 +276,13 @@ def make_solver(ocp: Ocp, name: str = DEFAULT_SOLVER, max_iter: int = 100, warm:
         return BufferedSolver(ca.nlpsol("mpc_ipopt", "ipopt", ocp.nlp, opts))
     tag = f"cartpush_{ocp.model.name}_N{ocp.config.horizon}_obs{ocp.config.n_obs}_cbf{ocp.cbf_stages}"
     if name == "rti" and warm:
-        from cartpush.planning.rti import RealTimeIteration, linearization
+        from cartpush.planning.rti import RealTimeIteration, linearization, violation
 
-        lib = str(compiled_library(ocp, tag + "_rti", [linearization(ocp)]))
+        lib = str(compiled_library(ocp, tag + "_rti", [linearization(ocp), violation(ocp)]))
         # the QP solver copies its data in: the linearisation's buffers need no copies of their own
-        return RealTimeIteration(ocp, BufferedSolver(ca.external("rti_linearization", lib), copies=False))
+        return RealTimeIteration(ocp, BufferedSolver(ca.external("rti_linearization", lib), copies=False),
+                                 BufferedSolver(ca.external("rti_violation", lib), copies=False),
+                                 make_solver(ocp, "fatrop", max_iter, warm=True))
     if name in ("fatrop", "rti"):  # rti's cold solves (no previous solution to step from) are FATROP's
         lib = str(compiled_library(ocp, tag))
         return BufferedSolver(ca.nlpsol("mpc_fatrop", "fatrop", lib, _fatrop_options(ocp, max_iter, warm)))

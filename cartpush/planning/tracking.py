@@ -79,6 +79,7 @@ class TrackingRun:
     actions: list[str] = field(default_factory=list)
     failure: str | None = None  # why the run ended early: the robot's failure or a supervisor's Stop
     references: list[tuple[float, Reference]] = field(default_factory=list)  # (from t, reference) followed
+    modes: list[str] = field(default_factory=list)  # how each tick was solved (mpc.PlanResult.mode)
 
     def metrics(self) -> dict:
         finite = bool(np.all(np.isfinite(self.cart)) and np.all(np.isfinite(self.error)))
@@ -102,6 +103,11 @@ class TrackingRun:
             "solve_ms_median": float(np.median(self.solve_ms)),
             "solve_ms_p95": float(np.percentile(self.solve_ms, 95)),
             "solver_failures": int(failures),
+            # the ticks solved from no previous plan, and the real-time iteration's extra steps
+            # and converged fall-backs (planning.rti)
+            "cold_solves": sum(m == "cold" for m in self.modes),
+            "rti_retries": sum(m.startswith("rti+") for m in self.modes),
+            "converged_fallbacks": sum(m == "converged" for m in self.modes),
             "max_arm_deflection_rad": [float(np.max(np.abs(self.arms[:, 0]))), float(np.max(np.abs(self.arms[:, 1])))],
             "duration_s": float(self.t[-1]),
         }
@@ -136,7 +142,7 @@ def run_tracking(
     planner.reset()
     t_ref = 0.0  # when the reference being followed began
     followed = [(0.0, reference)]
-    t_log, cart, base, arms, refs, solve_ms, actions = [], [], [], [], [], [], []
+    t_log, cart, base, arms, refs, solve_ms, actions, modes = [], [], [], [], [], [], [], []
     failure = None
     k = 0
     try:
@@ -184,6 +190,7 @@ def run_tracking(
             result = planner.plan(x, reference.window(t - t_ref, n, dt), cart_pts, base_pts)
             solve_ms.append(result.solve_ms)
             actions.append(result.action)
+            modes.append(result.mode)
             if observer is not None:
                 observer(t, state, obs, result, robot)
             robot.execute(LocalPlan(model, np.asarray(result.u, dtype=float), dt))
@@ -208,4 +215,5 @@ def run_tracking(
         actions,
         failure,
         followed,
+        modes,
     )
