@@ -278,6 +278,26 @@ def test_travel_direction_of_a_reference():
     np.testing.assert_array_equal(travel_direction(resting, (0.9, 1.1)), [0, 0, 0])  # settling: either way
     arrive = np.vstack([ahead, ahead[-1:]])
     np.testing.assert_array_equal(travel_direction(arrive, (0.08, 0.0)), [1, 1, 0, 0])
+    # at a sharp corner the interpolated heading turns ahead of the position, past 90 deg off
+    # the step (the noisy corner's reference, seed 8): forward, not a reversal; 130 deg off is one
+    corner = np.array([[2.94, 0.0, 1.694], [2.966, 0.0, 1.882], [2.963, 0.03, 1.825]])
+    np.testing.assert_array_equal(travel_direction(corner), [1, 1, 1])
+    against = np.array([[0.0, 0.0, np.radians(130)], [0.05, 0.0, np.radians(130)]])
+    np.testing.assert_array_equal(travel_direction(against), [-1, -1])
+
+
+@pytest.mark.slow
+def test_lf_mpc_turns_noisy_sharp_corners_without_cusps_and_closer_than_nmpc():
+    """A 90 deg corner read off a noisy map (waypoints 4 cm off sideways, headings 0.2 rad off),
+    20 seeds: LF-MPC never reverses and tracks it closer than NMPC does on each."""
+    from cartpush.planning.references import noisy
+
+    lf, nmpc = MpcPlanner("lf-mpc"), MpcPlanner("nmpc")
+    for seed in range(20):
+        ref = noisy("corner", 0.04, seed, 0.2)
+        ours, theirs = (run_tracking(ref, planner).metrics() for planner in (lf, nmpc))
+        assert ours["ok"] and ours["cusps"] == 0, (seed, ours)
+        assert ours["mean_error"] < theirs["mean_error"], (seed, ours["mean_error"], theirs["mean_error"])
 
 
 @pytest.mark.parametrize("r_reverse, cusps", [(0.0, 1), (None, 0)])

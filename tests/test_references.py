@@ -76,3 +76,33 @@ def test_missing_file(tmp_path):
     with pytest.raises(ReferenceError) as err:
         read_csv(tmp_path / "nope.csv")
     assert str(err.value) == f"reference file not found: {tmp_path / 'nope.csv'}"
+
+
+@pytest.mark.parametrize("kind", ["corner", "u_turn", "s_bend"])
+def test_noisy_references_are_their_path_moved_sideways_and_turned_by_the_noise(kind):
+    from cartpush.planning.references import noisy
+
+    clean, ref = noisy(kind, 0.0, 0, 0.0), noisy(kind, 0.05, 7, 0.2)
+    assert ref.name == f"noisy_{kind}" and np.array_equal(ref.t, clean.t)
+    d = ref.poses[:, :2] - clean.poses[:, :2]
+    along = d[:, 0] * np.cos(clean.poses[:, 2]) + d[:, 1] * np.sin(clean.poses[:, 2])
+    lateral = -d[:, 0] * np.sin(clean.poses[:, 2]) + d[:, 1] * np.cos(clean.poses[:, 2])
+    np.testing.assert_allclose(along, 0.0, atol=1e-12)  # sideways only
+    assert lateral[0] == 0.0 and np.std(lateral[1:]) == pytest.approx(0.05, rel=0.3)
+    dth = wrap(ref.poses[1:, 2] - clean.poses[1:, 2])
+    assert np.std(dth) == pytest.approx(0.2, rel=0.3)
+    again = noisy(kind, 0.05, 7, 0.2)
+    assert np.array_equal(again.poses, ref.poses) and not np.array_equal(noisy(kind, 0.05, 8, 0.2).poses, ref.poses)
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("spiral",), "unknown noisy reference 'spiral' (choose from corner, u_turn, s_bend)"),
+    (("corner", 0.06), "noise must be within 0.05 m and 0.2 rad, got 0.06 m and 0.2 rad"),
+    (("corner", 0.04, 0, 0.3), "noise must be within 0.05 m and 0.2 rad, got 0.04 m and 0.3 rad"),
+])
+def test_noisy_references_refuse_what_they_do_not_model(args, message):
+    from cartpush.planning.references import noisy
+
+    with pytest.raises(ValueError) as err:
+        noisy(*args)
+    assert str(err.value) == message

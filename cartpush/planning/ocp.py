@@ -9,6 +9,7 @@ stage (dynamics as x_{k+1} - F(x_k, u_k)), which is the structure FATROP detects
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -23,6 +24,7 @@ FAR = 1.0e3  # where unused obstacle slots are parked (h is large there)
 REF_WIDTH = 4
 REVERSE_SMOOTHING = 0.05  # m/s: the reversal penalty's corner, rounded (0.01: FATROP fails solves near v = 0)
 REVERSE_STEP_M = 1e-3  # a stage's reference moving back more than this along its heading: backward
+REVERSE_ANGLE = math.radians(120.0)  # ... and its step more than this off the heading
 SETTLE_RADIUS_M = 0.3  # within this of a resting reference pose the cart may reverse (the goal tolerance)
 # The stage functions merge common subexpressions: every obstacle point's SDF shares the
 # capsule's sin and cos (LF-MPC, 10 points: the stage Jacobian 3946 -> 2901 operations).
@@ -152,7 +154,10 @@ def travel_direction(ref: np.ndarray, cart_xy=None) -> np.ndarray:
     ref = np.asarray(ref, dtype=float)
     step = np.diff(ref[:, :2], axis=0)
     along = np.sum(step * np.column_stack([np.cos(ref[:-1, 2]), np.sin(ref[:-1, 2])]), axis=1)
-    d = np.where(along < -REVERSE_STEP_M, -1.0, 1.0)
+    # backward: the step points against the heading (more than REVERSE_ANGLE off it); at a
+    # sharp corner the interpolated heading turns ahead of the position, a little past 90 deg
+    # off the step, and that is still forward
+    d = np.where((along < -REVERSE_STEP_M) & (along < math.cos(REVERSE_ANGLE) * np.hypot(*step.T)), -1.0, 1.0)
     d = np.append(d, d[-1:] if len(d) else 1.0)
     if cart_xy is not None:
         moving = np.hypot(*step.T) > REVERSE_STEP_M

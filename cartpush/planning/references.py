@@ -111,6 +111,57 @@ def u_turn_pose(noise: float = 0.0, seed: int = 0, duration: float = 30.0) -> Re
     return Reference("u_turn_pose", np.array([0.0, duration]), np.vstack([goal, goal]), start=np.zeros(3))
 
 
+def _corner(turn: float = math.radians(90.0), leg: float = 3.0) -> np.ndarray:
+    """Straight `leg` m, a sharp turn of `turn` rad on the spot, straight again."""
+    a = np.linspace(0.0, leg, 600, endpoint=False)
+    first = np.column_stack([a, np.zeros_like(a)])
+    b = np.linspace(0.0, leg, 601)
+    second = np.column_stack([leg + b * math.cos(turn), b * math.sin(turn)])
+    return np.vstack([first, second])
+
+
+def _u_turn(radius: float = 0.9, leg: float = 2.5) -> np.ndarray:
+    """Straight, a half circle of `radius` to the left, straight back."""
+    a = np.linspace(0.0, leg, 500, endpoint=False)
+    phi = np.linspace(-math.pi / 2, math.pi / 2, 400, endpoint=False)
+    return np.vstack([np.column_stack([a, np.zeros_like(a)]),
+                      np.column_stack([leg + radius * np.cos(phi), radius + radius * np.sin(phi)]),
+                      np.column_stack([leg - np.linspace(0.0, leg, 501), np.full(501, 2 * radius)])])
+
+
+def _s_bend(width: float = 1.2, length: float = 3.0, leg: float = 1.5) -> np.ndarray:
+    """Straight, a lane change of `width` m over `length` m (a cosine), straight."""
+    x = np.linspace(0.0, 2 * leg + length, 1500)
+    y = width * 0.5 * (1 - np.cos(math.pi * np.clip((x - leg) / length, 0.0, 1.0)))
+    return np.column_stack([x, y])
+
+
+NOISY_KINDS = {"corner": _corner, "u_turn": _u_turn, "s_bend": _s_bend}
+MAX_LATERAL_SIGMA_M = 0.05
+MAX_HEADING_SIGMA_RAD = 0.2
+
+
+def noisy(kind: str, sigma: float = 0.04, seed: int = 0, heading_sigma: float = 0.2) -> Reference:
+    """A path as a global planner reads it off a SLAM map: a sharp corner, a U-turn or an
+    S-bend, its waypoints (every WAYPOINT_SPACING m) moved sideways by N(0, sigma) and their
+    headings off the path's by N(0, heading_sigma), as headings read off a noisy path are.
+    ValueError for an unknown kind or noise beyond 5 cm / 0.2 rad."""
+    if kind not in NOISY_KINDS:
+        raise ValueError(f"unknown noisy reference '{kind}' (choose from {', '.join(NOISY_KINDS)})")
+    if not (0.0 <= sigma <= MAX_LATERAL_SIGMA_M and 0.0 <= heading_sigma <= MAX_HEADING_SIGMA_RAD):
+        raise ValueError(f"noise must be within {MAX_LATERAL_SIGMA_M} m and {MAX_HEADING_SIGMA_RAD} rad, "
+                         f"got {sigma} m and {heading_sigma} rad")
+    clean = _from_path(kind, NOISY_KINDS[kind](), 0.0, 0)
+    rng = np.random.default_rng(seed)
+    poses = clean.poses.copy()
+    lateral = rng.normal(0.0, sigma, len(poses))
+    lateral[0] = 0.0  # the run starts on the path
+    poses[:, 0] -= lateral * np.sin(poses[:, 2])
+    poses[:, 1] += lateral * np.cos(poses[:, 2])
+    poses[1:, 2] = wrap(poses[1:, 2] + rng.normal(0.0, heading_sigma, len(poses) - 1))
+    return Reference(f"noisy_{kind}", clean.t.copy(), poses)
+
+
 GENERATORS = {
     "trapezoidal_wave": trapezoidal_wave,
     "sharp_sine": sharp_sine,
