@@ -1,5 +1,5 @@
-"""LF-MPC solve time, the paper's configuration (CasADi + IPOPT) against ours (FATROP on
-compiled functions), on the same closed-loop run and the same problem (CBF rows on every
+"""LF-MPC solve time, the paper's configuration (CasADi + IPOPT) against ours (the default,
+the checked real-time iteration, and FATROP on compiled functions), on the same closed-loop run and the same problem (CBF rows on every
 stage), one row per number of CBF points per capsule: N = 50; with 5 per capsule (the
 paper's setting) 10 posts beside the path, with 10 per capsule (what a scan gives: many
 points) 40 posts. Beside them, ours with the CBF rows on the first 10 stages only (the
@@ -76,27 +76,28 @@ def main() -> None:
     rows = []
     for n_obs in (int(v) for v in args.n_obs.split(",")):
         obstacles = posts_along(ref, count=POSTS.get(n_obs, 4 * n_obs))
-        variants = {"ours": (DEFAULT_SOLVER, OcpConfig.cbf_horizon), "short": (DEFAULT_SOLVER, SHORT_CBF_HORIZON),
+        variants = {"fatrop": ("fatrop", OcpConfig.cbf_horizon), "short": ("fatrop", SHORT_CBF_HORIZON),
                     "rti": ("rti", OcpConfig.cbf_horizon)}
         runs = {k: [] for k in variants}
         for _ in range(args.repeats):
             for k, (solver, cbf_horizon) in variants.items():
                 runs[k].append(measure(solver, ref, obstacles, args.horizon, n_obs, cbf_horizon))
-        ours, ours_short, ours_rti = (repeated(runs[k]) for k in variants)
+        fatrop, fatrop_short, rti = (repeated(runs[k]) for k in variants)
         paper = measure(PAPER_SOLVER, ref, obstacles, args.horizon, n_obs, None)
         rows.append({
             "cbf_points_per_capsule": n_obs,
             "obstacle_points": len(obstacles),
-            "ours": ours,
-            f"ours_cbf_horizon_{SHORT_CBF_HORIZON}": ours_short,
-            "ours_rti": ours_rti,
+            "ours_rti": rti,
+            "ours_fatrop": fatrop,
+            f"ours_fatrop_cbf_horizon_{SHORT_CBF_HORIZON}": fatrop_short,
             "paper": paper,
-            "speedup": round(paper["median_ms"] / ours["median_ms"], 2),
-            "error_ratio": round(ours["mean_error"] / paper["mean_error"], 4),
-            "rti_speedup": round(paper["median_ms"] / ours_rti["median_ms"], 2),
-            "rti_error_ratio": round(ours_rti["mean_error"] / paper["mean_error"], 4),
+            "rti_speedup": round(paper["median_ms"] / rti["median_ms"], 2),
+            "rti_error_ratio": round(rti["mean_error"] / paper["mean_error"], 4),
+            "fatrop_speedup": round(paper["median_ms"] / fatrop["median_ms"], 2),
+            "fatrop_error_ratio": round(fatrop["mean_error"] / paper["mean_error"], 4),
         })
-    print(json.dumps({"horizon": args.horizon, "reference": args.reference, "rows": rows}, indent=2))
+    print(json.dumps({"horizon": args.horizon, "reference": args.reference, "default_solver": DEFAULT_SOLVER,
+                      "rows": rows}, indent=2))
 
 
 if __name__ == "__main__":

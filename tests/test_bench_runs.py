@@ -49,7 +49,7 @@ def test_the_bench_on_workers_gives_what_its_experiments_give_in_this_process(tm
     assert seen == [5] and m["runs"] == 5 and m["where"] == "2 workers"
 
     (track,) = m["tracking"]
-    _same(track, {**run_tracking(sharp_sine(), MpcPlanner("lf-mpc", "fatrop")).metrics(), "simulation": "kinematic"})
+    _same(track, {**run_tracking(sharp_sine(), MpcPlanner("lf-mpc", SMALL.solver)).metrics(), "simulation": "kinematic"})
     impact = run_control("gob", 5.1, impact_n=200.0)
     (row,) = m["control"]["impact"]
     assert row == _as_json({"controller": "gob", "payload_kg": 5.1, "impact_n": 200.0,

@@ -34,7 +34,7 @@ def test_track_writes_metrics_and_figures(short_reference, tmp_path):
     for key in ("ok", "planner", "solver", "mean_error", "max_error", "final_error", "cusps", "diverged",
                 "solve_ms_median", "solve_ms_p95", "solver_failures"):
         assert key in m
-    assert m["ok"] and m["planner"] == "lf-mpc" and m["solver"] == "fatrop"
+    assert m["ok"] and m["planner"] == "lf-mpc" and m["solver"] == "rti"  # the default
     # the LF cart does not skid (what remains is the simulator's 10-substep integration error)
     assert m["cusps"] == 0 and m["cart_slip_max_mps"] < 5e-3
     assert (out / "trajectory.png").stat().st_size > 10_000 and (out / "error.png").exists()

@@ -158,7 +158,7 @@ U_TURN = ROOT / "cartpush" / "scenarios" / "narrow_u_turn.yaml"
 @pytest.mark.parametrize(("command", "args"), [
     ("track", ["--reference", ROOT / "examples" / "sharp_sine.csv", "--planner", "lf-mpc"]),
     ("navigate", ["--map", U_TURN, "--start", "2.2,1.2,0", "--goal", "3.6,1.2,0", "--simulation", "kinematic"]),
-    ("control", ["--controller", "gob", "--task", "step"]),
+    ("control", ["--controller", "gob", "--task", "step", "--impact", "200"]),
 ])
 def test_the_metrics_documented_are_the_ones_written(tmp_path, cli, command, args):
     """Short runs of each command (bench's hour-long study is not run here): every key
@@ -168,6 +168,9 @@ def test_the_metrics_documented_are_the_ones_written(tmp_path, cli, command, arg
     assert r.returncode in (0, 1), r.stderr
     written = set(json.loads((out / "metrics.json").read_text()))
     documented = _documented_metrics()[command]
-    optional = {"recording"} if command == "navigate" else set()  # with --record only
+    optional = {  # with --record only; the transport task's own
+        "navigate": {"recording"},
+        "control": {"rmse_theta2_rad", "cart_mean_error", "cart_final_error", "reached"},
+    }.get(command, set())
     assert documented - written <= optional, f"listed, not written: {sorted(documented - written - optional)}"
     assert written <= documented, f"written, not listed: {sorted(written - documented)}"

@@ -94,8 +94,12 @@ def test_tighter_wrists_are_rows_of_the_plan_and_its_stages_stay_inside_them(tig
     assert planner.model.arm_row_names == ("heading", "left_wrist", "right_wrist")
     worst, run = _planned_joints(planner, sharp_sine())
     assert run.failure is None
-    # inside the limit, and its margin held to the solver's tolerance (1e-6 on the row, a cosine)
-    assert worst[[2, 5]].max() <= TIGHT - MARGIN_RAD + 1e-4
+    # inside the limit, and its margin held to the default solver's tolerance: the RTI accepts a
+    # step with any row within VIOLATION_TOL, here a cosine: cos(q - mid) >= cos(half) - tol
+    from cartpush.planning.rti import VIOLATION_TOL
+
+    half = TIGHT - MARGIN_RAD
+    assert worst[[2, 5]].max() <= math.acos(math.cos(half) - VIOLATION_TOL) < TIGHT
     # without the rows the same planner asks the wrists for more, and the run is stopped
     make = models.make_model
     monkeypatch.setattr(mpc, "make_model", lambda name: make(name, joints=None))

@@ -273,6 +273,26 @@ def test_the_shipped_study_compares_the_three_frameworks_on_public_maps():
     assert {Path(r.files["map"]).name for r in runs} == {"depot.yaml", "map.yaml"}
 
 
+def test_the_shipped_solver_study_drives_every_route_with_both_solvers_in_both_simulations():
+    """examples/study_solvers.yaml, the evidence for the default solver (docs/design.md): its
+    routes start and end where the shipped scenarios put the cart."""
+    from cartpush.navigation.scenarios import SCENARIOS
+    from cartpush.study import load_spec
+
+    runs = load_spec(ROOT / "examples" / "study_solvers.yaml")
+    assert len(runs) == 48
+    assert {(r.options["solver"], r.options["simulation"]) for r in runs} == {
+        (s, m) for s in ("fatrop", "rti") for m in ("kinematic", "mujoco")}
+    for r in runs:
+        name = Path(r.files["map"]).stem
+        if name in SCENARIOS:
+            start, goal = SCENARIOS[name].route()
+            assert r.options["start"] == pytest.approx(list(start), abs=1e-5)
+            assert r.options["goal"] == pytest.approx(list(goal), abs=1e-5)
+    seeds = sorted(r.options.get("seed", 0) for r in runs if "crowded_hall" in r.files["map"])
+    assert seeds == sorted(list(range(5)) * 4)
+
+
 @pytest.mark.slow
 def test_a_run_shipped_to_a_worker_brings_its_map_and_its_image(tmp_path):
     """What a Ray task does on its worker, here on this machine: the map's YAML and the PNG it

@@ -14,6 +14,7 @@ from cartpush.experiments.corridor_sweep import corridor_runs, corridor_section,
 from cartpush.experiments.navigation_bench import FRAMEWORK_COLOURS, navigation_runs, navigation_section
 from cartpush.experiments.plan import BenchPlan, outcomes
 from cartpush.planning.references import GENERATORS
+from cartpush.planning.solvers import DEFAULT_SOLVER
 from cartpush.report.files import write_metrics
 from cartpush.report.plots import plot_tracking_grid
 from cartpush.study.execute import finished, run_dir, run_jobs
@@ -109,7 +110,7 @@ def bench_runs(plan: BenchPlan, inputs: Path) -> dict:
             "control": control_runs(plan), "tracking": tracking_runs(plan)}
 
 
-def run_bench(out: Path, solver: str = "fatrop", progress=None, workers: int | None = None,
+def run_bench(out: Path, solver: str = DEFAULT_SOLVER, progress=None, workers: int | None = None,
               ray_address: str | None = None, plan: BenchPlan | None = None) -> dict:
     """Every run of `plan` (the paper's bench by default) into out/runs/ID (each a command's
     output folder), on `workers` processes here (default: every core) or the Ray cluster at

@@ -18,6 +18,7 @@ from cartpush.navigation.navigate import FRAMEWORKS
 from cartpush.navigation.scenarios import SCENARIOS
 from cartpush.planning.mpc import PLANNERS
 from cartpush.planning.references import GENERATORS
+from cartpush.planning.solvers import DEFAULT_SOLVER
 from cartpush.report.trace import read_trace
 from cartpush.study.execute import finished, run_dir
 from cartpush.study.spec import Run
@@ -30,7 +31,7 @@ WIDTHS = (5.6, 5.2, 4.8, 4.4, 4.0, 3.6, 3.2, 2.8, 2.4, 2.0)  # m between the wal
 class BenchPlan:
     """The axes of the bench's experiments."""
 
-    solver: str = "fatrop"  # the tracking table's local planners' solver
+    solver: str = DEFAULT_SOLVER  # the tracking table's local planners' solver
     # tracking: every planner on every reference, in each simulation
     planners: tuple = tuple(PLANNERS)
     references: tuple = tuple(GENERATORS)

@@ -127,7 +127,7 @@ def violation(ocp: Ocp) -> ca.Function:
     g = ca.Function("g", [ocp.nlp["x"], ocp.nlp["p"]], [ocp.nlp["g"]])(w, p)
     worst = ca.mmax(ca.vertcat(lbg - g, g - ubg, lbw - w, w - ubw, 0.0))
     return ca.Function("rti_violation", [w, p, lbw, ubw, lbg, ubg], [worst],
-                       ["w", "p", "lbw", "ubw", "lbg", "ubg"], ["violation"]).expand()
+                       ["w", "p", "lbw", "ubw", "lbg", "ubg"], ["violation"])
 
 
 def qp_rows(ocp: Ocp) -> list[int]:
