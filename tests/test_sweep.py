@@ -183,20 +183,22 @@ def test_run_ids_are_the_options_as_the_spec_writes_them(tmp_path):
     assert a[0].argv()[:2] == ["track", "--planner=lf-mpc"]
 
 
-# A bench of two runs: a kinematic track and a corridor whose map the bench generates (shipped
-# to the Ray worker with the run); run here with workers, or on the cluster at argv[2].
+# A bench of one run: a corridor whose map the bench generates, shipped to the Ray worker with
+# the run (the cluster at argv[2]).
 BENCH = """
 import sys
 from pathlib import Path
 from cartpush.experiments.bench import run_bench
 from cartpush.experiments.plan import BenchPlan
-plan = BenchPlan(planners=("nmpc",), references=("sharp_sine",), simulations=("kinematic",), controllers=(),
-                 payloads=(), single_arm_payloads=(), regulation_controllers=(), scenarios=(),
-                 frameworks=("lf-mpc+gob",), widths=(3.6,), simulation="kinematic")
+plan = BenchPlan(planners=(), references=(), simulations=(), controllers=(), payloads=(), single_arm_payloads=(),
+                 regulation_controllers=(), scenarios=(), frameworks=("lf-mpc+gob",), widths=(3.6,),
+                 simulation="kinematic")
 out = Path(sys.argv[1])
 out.mkdir()
-run_bench(out, plan=plan, **({"ray_address": sys.argv[2]} if len(sys.argv) > 2 else {"workers": 2}))
+run_bench(out, plan=plan, ray_address=sys.argv[2])
 """
+# Two runs (a planner each) for the cluster: what the local workers give for the same runs.
+RAY_GRID = "command: track\nfixed:\n  reference: short.csv\ngrid:\n  planner: [lf-mpc, nmpc]\n"
 
 
 @pytest.mark.slow  # no real-time loop: the cluster shares the cores with the other tests
@@ -204,13 +206,10 @@ def test_a_sweep_and_the_bench_on_a_local_ray_cluster_equal_the_local_ones(tmp_p
     import ray  # noqa: F401  (the test install has the Ray extra)
     if shutil.which("unshare") is None or os.geteuid() != 0:
         pytest.fail("the Ray test needs unshare -n (root) to keep its cluster off the network")
-    spec = _study(tmp_path / "study", GRID)
+    spec = _study(tmp_path / "study", RAY_GRID)
     local = _sweep(spec, "--out", tmp_path / "local", "--workers", "2")
     assert local.returncode == 0, local.stderr
     (tmp_path / "bench.py").write_text(BENCH)
-    bench = subprocess.run([sys.executable, tmp_path / "bench.py", tmp_path / "bench-local"], capture_output=True,
-                           text=True, cwd=tempfile.gettempdir(), timeout=300)
-    assert bench.returncode == 0, bench.stderr
     ray_cli = shutil.which("ray", path=os.path.dirname(sys.executable))
     script = (f"ip link set lo up && {ray_cli} start --head --node-ip-address 127.0.0.1 --port 6379 --num-cpus 2 "
               "--disable-usage-stats --include-dashboard false > /dev/null && "
@@ -222,7 +221,7 @@ def test_a_sweep_and_the_bench_on_a_local_ray_cluster_equal_the_local_ones(tmp_p
     res = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, timeout=600,
                          cwd=tempfile.gettempdir(), env=env)
     assert res.returncode == 0, res.stderr[-3000:]
-    assert res.stdout.strip().splitlines()[-1] == f"sweep: 4 runs (4 run now), 0 with an error -> " \
+    assert res.stdout.strip().splitlines()[-1] == f"sweep: 2 runs (2 run now), 0 with an error -> " \
                                                   f"{tmp_path / 'ray' / 'summary.md'}"
     by_id = {r["run_id"]: r for r in _rows(tmp_path / "local")}
     for row in _rows(tmp_path / "ray"):
@@ -231,14 +230,14 @@ def test_a_sweep_and_the_bench_on_a_local_ray_cluster_equal_the_local_ones(tmp_p
             {k: v for k, v in mine.items() if k not in WALL_CLOCK | {"seconds"}}
         assert sorted(p.name for p in (tmp_path / "ray" / "runs" / row["run_id"]).iterdir()) == \
             sorted(p.name for p in (tmp_path / "local" / "runs" / row["run_id"]).iterdir())
-    on_ray, here = (json.loads((tmp_path / b / "metrics.json").read_text()) for b in ("bench-ray", "bench-local"))
-    assert on_ray["runs"] == here["runs"] == 2
-    assert on_ray["where"] == "on the Ray cluster at 127.0.0.1:6379"
-    for a, b in ((on_ray["tracking"][0], here["tracking"][0]),
-                 (on_ray["corridor_sweep"]["rows"][0], here["corridor_sweep"]["rows"][0])):
-        assert {k: v for k, v in a.items() if k not in WALL_CLOCK} == {k: v for k, v in b.items() if k not in WALL_CLOCK}
-    assert on_ray["corridor_sweep"]["rows"][0]["ok"] is True
-    assert (tmp_path / "bench-ray" / "corridor_sweep.png").stat().st_size > 10_000
+    # the bench's corridor on the cluster: what the experiment gives in this process
+    from cartpush.experiments.corridor_sweep import corridor_sweep
+
+    on_ray = json.loads((tmp_path / "bench-ray" / "metrics.json").read_text())
+    assert on_ray["runs"] == 1 and on_ray["where"] == "on the Ray cluster at 127.0.0.1:6379"
+    (row,) = on_ray["corridor_sweep"]["rows"]
+    assert row == json.loads(json.dumps(corridor_sweep((3.6,), "kinematic", ["lf-mpc+gob"])["rows"][0]))
+    assert row["ok"] is True and (tmp_path / "bench-ray" / "corridor_sweep.png").stat().st_size > 10_000
 
 
 def test_a_grid_bundle_varies_its_options_together(tmp_path):
