@@ -26,6 +26,8 @@ def test_navigates_past_a_wall(tmp_path, pgm_map, room, cli):
         assert key in m
     assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["min_clearance_m"] > 0.05
     assert (m["simulation"], m["controller"]) == ("mujoco", "gob")
+    # the default solver, the checked real-time iteration: one SQP step a tick (our Riccati QP)
+    assert m["solver"] == "rti" and m["solver_failures"] == 0 and m["converged_fallbacks"] <= 2, m
     assert (out / "navigation.png").exists() and (out / "navigation.gif").exists()
 
 
@@ -42,15 +44,6 @@ def test_navigate_kinematic_simulation(tmp_path, pgm_map, room, cli):
     m = _past_the_wall(tmp_path, pgm_map, room, cli, "--simulation", "kinematic")
     assert m["ok"] and m["simulation"] == "kinematic" and m["controller"] is None
     assert m["global_plan_ms"] > 0.0  # the search was timed
-
-
-@pytest.mark.slow
-def test_navigate_with_the_real_time_iteration(tmp_path, pgm_map, room, cli):
-    """--solver rti: one SQP step a tick (our Riccati QP solver) past the wall, on MuJoCo."""
-    m = _past_the_wall(tmp_path, pgm_map, room, cli, "--solver", "rti")
-    assert m["solver"] == "rti" and m["simulation"] == "mujoco"
-    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["min_clearance_m"] > 0.05, m
-    assert m["solver_failures"] == 0, m
 
 
 @pytest.mark.parametrize(
