@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 
 import numpy as np
 
@@ -38,20 +39,55 @@ SHORT_CBF_HORIZON = 10  # stages
 PAPER_COST = 0.0  # OcpConfig.r_reverse: no reversal penalty
 
 
+class _Timed:
+    """A callable (or an object's `solve`) that adds each call's wall time to a list."""
+
+    def __init__(self, inner, times: list, method: str | None = None):
+        self.inner, self.times, self.method = inner, times, method
+
+    def _timed(self, fn, *args, **kwargs):
+        t0 = time.perf_counter()
+        out = fn(*args, **kwargs)
+        self.times.append((time.perf_counter() - t0) * 1e3)
+        return out
+
+    def __call__(self, *args, **kwargs):
+        return self._timed(self.inner, *args, **kwargs)
+
+    def solve(self, *args, **kwargs):
+        return self._timed(self.inner.solve, *args, **kwargs)
+
+
 def measure(solver: str, ref, obstacles, horizon: int, n_obs: int, cbf_horizon) -> dict:
     config = OcpConfig(horizon=horizon, n_obs=n_obs, cbf_horizon=cbf_horizon, r_reverse=PAPER_COST)
     planner = MpcPlanner("lf-mpc", solver, config=config)
+    parts = {"linearisation": [], "qp": [], "check": []}
+    if solver == "rti":  # the floor: each piece of a step timed alone
+        rti = planner.warm_solver
+        rti.linearize = _Timed(rti.linearize, parts["linearisation"])
+        rti.qp = _Timed(rti.qp, parts["qp"])
+        rti.check = _Timed(rti.check, parts["check"])
     run = run_tracking(ref, planner, obstacles)
     m = run.metrics()
-    return {
+    out = {
         "solver": solver,
         "cbf_stages": planner.ocp.cbf_stages,
         "median_ms": round(float(np.median(run.solve_ms)), 3),
         "p95_ms": round(float(np.percentile(run.solve_ms, 95)), 3),
+        "p99_ms": round(float(np.percentile(run.solve_ms, 99)), 3),
         "mean_error": m["mean_error"],
         "solver_failures": m["solver_failures"],
         "ticks": len(run.solve_ms),
     }
+    if solver == "rti":
+        rti_ticks = [t for t, mode in zip(run.solve_ms, run.modes) if mode == "rti"]
+        out["modes"] = {mode: run.modes.count(mode) for mode in sorted(set(run.modes))}
+        out["rti_tick_median_ms"] = round(float(np.median(rti_ticks)), 3)
+        out["floor_median_ms"] = {k: round(float(np.median(v)), 3) for k, v in parts.items() if v}
+        # one step's floor: its linearisation and its QP, nothing else
+        out["floor_median_ms"]["step"] = round(out["floor_median_ms"]["linearisation"]
+                                               + out["floor_median_ms"]["qp"], 3)
+    return out
 
 
 def repeated(runs: list[dict]) -> dict:
@@ -60,6 +96,7 @@ def repeated(runs: list[dict]) -> dict:
     assert all(np.isclose(r["mean_error"], first["mean_error"], rtol=1e-9) for r in runs), "the runs differ"
     return {**first, "median_ms": round(float(np.median([r["median_ms"] for r in runs])), 3),
             "p95_ms": round(float(np.median([r["p95_ms"] for r in runs])), 3),
+            "p99_ms": round(float(np.median([r["p99_ms"] for r in runs])), 3),
             "runs_median_ms": [r["median_ms"] for r in runs]}
 
 
