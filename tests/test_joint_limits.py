@@ -70,10 +70,9 @@ def tight_wrists(tmp_path, profile_active):
     return profile_active(path)
 
 
-def _planned_joints(planner, reference):
-    """The largest |joint angle| of every planned stage (the IK of each), and the run."""
-    from cartpush.planning.tracking import run_tracking
-
+def _joint_watcher():
+    """(worst, observer): a planning-tick observer that keeps in `worst` the largest |joint
+    angle| of every planned stage (the IK of each, the active profile's arms)."""
     wide, psi, worst = _wide(active()), active().centred_psi, np.zeros(6)
 
     def observe(t, state, obs, result, robot):
@@ -81,6 +80,14 @@ def _planned_joints(planner, reference):
             q = np.abs(np.asarray(wide.psi_to_q((x[3], x[4], psi[2], psi[3]))))
             np.maximum(worst, q, out=worst)
 
+    return worst, observe
+
+
+def _planned_joints(planner, reference):
+    """The largest |joint angle| of every planned stage, and the run."""
+    from cartpush.planning.tracking import run_tracking
+
+    worst, observe = _joint_watcher()
     run = run_tracking(reference, planner, observer=observe)
     return worst, run
 
@@ -138,15 +145,9 @@ def test_no_planned_stage_asks_a_joint_past_its_limit_in_the_crowded_hall(solver
 
     hall = SCENARIOS["crowded_hall"]
     occupancy, (start, goal) = load_map(hall.map_path), hall.route()
-    arms, wide, psi = active().load_arms(), _wide(active()), active().centred_psi
+    arms = active().load_arms()
     for seed in range(5):
-        worst = np.zeros(6)
-
-        def observe(t, state, obs, result, robot):
-            for x in result.x_plan if result.x_plan is not None else ():
-                q = np.abs(np.asarray(wide.psi_to_q((x[3], x[4], psi[2], psi[3]))))
-                np.maximum(worst, q, out=worst)
-
+        worst, observe = _joint_watcher()
         m, *_ = run_navigation(occupancy, start, goal, NavigationSettings("lf-mpc", solver, hall.pedestrians, seed),
                                observer=observe)
         assert np.all(worst <= arms.upper), (seed, worst)

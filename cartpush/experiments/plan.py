@@ -4,12 +4,11 @@ lines, run in processes of their own on this machine's cores or as tasks on a Ra
 each writing its metrics.json and trace.npz; the report is drawn from those.
 
 `BenchPlan` holds the experiments' axes (the paper's by default; a test narrows them), and
-each experiment module turns it into runs keyed by what they vary (``experiment_runs``) and
-reads the outcomes back by the same keys."""
+each experiment module turns it into runs keyed by what they vary (its ``*_runs``) and
+reads the outcomes back by the same keys (its ``*_section``)."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +19,7 @@ from cartpush.planning.mpc import PLANNERS
 from cartpush.planning.references import GENERATORS
 from cartpush.planning.solvers import DEFAULT_SOLVER
 from cartpush.report.trace import read_trace
-from cartpush.study.execute import finished, run_dir
+from cartpush.study.execute import finished, run_dir, run_metrics
 from cartpush.study.spec import Run
 
 SEEDS = tuple(range(10))  # the pedestrians' seeds of a crowded scenario
@@ -80,10 +79,7 @@ def outcomes(out: Path, runs: dict) -> dict:
         record = finished(out, run)
         if record is None:
             continue
-        folder = run_dir(out, run)
-        path = folder / "metrics.json"
-        metrics = json.loads(path.read_text()) if record["status"] == "done" and path.is_file() else None
-        got[key] = Outcome(folder, record, metrics)
+        got[key] = Outcome(run_dir(out, run), record, run_metrics(out, run, record))
     return got
 
 

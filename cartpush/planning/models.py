@@ -113,7 +113,7 @@ def _cart_velocity_from_unicycle_cart(v_c, w_c, thc):
     return ca.vertcat(v_c * ca.cos(thc), v_c * ca.sin(thc), w_c)
 
 
-def _arm_rows(name: str, x, lim: Limits, joints) -> tuple:
+def _arm_inequality(name: str, x, lim: Limits, joints) -> tuple:
     """(rows, lower, upper, names): |theta1 + theta2| <= heading_max where theta2 moves, and
     the joint-limit rows (`joints`, a planning.joint_limits.JointRows, or None)."""
     rows, lo, hi, names = [], [], [], []
@@ -196,7 +196,7 @@ def make_model(name: str, geom: ChainGeometry = GEOMETRY, limits: Limits | None 
         lo, hi = [-V_MAX, -W_CART_MAX], [V_MAX, W_CART_MAX]
     else:
         raise ValueError(f"unknown model '{name}' (choose from {', '.join(MODEL_NAMES)})")
-    ineq, arm_lo, arm_hi, arm_names = _arm_rows(name, x, lim, joints)
+    ineq, arm_lo, arm_hi, arm_names = _arm_inequality(name, x, lim, joints)
     return ReducedModel(
         name=name,
         state_names=names,

@@ -10,7 +10,7 @@ stage (dynamics as x_{k+1} - F(x_k, u_k)), which is the structure FATROP detects
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -71,6 +71,7 @@ class Ocp:
     # second derivatives the fast solver leaves out of the Lagrangian Hessian
     # SX functions of one stage (see _stage_derivatives), keyed by whether it has CBF rows
     stage_derivatives: dict | None = None
+    _arm_buffer: object = field(default=None, repr=False, compare=False)
 
     @property
     def cbf_stages(self) -> int:
@@ -91,7 +92,7 @@ class Ocp:
             lbw[rows] = np.minimum(x_lo[i], x0[i] + recovery * ks)
             ubw[rows] = np.maximum(x_hi[i], x0[i] - recovery * ks)
         if self.heading_rows.size:  # the arm rows (theta1 + theta2, the joint limits) likewise
-            v0 = np.asarray(self.model.arm_inequality(x0), dtype=float).ravel()
+            v0 = self._arm_values(x0)
             k_all = np.arange(self.config.horizon + 1)
             for j, (value, name) in enumerate(zip(v0, self.model.arm_row_names)):
                 # a joint row is a cosine (or the elbow's c2) of the angle, slower than it by up to half
@@ -100,6 +101,15 @@ class Ocp:
                 lbg[rows] = np.minimum(lbg[rows], value + rate * k_all)
                 ubg[rows] = np.maximum(ubg[rows], value - rate * k_all)
         return lbw, ubw, lbg, ubg
+
+    def _arm_values(self, x0) -> np.ndarray:
+        """The arm rows at x0, through a bound buffer (solvers.BufferedSolver): a plain call
+        of the CasADi function converts to and from DM, about 70 us a tick."""
+        if self._arm_buffer is None:
+            from cartpush.planning.solvers import BufferedSolver  # solvers imports this module
+
+            self._arm_buffer = BufferedSolver(self.model.arm_inequality, copies=False)
+        return self._arm_buffer(i0=x0)["o0"]
 
     def stage_pieces(self, w, p) -> tuple[list, list, list, ca.MX, ca.MX]:
         """A symbolic (w, p) as the stages see it: the states (N + 1), inputs (N), references

@@ -145,12 +145,11 @@ class RealTimeIteration:
     converged solve (`converged`: FATROP, warm) from x0. ``stats()`` says which it was
     (``mode``: "rti", "rti+1", ..., "converged") and whether it succeeded."""
 
-    def __init__(self, ocp: Ocp, linearize, check, converged=None, retries: int = RETRIES):
+    def __init__(self, ocp: Ocp, linearize, check, converged):
         self.ocp = ocp
         self.linearize = linearize  # a BufferedSolver of `linearization(ocp)`, compiled
         self.check = check  # a BufferedSolver of `violation(ocp)`, compiled
-        self.converged = converged
-        self.retries = retries
+        self.converged = converged  # FATROP's warm solver of the same problem
         self.nx, self.nu, self.n = ocp.model.nx, ocp.model.nu, ocp.config.horizon
         self.qp = _core.RiccatiQp(self.nx, self.nu, qp_rows(ocp))
         nz = self.nx + self.nu
@@ -174,7 +173,7 @@ class RealTimeIteration:
 
     def __call__(self, x0, p, lbx, ubx, lbg, ubg) -> dict:
         w, qp_iters, worst = np.asarray(x0, dtype=float), 0, None
-        for attempt in range(1 + self.retries):
+        for attempt in range(1 + RETRIES):
             w, info = self.step(w, p, lbx, ubx, lbg, ubg)
             qp_iters += info["iter_count"]
             if w is None:
@@ -184,10 +183,6 @@ class RealTimeIteration:
                 self._stats = {"success": True, "return_status": info["return_status"], "iter_count": qp_iters,
                                "mode": "rti" if attempt == 0 else f"rti+{attempt}", "violation": worst}
                 return {"x": w}
-        if self.converged is None:
-            self._stats = {"success": False, "return_status": "step rejected", "iter_count": qp_iters,
-                           "mode": "rti", "violation": worst}
-            return {"x": np.asarray(x0, dtype=float) if w is None else w}
         sol = self.converged(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = self.converged.stats()
         self._stats = {"success": bool(stats.get("success", False)),

@@ -48,6 +48,12 @@ REGULATION_S = 16.0
 PAYLOAD_ON_S, PAYLOAD_OFF_S = 4.0, 10.0  # the 22.2 kg load is put on, then taken off
 
 
+def max_error_after_impact(t, theta1, theta1_ref) -> float:
+    """The largest theta1 error in the second after the impact (IMPACT_AT_S)."""
+    after = (t >= IMPACT_AT_S) & (t < IMPACT_AT_S + 1.0)
+    return float(np.max(np.abs(np.asarray(theta1) - theta1_ref)[after], initial=0.0))
+
+
 @dataclass
 class ControlRun:
     controller: str
@@ -162,9 +168,8 @@ def run_control(
     run = ControlRun(controller, payload_kg, t_log, th, th_ref, diverged, warnings, drive.can_updates, ff_log,
                      drive.hold_every, time.perf_counter() - wall0)
     if impact_n:  # the impact test: how long theta1 takes to come back, and how far it went
-        after = (t_log >= IMPACT_AT_S) & (t_log < IMPACT_AT_S + 1.0)
         run.extra = {"impact_n": impact_n, "impact_recovery_s": run.impact_recovery_s(),
-                     "max_error_after_impact_rad": float(np.max(np.abs(th - th_ref)[after], initial=0.0))}
+                     "max_error_after_impact_rad": max_error_after_impact(t_log, th, th_ref)}
     return run
 
 

@@ -14,8 +14,7 @@ import numpy as np
 from cartpush.planning.mpc import MpcPlanner
 from cartpush.planning.references import Reference, _from_path
 from cartpush.planning.tracking import run_tracking
-from cartpush.sim.control_experiment import ControlRun
-from cartpush.sim.mujoco_model import IMPACT_AT_S
+from cartpush.sim.control_experiment import ControlRun, max_error_after_impact
 from cartpush.sim.push_plant import PlantFactory
 
 WAYPOINTS = 10
@@ -52,6 +51,5 @@ def run_transport(controller: str, payload_kg: float = 0.0, arm_failure: str | N
                  "cart_mean_error": m["mean_error"], "cart_final_error": m["final_error"],
                  "reached": bool(m["ok"]), "impact_n": impact_n}
     if impact_n:
-        after = (z[:, 0] >= IMPACT_AT_S) & (z[:, 0] < IMPACT_AT_S + 1.0)
-        out.extra["max_error_after_impact_rad"] = float(np.max(np.abs(z[after, 2] - z[after, 1])))
+        out.extra["max_error_after_impact_rad"] = max_error_after_impact(z[:, 0], z[:, 2], z[:, 1])
     return out

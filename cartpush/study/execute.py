@@ -46,6 +46,12 @@ def finished(out: Path, run: Run) -> dict | None:
         return None
 
 
+def run_metrics(out: Path, run: Run, record: dict) -> dict | None:
+    """The metrics.json of a finished run (its `record`, run.json), None if it ended in an error."""
+    path = run_dir(out, run) / "metrics.json"
+    return json.loads(path.read_text()) if record["status"] == "done" and path.is_file() else None
+
+
 def _stop(proc: subprocess.Popen) -> None:
     """The run's whole process group: SIGTERM, then SIGKILL."""
     for sig, wait_s in ((signal.SIGTERM, KILL_GRACE_S), (signal.SIGKILL, None)):

@@ -10,7 +10,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from cartpush.study.execute import finished, run_dir, run_jobs
+from cartpush.study.execute import finished, run_dir, run_jobs, run_metrics
 from cartpush.study.results import rows, write_figure, write_summary, write_table
 from cartpush.study.spec import Run, load_spec
 
@@ -76,8 +76,7 @@ def sweep(spec: str | Path, out: str | Path, workers: int | None = None, ray_add
         if record is None:
             continue
         records.append(record)
-        path = run_dir(out, run) / "metrics.json"
-        metrics.append(json.loads(path.read_text()) if record["status"] == "done" and path.is_file() else None)
+        metrics.append(run_metrics(out, run, record))
     table = rows(records, metrics)
     by = grouping(runs)
     command = runs[0].command

@@ -21,14 +21,13 @@ seed and every run it made.
 
 from __future__ import annotations
 
-import json
 import math
 import statistics
 from dataclasses import dataclass
 from pathlib import Path
 
 from cartpush.report.files import write_json_atomic
-from cartpush.study.execute import finished, run_dir, run_jobs
+from cartpush.study.execute import finished, run_dir, run_jobs, run_metrics
 from cartpush.study.spec import Run
 
 #: The score of a run that did not finish its task (diverged, the arms out of reach): worse
@@ -82,9 +81,9 @@ def _runs(controller: str, params_file: Path, payloads, tasks) -> list[Run]:
 
 def _score(out: Path, run: Run) -> float:
     record = finished(out, run)
-    if record is None or record["status"] != "done":
+    m = run_metrics(out, run, record) if record is not None else None
+    if m is None:
         return FAILED_RUN_RAD
-    m = json.loads((run_dir(out, run) / "metrics.json").read_text())
     rmse = m.get("rmse_rad")
     return float(rmse) if m.get("ok") and isinstance(rmse, (int, float)) and math.isfinite(rmse) else FAILED_RUN_RAD
 
