@@ -43,6 +43,8 @@ add_library(cartpush_cpp STATIC
   cpp/src/can/motor_group.cpp
   cpp/src/runtime.cpp
   cpp/src/hybrid_astar.cpp
+  cpp/src/obstacle_heuristic.cpp
+  cpp/src/distance_transform.cpp
   cpp/src/reeds_shepp.cpp
   cpp/src/riccati_qp.cpp)
 target_include_directories(cartpush_cpp PUBLIC cpp/include)

@@ -6,7 +6,16 @@ rows, 3 m aisles). Each query as navigate plans it (d_safe kept where there is r
 none). Prints one JSON object: global_plan_ms median and max per side, per query the time,
 the path length, its smallest clearance (capsules to obstacles) and whether a path was found.
 
-    python benchmarks/global_planner.py [--python-expansions 20000]
+With --maps DIR (the public ROS maps of ../shared/maps: navigation2's depot and warehouse,
+AWS RoboMaker's small warehouses, Willow Garage), routes on those maps: per route the map's
+cells, the costmap's build time, our search (a fresh costmap: nothing cached) with its
+expansions and the heuristic's closed cells, a re-plan to the same goal from half way along
+the path on the same costmap (the cached heuristic) beside a fresh search from there, and
+(--python) the paper's search in Python. --fine adds one map at a finer cell (Willow Garage
+at 1.5 cm: 12 M cells) and its 5 cm original, each in a process of its own that reports its
+peak memory.
+
+    python benchmarks/global_planner.py [--python-expansions 20000] [--maps ../shared/maps [--python] [--fine]]
 """
 
 from __future__ import annotations
@@ -14,7 +23,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import resource
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -64,6 +77,25 @@ def queries():
         yield f"warehouse:{name}", hall, start, goal
 
 
+# (map file under --maps, start, goal) cart poses (x, y, theta): down aisles, along corridors,
+# round shelf ends, and heading reversals (the cart turns round: the hard ones for the search)
+PUBLIC_ROUTES = [
+    ("nav2_depot/depot.yaml", (3.5, 7.5, 0.0), (12.0, 2.5, -math.pi / 2)),
+    ("nav2_depot/depot.yaml", (3.5, 7.5, 0.0), (10.0, 9.0, math.pi)),
+    ("aws_warehouse_005/map.yaml", (1.0, -8.0, math.pi / 2), (-4.0, -2.0, -math.pi / 2)),
+    ("aws_warehouse_005/map.yaml", (1.0, -8.0, math.pi / 2), (1.0, -8.0, -math.pi / 2)),
+    ("willow/willow.yaml", (22.0, 17.45, 0.0), (40.0, 17.5, 0.0)),
+    ("willow/willow.yaml", (22.0, 17.45, 0.0), (47.55, 21.0, math.pi / 2)),
+    ("nav2_warehouse/warehouse.yaml", (-12.0, 0.0, 0.0), (10.0, 2.0, 0.0)),
+    ("nav2_warehouse/warehouse.yaml", (-12.0, 0.0, 0.0), (-5.5, -15.0, -math.pi / 2)),
+    ("nav2_warehouse/warehouse.yaml", (-12.0, 12.0, 0.0), (12.0, 14.0, 0.0)),
+    ("aws_warehouse_002/map.yaml", (2.0, -7.0, 0.0), (10.0, -7.0, 0.0)),
+    ("aws_warehouse_002/map.yaml", (-1.0, -7.0, 0.0), (8.0, 0.5, math.pi)),
+]
+FINE_ROUTE = ("willow/willow.yaml", (22.0, 17.45, 0.0), (47.55, 21.0, math.pi / 2))
+FINE_CELL_M = 0.015
+
+
 def plan_clear_python(costmap, start, goal, max_expansions):
     """The Python search as navigate ran it: with the margin, then without."""
     try:
@@ -77,12 +109,22 @@ def timed(fn, costmap) -> dict:
     clearance = None
     try:
         path = np.array(fn())
+        ms = (time.perf_counter() - t0) * 1e3
         found, length, why = True, float(np.hypot(*np.diff(path[:, :2], axis=0).T).sum()), None
         clearance = round(float(capsule_clearance(costmap, path[:, :3], GEOMETRY.cart_capsule).min()), 3)
     except NoPathError as err:
+        ms = (time.perf_counter() - t0) * 1e3
         found, length, why = False, None, str(err)
-    return {"ms": round((time.perf_counter() - t0) * 1e3, 1), "found": found, "length_m": length,
-            "min_clearance_m": clearance, "why": why}
+    return {"ms": round(ms, 1), "found": found, "length_m": length, "min_clearance_m": clearance, "why": why}
+
+
+def built_costmap(occupancy) -> tuple[Costmap, float]:
+    """The costmap as a robot keeps it per map (the ROS node does): distances, traversal cost
+    and the search's grid, built once; (costmap, ms)."""
+    t0 = time.perf_counter()
+    costmap = Costmap.inflate(occupancy, 0.0)
+    costmap.search_grid  # noqa: B018 (the cost grid with it)
+    return costmap, (time.perf_counter() - t0) * 1e3
 
 
 def summary(rows, side) -> dict:
@@ -91,10 +133,75 @@ def summary(rows, side) -> dict:
             "found": sum(r[side]["found"] for r in rows), "queries": len(rows)}
 
 
+def public_route(maps: Path, name: str, start, goal, python_expansions: int | None) -> dict:
+    occupancy = load_map(maps / name)
+    costmap, costmap_ms = built_costmap(occupancy)
+    stats = {}
+    first = timed(lambda: plan_clear(costmap, start, goal, stats=stats), costmap)
+    first["search"] = stats
+    row = {"route": f"{name}: {start} -> {goal}", "map_cells": int(occupancy.cells.size),
+           "costmap_ms": round(costmap_ms, 1), "ours": first}
+    if first["found"]:
+        path = np.array(plan_clear(costmap, start, goal))  # the same path again (all cached)
+        mid = tuple(float(v) for v in path[len(path) // 2, :3])
+        cached_stats, fresh_stats = {}, {}
+        cached = timed(lambda: plan_clear(costmap, mid, goal, stats=cached_stats), costmap)
+        fresh_costmap, _ = built_costmap(occupancy)
+        fresh = timed(lambda: plan_clear(fresh_costmap, mid, goal, stats=fresh_stats), fresh_costmap)
+        cached["search"], fresh["search"] = cached_stats, fresh_stats
+        row["replan_from_half_way"] = {"cached_heuristic": cached, "fresh": fresh}
+    if python_expansions:
+        no_cost = Costmap.inflate(occupancy, 0.0, Inflation(weight=0.0))
+        row["python"] = timed(lambda: plan_clear_python(no_cost, start, goal, python_expansions), costmap)
+    return row
+
+
+def fine_map(maps: Path, cell_m: float | None) -> dict:
+    """One route on one map, at its own cell or resampled to `cell_m` (nearest), in this
+    process: the costmap's build, the search, and the process's peak memory."""
+    from scipy import ndimage
+
+    name, start, goal = FINE_ROUTE
+    occupancy = load_map(maps / name)
+    if cell_m is not None:
+        factor = occupancy.resolution / cell_m
+        occupancy = OccupancyMap(ndimage.zoom(occupancy.cells, factor, order=0), cell_m, occupancy.origin, name)
+    costmap, costmap_ms = built_costmap(occupancy)
+    first = timed(lambda: plan_clear(costmap, start, goal), costmap)
+    again = timed(lambda: plan_clear(costmap, start, goal), costmap)
+    return {"route": f"{name}: {start} -> {goal}", "cell_m": occupancy.resolution, "map_cells": int(occupancy.cells.size),
+            "costmap_ms": round(costmap_ms, 1), "ours": first, "again_same_costmap": again,
+            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--python-expansions", type=int, default=20000, help="the Python search's limit (its old default)")
+    parser.add_argument("--maps", type=Path, help="the public maps' folder (../shared/maps): routes on them")
+    parser.add_argument("--python", action="store_true", help="with --maps: the paper's Python search on them too")
+    parser.add_argument("--fine", action="store_true", help="with --maps: one map at 1.5 cm (12 M cells) and at 5 cm")
+    parser.add_argument("--fine-one", default=None, help=argparse.SUPPRESS)  # a child process: 'native' or a cell size
     args = parser.parse_args()
+    if args.fine_one is not None:
+        print(json.dumps(fine_map(args.maps, None if args.fine_one == "native" else float(args.fine_one))))
+        return
+    if args.maps is not None:
+        rows = [public_route(args.maps, name, start, goal, args.python_expansions if args.python else None)
+                for name, start, goal in PUBLIC_ROUTES if (args.maps / name).exists()]
+        small = [r["ours"]["ms"] for r in rows if r["map_cells"] < 1_000_000]
+        large = [r["ours"]["ms"] for r in rows if r["map_cells"] >= 1_000_000]
+        replans = [r["replan_from_half_way"]["cached_heuristic"]["ms"] for r in rows if "replan_from_half_way" in r]
+        out = {"public_maps": {
+            "under_1M_cells_ms_median": round(float(np.median(small)), 1) if small else None,
+            "over_1M_cells_ms_median": round(float(np.median(large)), 1) if large else None,
+            "replan_same_goal_ms_median": round(float(np.median(replans)), 1) if replans else None,
+            "found": sum(r["ours"]["found"] for r in rows), "routes": len(rows)}, "routes": rows}
+        if args.fine:
+            out["fine_map"] = [json.loads(subprocess.run(
+                [sys.executable, __file__, "--maps", str(args.maps), "--fine-one", which],
+                check=True, capture_output=True, text=True).stdout) for which in ("native", str(FINE_CELL_M))]
+        print(json.dumps(out, indent=2))
+        return
     rows = []
     sides = ("ours_cpp", "cpp_no_cost", "python")
     for name, occupancy, start, goal in queries():

@@ -102,3 +102,50 @@ def test_the_clearance_metric_reads_the_same_costmap():
     # a capsule along the corridor 1 m from the wall y = 0 (its surface at y = 0)
     r = GEOMETRY.cart_cap_radius
     assert capsule_clearance(cm, [[5.0, 1.0, 0.0]], GEOMETRY.cart_capsule)[0] == pytest.approx(1.0 - r, abs=RES)
+
+
+def test_the_distance_transform_equals_scipys_on_public_maps_and_edge_cases():
+    """The costmap's distances (C++, cpp/src/distance_transform.cpp) against scipy.ndimage's
+    exact EDT, value for value: navigation2's depot and AWS RoboMaker's small warehouse (not
+    drawn here), random clutter, a single row, a single column, one blocked cell, none."""
+    from pathlib import Path
+
+    from scipy import ndimage
+
+    from cartpush import _core
+    from cartpush.navigation.maps import load_map
+
+    data = Path(__file__).parent / "data"
+    rng = np.random.default_rng(7)
+    grids = [load_map(data / "nav2_maps" / "depot.yaml").cells == OCCUPIED,
+             load_map(data / "aws_small_warehouse" / "map.yaml").cells != FREE,
+             rng.random((97, 131)) < 0.02, rng.random((1, 50)) < 0.1, rng.random((40, 1)) < 0.1]
+    one = np.zeros((30, 20), bool)
+    one[7, 13] = True
+    grids.append(one)
+    for blocked in grids:
+        want = ndimage.distance_transform_edt(~blocked) * 0.05
+        np.testing.assert_array_equal(_core.distance_transform(blocked, 0.05), want)
+    assert np.all(np.isinf(_core.distance_transform(np.zeros((5, 6), bool), 0.05)))
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    ((np.zeros(5, bool), 0.05), "blocked must be a 2-D grid"),
+    ((np.zeros((0, 3), bool), 0.05), "blocked must be a 2-D grid"),
+    ((np.zeros((3, 3), bool), 0.0), "resolution must be positive"),
+    ((np.zeros((3, 3), bool), math.nan), "resolution must be positive"),
+])
+def test_bad_distance_transform_inputs_are_refused(args, message):
+    from cartpush import _core
+
+    with pytest.raises(ValueError) as err:
+        _core.distance_transform(*args)
+    assert str(err.value) == message
+
+
+def test_the_costmap_grids_are_read_only():
+    """The global search holds them without a copy (and what it learnt of them)."""
+    costmap = Costmap.inflate(corridor(3.0))
+    for grid in (costmap.distance, costmap.cost):
+        with pytest.raises(ValueError, match="read-only"):
+            grid[0, 0] = 1.0

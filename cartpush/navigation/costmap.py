@@ -22,8 +22,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage
-
+from cartpush import _core
 from cartpush.navigation.maps import FREE, OCCUPIED, UNKNOWN, OccupancyMap
 from cartpush.planning.geometry import GEOMETRY
 
@@ -49,10 +48,16 @@ class Inflation:
                              f"({self.inscribed_radius})")
 
     def cost(self, distance: np.ndarray) -> np.ndarray:
-        """Cost in [0, 1] at a distance (m) to the nearest obstacle."""
+        """Cost in [0, 1] at a distance (m) to the nearest obstacle (computed in place: one
+        array of the grid's size, whatever its size)."""
         d = np.asarray(distance, dtype=float)
-        decay = np.exp(-self.cost_scaling_factor * np.maximum(d - self.inscribed_radius, 0.0))
-        return np.where(d <= self.inscribed_radius, 1.0, np.where(d <= self.inflation_radius, decay, 0.0))
+        out = np.atleast_1d(np.subtract(d, self.inscribed_radius))
+        np.maximum(out, 0.0, out=out)
+        np.multiply(out, -self.cost_scaling_factor, out=out)
+        np.exp(out, out=out)
+        out[np.atleast_1d(d <= self.inscribed_radius)] = 1.0
+        out[np.atleast_1d(d > self.inflation_radius)] = 0.0
+        return out.reshape(d.shape)
 
 
 #: The paper cart's inflation layer (Inflation() follows the active profile).
@@ -63,7 +68,8 @@ INFLATION = Inflation()
 class Costmap:
     """The map with its lethal cells (obstacles, and unknown space if `unknown_is_lethal`):
     `distance` from every cell's centre to the nearest lethal cell's centre, a cell lethal
-    when that is within `radius`, and the inflation layer's cost."""
+    when that is within `radius`, and the inflation layer's cost. Its grids are read-only:
+    the global search holds them (`search_grid`), with what it learnt of the map."""
 
     map: OccupancyMap
     distance: np.ndarray  # m from each cell's centre to the nearest obstacle cell's centre
@@ -79,16 +85,25 @@ class Costmap:
         blocked = occupancy.cells == OCCUPIED
         if inflation.unknown_is_lethal:
             blocked |= occupancy.cells == UNKNOWN
-        if blocked.any():
-            dist = ndimage.distance_transform_edt(~blocked) * occupancy.resolution
-        else:
-            dist = np.full(blocked.shape, np.inf)
+        # the exact Euclidean distance transform in C++ (scipy's takes some 30 bytes a cell)
+        dist = _core.distance_transform(blocked, occupancy.resolution)
+        dist.flags.writeable = False
         return cls(occupancy, dist, float(radius), inflation)
 
     @functools.cached_property
     def cost(self) -> np.ndarray:
         """The inflation layer's cost per cell, in [0, 1]."""
-        return self.inflation.cost(self.distance)
+        cost = self.inflation.cost(self.distance)
+        cost.flags.writeable = False
+        return cost
+
+    @functools.cached_property
+    def search_grid(self) -> "_core.SearchGrid":
+        """The grids bound for the global search (not copied), with the traversal cost where
+        the inflation layer weighs it; it keeps the obstacle heuristic of its last few goals,
+        so a re-plan to the same goal on this costmap starts from what the last search learnt."""
+        cost = self.cost if self.inflation.weight > 0 else None
+        return _core.SearchGrid(self.distance, self.map.resolution, self.map.origin, cost)
 
     @property
     def lethal(self) -> np.ndarray:

@@ -14,8 +14,10 @@ only), each checked like a primitive, may end the search. A time budget
 (or an expansion limit) ends the search with NoPathError("no path ..."); a goal the 2-D
 distance does not connect to the start is refused before any search.
 
-`plan` runs the search in C++ (``_core.hybrid_astar``, cpp/src/hybrid_astar.cpp, without the
-GIL) and pays the costmap's traversal cost (``cartpush.navigation.costmap``: the inflation
+`plan` runs the search in C++ (the costmap's ``search_grid``, cpp/src/hybrid_astar.cpp, without
+the GIL; its obstacle heuristic, cpp/src/obstacle_heuristic.cpp, is the 2-D distance expanded
+lazily from the goal only as far as the search asks, and kept per goal, so a re-plan to the
+same goal on the same costmap starts from it) and pays the costmap's traversal cost (``cartpush.navigation.costmap``: the inflation
 layer's weight x cost per metre of cart travel, the 2-D heuristic weighted alike), so that
 paths keep their distance where there is room; `plan_python` is the paper's search in Python
 (no traversal cost), kept as the reference the C++ one is tested (with the weight 0) and
@@ -260,18 +262,26 @@ def chain_shape(geom: ChainGeometry = GEOMETRY) -> "_core.ChainShape":
 
 
 def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, goal_tol=(0.25, 0.25),
-         margin: float = 0.0, time_budget_s: float = PLAN_TIMEOUT_S, analytic: bool = True) -> list[np.ndarray]:
+         margin: float = 0.0, time_budget_s: float = PLAN_TIMEOUT_S, analytic: bool = True,
+         stats: dict | None = None) -> list[np.ndarray]:
     """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
     at the start, both bodies `margin` clear of the obstacles beyond their capsules (the start
     and goal only need to be clear), searched in C++ for at most `time_budget_s`, paying the
     costmap's traversal cost (its inflation layer's weight x cost per metre), with the
-    Reeds-Shepp analytic expansion unless `analytic` is False. Raises
+    Reeds-Shepp analytic expansion unless `analytic` is False. The obstacle heuristic is the
+    costmap's search grid's, kept for the goal: a later search to the same goal on the same
+    costmap reuses it. `stats` (a dict) is given the search's counts (expansions, the
+    heuristic's closed cells, whether it was reused), added to what it holds. Raises
     ValueError for a start or goal in collision, NoPathError otherwise."""
     check_endpoints(costmap, start, goal)
     params = search_params(margin, goal_tol, max_expansions, time_budget_s, analytic)
     params.cost_weight = costmap.inflation.weight
-    out = _core.hybrid_astar(costmap.distance, costmap.map.resolution, costmap.map.origin, [*start, 0.0], goal,
-                             chain_shape(), params, costmap.cost if params.cost_weight > 0 else None)
+    out = costmap.search_grid.plan([*start, 0.0], goal, chain_shape(), params)
+    if stats is not None:
+        stats["searches"] = stats.get("searches", 0) + 1
+        stats["expansions"] = stats.get("expansions", 0) + out["expansions"]
+        stats["heuristic_cells"] = out["heuristic_cells"]  # closed so far for this goal
+        stats["heuristic_reused"] = stats.get("heuristic_reused", False) or out["heuristic_reused"]
     if not out["found"]:
         raise (GoalNotConnected if out["disconnected"] else NoPathError)(out["message"])
     return list(out["path"])
@@ -376,7 +386,8 @@ def plan_python(costmap: Costmap, start, goal, max_expansions: int = 20000, goal
     raise NoPathError("no path: every reachable state was searched")
 
 
-def plan_clear(costmap: Costmap, start, goal, time_budget_s: float = PLAN_TIMEOUT_S) -> list[np.ndarray]:
+def plan_clear(costmap: Costmap, start, goal, time_budget_s: float = PLAN_TIMEOUT_S,
+               stats: dict | None = None) -> list[np.ndarray]:
     """`plan` keeping the local planner's safety distance (the CBF's d_safe) where the map has
     room for it, so that the local planner can follow the path without leaving it; squeezing
     through with no margin only where it must. The budget is shared: the search with the
@@ -384,12 +395,12 @@ def plan_clear(costmap: Costmap, start, goal, time_budget_s: float = PLAN_TIMEOU
     searches took as long as one after the other here: they are bound by memory, not by a core.)"""
     t0 = time.monotonic()
     try:
-        return plan(costmap, start, goal, margin=GEOMETRY.d_safe, time_budget_s=0.5 * time_budget_s)
+        return plan(costmap, start, goal, margin=GEOMETRY.d_safe, time_budget_s=0.5 * time_budget_s, stats=stats)
     except GoalNotConnected:
         raise
     except NoPathError:
         pass
-    return plan(costmap, start, goal, time_budget_s=max(time_budget_s - (time.monotonic() - t0), 0.0))
+    return plan(costmap, start, goal, time_budget_s=max(time_budget_s - (time.monotonic() - t0), 0.0), stats=stats)
 
 
 def to_reference(path: list[np.ndarray], spacing: float = 0.25, speed: float = 0.3) -> Reference:

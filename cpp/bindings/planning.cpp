@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -10,7 +12,9 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "cartpush/distance_transform.hpp"
 #include "cartpush/hybrid_astar.hpp"
+#include "cartpush/obstacle_heuristic.hpp"
 #include "cartpush/reeds_shepp.hpp"
 
 namespace py = pybind11;
@@ -48,27 +52,102 @@ std::array<double, N> vector_of(const py::handle& obj, const char* name) {
   return out;
 }
 
-DistanceGrid grid_of(const py::handle& distance, double resolution, const py::handle& origin, const py::handle& cost) {
-  Array d = checked(distance, "distance");
-  if (d.ndim() != 2 || d.shape(0) < 1 || d.shape(1) < 1) throw py::value_error("distance must be a 2-D grid");
-  if (!(std::isfinite(resolution) && resolution > 0)) throw py::value_error("resolution must be positive");
-  DistanceGrid g;
-  g.rows = static_cast<int>(d.shape(0)), g.cols = static_cast<int>(d.shape(1));
-  g.resolution = resolution;
-  const auto o = vector_of<3>(origin, "origin");
-  g.set_origin(o[0], o[1], o[2]);
-  g.distance.assign(d.data(), d.data() + d.size());
-  for (double v : g.distance)
-    if (std::isnan(v) || v < 0) throw py::value_error("distance must be non-negative (inf: no obstacle)");
-  if (!cost.is_none()) {
-    Array c = checked(cost, "cost");
-    if (c.ndim() != 2 || c.shape(0) != d.shape(0) || c.shape(1) != d.shape(1))
-      throw py::value_error("cost must have the distance grid's shape");
-    g.cost.assign(c.data(), c.data() + c.size());
-    for (double v : g.cost)
-      if (!(v >= 0.0 && v <= 1.0)) throw py::value_error("cost must be within [0, 1]");
+// A costmap's grids bound for the search: the arrays are checked once and held (not copied:
+// a C-contiguous float64 array is used where it is), with the obstacle heuristics of the
+// last few goals, so that a re-plan to the same goal reuses what the earlier search expanded.
+class SearchGrid {
+ public:
+  static constexpr size_t kGoals = 4;  // heuristics kept, the most recently used
+
+  SearchGrid(const py::handle& distance, double resolution, const py::handle& origin, const py::handle& cost) {
+    distance_ = checked(distance, "distance");
+    if (distance_.ndim() != 2 || distance_.shape(0) < 1 || distance_.shape(1) < 1)
+      throw py::value_error("distance must be a 2-D grid");
+    if (!(std::isfinite(resolution) && resolution > 0)) throw py::value_error("resolution must be positive");
+    grid.rows = static_cast<int>(distance_.shape(0)), grid.cols = static_cast<int>(distance_.shape(1));
+    grid.resolution = resolution;
+    const auto o = vector_of<3>(origin, "origin");
+    grid.set_origin(o[0], o[1], o[2]);
+    const double* d = distance_.data();
+    const size_t n = static_cast<size_t>(distance_.size());
+    for (size_t i = 0; i < n; ++i)
+      if (std::isnan(d[i]) || d[i] < 0) throw py::value_error("distance must be non-negative (inf: no obstacle)");
+    grid.distance = d;
+    if (!cost.is_none()) {
+      cost_ = checked(cost, "cost");
+      if (cost_.ndim() != 2 || cost_.shape(0) != distance_.shape(0) || cost_.shape(1) != distance_.shape(1))
+        throw py::value_error("cost must have the distance grid's shape");
+      const double* c = cost_.data();
+      for (size_t i = 0; i < n; ++i)
+        if (!(c[i] >= 0.0 && c[i] <= 1.0)) throw py::value_error("cost must be within [0, 1]");
+      grid.cost = c;
+    }
   }
-  return g;
+
+  SearchResult plan(const TtState& start, const std::array<double, 3>& goal, const ChainShape& shape,
+                    const SearchParams& params) {
+    std::shared_ptr<planning::ObstacleHeuristic> h = heuristic_for(goal, shape, params);
+    if (!h) return planning::plan(grid, shape, params, start, goal);  // the goal is off the grid
+    const std::lock_guard<std::mutex> hold(h->mutex);  // one search at a time reads it
+    return planning::plan(grid, shape, params, start, goal, h.get());
+  }
+
+  size_t cached_goals() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    return heuristics_.size();
+  }
+
+  DistanceGrid grid;
+
+ private:
+  std::shared_ptr<planning::ObstacleHeuristic> heuristic_for(const std::array<double, 3>& goal, const ChainShape& shape,
+                                                             const SearchParams& params) {
+    int r, c;
+    if (!grid.cell(goal[0], goal[1], r, c)) return nullptr;
+    const double weight = grid.cost ? params.cost_weight : 0.0;
+    const std::lock_guard<std::mutex> lock(mutex_);
+    for (auto it = heuristics_.begin(); it != heuristics_.end(); ++it) {
+      const auto& h = *it;
+      if (h->goal_row() == r && h->goal_col() == c && h->blocked_within() == shape.cart_half_width &&
+          h->cost_weight() == weight) {
+        auto found = h;
+        heuristics_.erase(it);
+        heuristics_.push_back(found);  // the most recently used last
+        return found;
+      }
+    }
+    heuristics_.push_back(std::make_shared<planning::ObstacleHeuristic>(grid, shape.cart_half_width, weight, r, c));
+    if (heuristics_.size() > kGoals) heuristics_.erase(heuristics_.begin());
+    return heuristics_.back();
+  }
+
+  Array distance_, cost_;
+  std::mutex mutex_;
+  std::vector<std::shared_ptr<planning::ObstacleHeuristic>> heuristics_;
+};
+
+py::array_t<double> states_array(const std::vector<TtState>& states);
+
+py::dict result_dict(const SearchResult& r) {
+  py::dict out;
+  out["found"] = r.found;
+  out["disconnected"] = r.disconnected;
+  out["path"] = states_array(r.path);
+  out["message"] = r.message;
+  out["expansions"] = r.expansions;
+  out["elapsed_ms"] = r.elapsed_ms;
+  out["heuristic_reused"] = r.heuristic_reused;
+  out["heuristic_cells"] = r.heuristic_cells;
+  return out;
+}
+
+SearchResult plan_on(SearchGrid& grid, const py::handle& start, const py::handle& goal, const ChainShape& shape,
+                     const SearchParams& params) {
+  const TtState s = vector_of<4>(start, "start");
+  const auto g = vector_of<3>(goal, "goal");
+  if (params.alphas.empty()) throw py::value_error("alphas must not be empty");
+  py::gil_scoped_release release;
+  return grid.plan(s, g, shape, params);
 }
 
 py::array_t<double> states_array(const std::vector<TtState>& states) {
@@ -139,32 +218,83 @@ void bind_planning(py::module_& m) {
       .def_readwrite("max_expansions", &SearchParams::max_expansions)
       .def_readwrite("time_budget_s", &SearchParams::time_budget_s);
 
+  py::class_<SearchGrid>(m, "SearchGrid",
+                         "A costmap's distance (and traversal cost) grids bound for the global search: checked "
+                         "once, held without a copy (keep them unchanged), with the obstacle heuristics of the "
+                         "last few goals for re-plans to the same goal.")
+      .def(py::init<const py::handle&, double, const py::handle&, const py::handle&>(), py::arg("distance"),
+           py::arg("resolution"), py::arg("origin"), py::arg("cost") = py::none())
+      .def(
+          "plan",
+          [](SearchGrid& grid, const py::handle& start, const py::handle& goal, const ChainShape& shape,
+             const SearchParams& params) { return result_dict(plan_on(grid, start, goal, shape, params)); },
+          py::arg("start"), py::arg("goal"), py::arg("shape"), py::arg("params"),
+          "Hybrid A* from start (x_c, y_c, theta_c, theta1) to the goal cart pose (as hybrid_astar), "
+          "reusing the obstacle heuristic of an earlier search to the same goal cell.")
+      .def(
+          "obstacle_heuristic",
+          [](SearchGrid& grid, const py::handle& goal_xy, const py::handle& cells, double blocked_within,
+             double cost_weight) {
+            const auto goal = vector_of<2>(goal_xy, "goal");
+            py::array_t<long, py::array::c_style | py::array::forcecast> rc = py::array_t<long>::ensure(cells);
+            if (!rc || rc.ndim() != 2 || rc.shape(1) != 2) throw py::value_error("cells must be (n, 2) rows and columns");
+            int r0, c0;
+            if (!grid.grid.cell(goal[0], goal[1], r0, c0)) throw py::value_error("goal must be on the grid");
+            const py::ssize_t n = rc.shape(0);
+            py::array_t<double> out(n);
+            auto m = rc.unchecked<2>();
+            for (py::ssize_t i = 0; i < n; ++i)
+              if (m(i, 0) < 0 || m(i, 0) >= grid.grid.rows || m(i, 1) < 0 || m(i, 1) >= grid.grid.cols)
+                throw py::value_error("cells must be on the grid");
+            planning::ObstacleHeuristic h(grid.grid, blocked_within, cost_weight, r0, c0);
+            if (n) h.aim(static_cast<int>(m(0, 0)), static_cast<int>(m(0, 1)));
+            for (py::ssize_t i = 0; i < n; ++i) out.mutable_at(i) = h.at(static_cast<int>(m(i, 0)), static_cast<int>(m(i, 1)));
+            return out;
+          },
+          py::arg("goal"), py::arg("cells"), py::arg("blocked_within"), py::arg("cost_weight"),
+          "The search's obstacle heuristic (m to the goal's cell, inf where it does not reach) at "
+          "(row, col) cells, from a heuristic of its own aimed at the first cell.")
+      .def_property_readonly("cached_goals", &SearchGrid::cached_goals, "goals whose obstacle heuristic is kept")
+      .def_property_readonly("shape", [](const SearchGrid& g) { return py::make_tuple(g.grid.rows, g.grid.cols); });
+
   m.def(
       "hybrid_astar",
       [](const py::handle& distance, double resolution, const py::handle& origin, const py::handle& start,
          const py::handle& goal, const ChainShape& shape, const SearchParams& params, const py::handle& cost) {
-        const DistanceGrid grid = grid_of(distance, resolution, origin, cost);
-        const TtState s = vector_of<4>(start, "start");
-        const auto g = vector_of<3>(goal, "goal");
-        if (params.alphas.empty()) throw py::value_error("alphas must not be empty");
-        SearchResult r;
-        {
-          py::gil_scoped_release release;
-          r = planning::plan(grid, shape, params, s, g);
-        }
-        py::dict out;
-        out["found"] = r.found;
-        out["disconnected"] = r.disconnected;
-        out["path"] = states_array(r.path);
-        out["message"] = r.message;
-        out["expansions"] = r.expansions;
-        out["elapsed_ms"] = r.elapsed_ms;
-        return out;
+        SearchGrid grid(distance, resolution, origin, cost);
+        return result_dict(plan_on(grid, start, goal, shape, params));
       },
       py::arg("distance"), py::arg("resolution"), py::arg("origin"), py::arg("start"), py::arg("goal"),
       py::arg("shape"), py::arg("params"), py::arg("cost") = py::none(),
       "Hybrid A* from start (x_c, y_c, theta_c, theta1) to the goal cart pose over a grid of "
-      "obstacle distances (m). {found, disconnected, path (n, 4), message, expansions, elapsed_ms}.");
+      "obstacle distances (m). {found, disconnected, path (n, 4), message, expansions, elapsed_ms, "
+      "heuristic_reused, heuristic_cells}.");
+
+  m.def(
+      "distance_transform",
+      [](const py::handle& blocked, double resolution) {
+        using Mask = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>;
+        if (!(std::isfinite(resolution) && resolution > 0)) throw py::value_error("resolution must be positive");
+        Mask b = Mask::ensure(blocked);
+        if (!b) {
+          PyErr_Clear();
+          throw py::value_error("blocked must be an array of booleans");
+        }
+        if (b.ndim() != 2 || b.shape(0) < 1 || b.shape(1) < 1) throw py::value_error("blocked must be a 2-D grid");
+        py::array_t<double> out({b.shape(0), b.shape(1)});
+        const std::uint8_t* in = b.data();
+        double* o = out.mutable_data();
+        const int rows = static_cast<int>(b.shape(0)), cols = static_cast<int>(b.shape(1));
+        {
+          py::gil_scoped_release release;
+          planning::distance_transform(in, rows, cols, resolution, o);
+        }
+        return out;
+      },
+      py::arg("blocked"), py::arg("resolution"),
+      "resolution x the Euclidean distance from each cell's centre to the nearest blocked cell's "
+      "centre (0 on blocked cells, inf everywhere if none is): scipy.ndimage.distance_transform_edt("
+      "~blocked) x resolution, in O(cells) time and memory.");
 
   m.def(
       "reeds_shepp",
@@ -183,10 +313,10 @@ void bind_planning(py::module_& m) {
       "footprints_clear",
       [](const py::handle& distance, double resolution, const py::handle& origin, const py::handle& states,
          const ChainShape& shape, double margin) {
-        const DistanceGrid grid = grid_of(distance, resolution, origin, py::none());
+        const SearchGrid grid(distance, resolution, origin, py::none());
         std::vector<TtState> s;
         for (const py::handle& row : py::iter(states)) s.push_back(vector_of<4>(row, "state"));
-        return planning::footprints_clear(grid, shape, s.data(), s.size(), margin);
+        return planning::footprints_clear(grid.grid, shape, s.data(), s.size(), margin);
       },
       py::arg("distance"), py::arg("resolution"), py::arg("origin"), py::arg("states"), py::arg("shape"),
       py::arg("margin") = 0.0,

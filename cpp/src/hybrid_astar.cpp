@@ -1,4 +1,5 @@
 #include "cartpush/hybrid_astar.hpp"
+#include "cartpush/obstacle_heuristic.hpp"
 #include "cartpush/reeds_shepp.hpp"
 
 #include <algorithm>
@@ -72,7 +73,7 @@ struct Node {
   TtState state;
   int parent;
   int direction;
-  std::vector<TtState> segment;  // from the parent's state to this one (the start: itself)
+  int motion;  // the motion from the parent's state to this one (-1: the start); rolled again for the path
 };
 
 }  // namespace
@@ -83,14 +84,19 @@ void DistanceGrid::set_origin(double x, double y, double yaw) {
 }
 
 double DistanceGrid::cost_at(double x, double y) const {
-  if (cost.empty()) return 0.0;
+  if (!cost) return 0.0;
   int r, c;
   return cell(x, y, r, c) ? cost[static_cast<size_t>(r) * cols + c] : 1.0;
 }
 
-TtState tt_rate(const TtState& s, double direction, double alpha, const ChainShape& g) {
-  const double w_c = direction * std::tan(alpha) / g.l1;
+namespace {
+TtState tt_rate_at(const TtState& s, double direction, double w_c, const ChainShape& g) {
   return {direction * std::cos(s[2]), direction * std::sin(s[2]), w_c, hitch_rate(s[3], direction, w_c, g)};
+}
+}  // namespace
+
+TtState tt_rate(const TtState& s, double direction, double alpha, const ChainShape& g) {
+  return tt_rate_at(s, direction, direction * std::tan(alpha) / g.l1, g);
 }
 
 Motion::Motion(double direction_, double alpha_, const SearchParams& p, const ChainShape& g)
@@ -103,6 +109,7 @@ Motion::Motion(double direction_, double alpha_, const SearchParams& p, const Ch
     const double ds = direction * k * p.step;
     const double dyaw_k = kappa * ds;
     dyaw.push_back(dyaw_k);
+    cos_dyaw.push_back(std::cos(dyaw_k)), sin_dyaw.push_back(std::sin(dyaw_k));
     if (std::abs(kappa) < 1e-12) {
       dx.push_back(ds), dy.push_back(0.0);
     } else {
@@ -111,41 +118,71 @@ Motion::Motion(double direction_, double alpha_, const SearchParams& p, const Ch
   }
   h_lo = -g.theta1_max - 0.1;
   n_grid = static_cast<int>(std::lround(2.0 * (g.theta1_max + 0.1) / kHitchGrid)) + 1;
-  const size_t stride = dx.size();
-  hitch.resize(static_cast<size_t>(n_grid) * stride);
+  const size_t cells = static_cast<size_t>(n_grid) * dx.size();
+  hitch.reset(new double[cells]), cos_hitch.reset(new double[cells]), sin_hitch.reset(new double[cells]);
   row_ready = std::make_unique<std::once_flag[]>(static_cast<size_t>(n_grid));
+  row_done = std::make_unique<std::atomic<bool>[]>(static_cast<size_t>(n_grid));
+  for (int i = 0; i < n_grid; ++i) row_done[i].store(false, std::memory_order_relaxed);
   step = p.step;
   shape = g;
 }
 
-const double* Motion::row(size_t i) const {
+size_t Motion::row(size_t i) const {
   // A search visits a few hundred of the grid's initial values: each row is integrated the
   // first time it is needed (once, whichever thread asks first), not all of them up front.
-  const size_t stride = dx.size();
-  double* out = hitch.data() + i * stride;
+  const size_t stride = dx.size(), at = i * stride;
+  if (row_done[i].load(std::memory_order_acquire)) return at;  // the common case: no call_once
   std::call_once(row_ready[i], [&] {
     double h = h_lo + static_cast<double>(i) * kHitchGrid;
-    out[0] = h;
-    for (size_t k = 1; k < stride; ++k) out[k] = h = hitch_step(h, direction, w_c, step, shape);
+    for (size_t k = 0; k < stride; ++k) {
+      if (k) h = hitch_step(h, direction, w_c, step, shape);
+      hitch[at + k] = h, cos_hitch[at + k] = std::cos(h), sin_hitch[at + k] = std::sin(h);
+    }
+    row_done[i].store(true, std::memory_order_release);
   });
-  return out;
+  return at;
 }
 
 void Motion::roll(const TtState& s, std::vector<TtState>& out) const {
-  const double c = std::cos(s[2]), sn = std::sin(s[2]);
+  std::vector<StateTrig> trig;
+  roll(s, std::cos(s[2]), std::sin(s[2]), out, trig);
+}
+
+TtState Motion::end(const TtState& s, double c, double sn, bool& tabulated) const {
+  const size_t k = dx.size() - 1;
+  const double pos = (s[3] - h_lo) / kHitchGrid;
+  tabulated = pos >= 0.0 && pos <= n_grid - 1;
+  double h = s[3];
+  if (tabulated) {
+    const size_t i = std::min(static_cast<size_t>(pos), static_cast<size_t>(n_grid - 2));
+    const double f = pos - static_cast<double>(i);
+    h = (1.0 - f) * hitch[row(i) + k] + f * hitch[row(i + 1) + k];
+  }
+  return {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap_near(s[2] + dyaw[k]), h};
+}
+
+void Motion::roll(const TtState& s, double c, double sn, std::vector<TtState>& out, std::vector<StateTrig>& trig) const {
   const size_t stride = dx.size();
-  out.resize(stride);
+  out.resize(stride), trig.resize(stride);
   out[0] = s;
+  trig[0] = {c, sn, 1.0, 0.0};  // the start is not checked again: its hitch's trigonometry is not needed
   const double pos = (s[3] - h_lo) / kHitchGrid;
   const bool tabulated = pos >= 0.0 && pos <= n_grid - 1;
   const size_t i = tabulated ? std::min(static_cast<size_t>(pos), static_cast<size_t>(n_grid - 2)) : 0;
   const double f = pos - static_cast<double>(i);
-  const double* lo = tabulated ? row(i) : nullptr;
-  const double* hi = tabulated ? row(i + 1) : nullptr;
+  const size_t lo = tabulated ? row(i) : 0, hi = tabulated ? row(i + 1) : 0;
   double h = s[3];
   for (size_t k = 1; k < stride; ++k) {
-    h = tabulated ? (1.0 - f) * lo[k] + f * hi[k] : hitch_step(h, direction, w_c, step, shape);
+    double ch, sh;
+    if (tabulated) {
+      h = (1.0 - f) * hitch[lo + k] + f * hitch[hi + k];
+      ch = (1.0 - f) * cos_hitch[lo + k] + f * cos_hitch[hi + k], sh = (1.0 - f) * sin_hitch[lo + k] + f * sin_hitch[hi + k];
+    } else {
+      h = hitch_step(h, direction, w_c, step, shape);
+      ch = std::cos(h), sh = std::sin(h);
+    }
     out[k] = {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap_near(s[2] + dyaw[k]), h};
+    trig[k] = {c * cos_dyaw[k] - sn * sin_dyaw[k], sn * cos_dyaw[k] + c * sin_dyaw[k], ch, sh};
   }
 }
 
@@ -172,10 +209,11 @@ TtState tt_step(const TtState& s, double direction, double alpha, double ds, con
   auto add = [](const TtState& a, double h, const TtState& k) {
     return TtState{a[0] + h * k[0], a[1] + h * k[1], a[2] + h * k[2], a[3] + h * k[3]};
   };
-  const TtState k1 = tt_rate(s, direction, alpha, g);
-  const TtState k2 = tt_rate(add(s, ds / 2, k1), direction, alpha, g);
-  const TtState k3 = tt_rate(add(s, ds / 2, k2), direction, alpha, g);
-  const TtState k4 = tt_rate(add(s, ds, k3), direction, alpha, g);
+  const double w_c = direction * std::tan(alpha) / g.l1;  // the same through the step
+  const TtState k1 = tt_rate_at(s, direction, w_c, g);
+  const TtState k2 = tt_rate_at(add(s, ds / 2, k1), direction, w_c, g);
+  const TtState k3 = tt_rate_at(add(s, ds / 2, k2), direction, w_c, g);
+  const TtState k4 = tt_rate_at(add(s, ds, k3), direction, w_c, g);
   TtState out;
   for (int i = 0; i < 4; ++i) out[i] = s[i] + ds / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
   out[2] = wrap(out[2]);
@@ -191,77 +229,63 @@ std::vector<TtState> primitive(const TtState& s, double direction, double alpha,
   return out;
 }
 
-bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n, double margin) {
-  const double keep = margin + 0.5 * grid.resolution;
+namespace {
+
+// Both bodies' capsules of one state clear (the cart's heading given by its cosine and sine).
+bool footprint_clear(const DistanceGrid& grid, const ChainShape& g, const TtState& s, const StateTrig& t,
+                     double keep) {
+  const double cc = t.cos_c, sc = t.sin_c;
   // The distances run between cell centres (1-Lipschitz there) and a point is looked up at its
   // cell's centre, within res / sqrt(2) of it: a body whose centre's cell is farther than
   // `whole` from every obstacle has all five of its points clear (one look-up instead of five).
-  auto capsule_clear = [&](double x, double y, double c, double s, const CapsuleShape& k) {
-    x += k.offset * c - k.lateral * s, y += k.offset * s + k.lateral * c;  // the capsule's centre
+  auto capsule_clear = [&](double x, double y, double c, double sn, const CapsuleShape& k) {
+    x += k.offset * c - k.lateral * sn, y += k.offset * sn + k.lateral * c;  // the capsule's centre
     const double need = k.radius + keep;
     const double whole = need + k.half_length + std::sqrt(2.0) * grid.resolution;
     if (grid.clearance(x, y) > whole) return true;
     for (int j = 0; j < 5; ++j) {  // five points along the capsule's axis
       const double a = -k.half_length + j * (2.0 * k.half_length / 4.0);
-      if (grid.clearance(x + a * c, y + a * s) <= need) return false;
+      if (grid.clearance(x + a * c, y + a * sn) <= need) return false;
     }
     return true;
   };
-  auto body_clear = [&](double x, double y, double c, double s, const std::vector<CapsuleShape>& caps) {
+  auto body_clear = [&](double x, double y, double c, double sn, const std::vector<CapsuleShape>& caps) {
     for (const CapsuleShape& k : caps)
-      if (!capsule_clear(x, y, c, s, k)) return false;
+      if (!capsule_clear(x, y, c, sn, k)) return false;
     return true;
   };
+  if (!body_clear(s[0], s[1], cc, sc, g.cart_capsules)) return false;
+  // the base's heading theta_c - theta1 (theta2 = 0: link 1 along the cart)
+  const double c0 = cc * t.cos_h + sc * t.sin_h, s0 = sc * t.cos_h - cc * t.sin_h;
+  const double bx = s[0] - (g.l1 + g.radius) * cc - g.r_f * c0, by = s[1] - (g.l1 + g.radius) * sc - g.r_f * s0;
+  return body_clear(bx, by, c0, s0, g.base_capsules);
+}
+
+}  // namespace
+
+bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n, double margin) {
+  const double keep = margin + 0.5 * grid.resolution;
   for (size_t i = 0; i < n; ++i) {
     const TtState& s = states[i];
-    const double thc = s[2], th0 = thc - s[3];  // theta2 = 0: link 1 along the cart
-    const double cc = std::cos(thc), sc = std::sin(thc), c0 = std::cos(th0), s0 = std::sin(th0);
-    if (!body_clear(s[0], s[1], cc, sc, g.cart_capsules)) return false;
-    const double bx = s[0] - (g.l1 + g.radius) * cc - g.r_f * c0, by = s[1] - (g.l1 + g.radius) * sc - g.r_f * s0;
-    if (!body_clear(bx, by, c0, s0, g.base_capsules)) return false;
+    if (!footprint_clear(grid, g, s, {std::cos(s[2]), std::sin(s[2]), std::cos(s[3]), std::sin(s[3])}, keep)) return false;
   }
   return true;
 }
 
-std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy,
-                                     double cost_weight) {
-  const size_t n = static_cast<size_t>(grid.rows) * grid.cols;
-  std::vector<double> dist(n, kInf);
-  int r0, c0;
-  if (!grid.cell(gx, gy, r0, c0)) return dist;
-  using Item = std::pair<double, size_t>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap;
-  const size_t i0 = static_cast<size_t>(r0) * grid.cols + c0;
-  dist[i0] = 0.0;
-  heap.push({0.0, i0});
-  const double diag = grid.resolution * std::sqrt(2.0);
-  while (!heap.empty()) {
-    const auto [d, i] = heap.top();
-    heap.pop();
-    if (d > dist[i]) continue;
-    const int r = static_cast<int>(i / grid.cols), c = static_cast<int>(i % grid.cols);
-    for (int dr = -1; dr <= 1; ++dr) {
-      for (int dc = -1; dc <= 1; ++dc) {
-        if (!dr && !dc) continue;
-        const int rr = r + dr, cc = c + dc;
-        if (rr < 0 || rr >= grid.rows || cc < 0 || cc >= grid.cols) continue;
-        const size_t j = static_cast<size_t>(rr) * grid.cols + cc;
-        if (grid.distance[j] <= g.cart_half_width) continue;  // blocked for the cart's centre line
-        double step = dr && dc ? diag : grid.resolution;
-        // the traversal cost the search pays, averaged over the two cells: a lower bound of what
-        // the cart's centre pays along any path through them (the search also pays for
-        // reversing and steering), so the heuristic stays admissible and knows the cost
-        if (cost_weight > 0.0 && !grid.cost.empty()) step *= 1.0 + cost_weight * 0.5 * (grid.cost[i] + grid.cost[j]);
-        const double nd = d + step;
-        if (nd < dist[j]) dist[j] = nd, heap.push({nd, j});
-      }
-    }
-  }
-  return dist;
+bool Motion::clear(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
+                   double margin) const {
+  const double keep = margin + 0.5 * grid.resolution;
+  // every 2 steps of cart travel (the map's cells are coarser); the end first, where a
+  // primitive that runs into something usually does
+  const size_t last = rolled.size() - 1 - (rolled.size() - 1) % 2;
+  if (!footprint_clear(grid, shape, rolled[last], trig[last], keep)) return false;
+  for (size_t k = 2; k < last; k += 2)
+    if (!footprint_clear(grid, shape, rolled[k], trig[k], keep)) return false;
+  return true;
 }
 
 SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchParams& p, const TtState& start,
-                  const std::array<double, 3>& goal) {
+                  const std::array<double, 3>& goal, ObstacleHeuristic* cached) {
   using clock = std::chrono::steady_clock;
   const auto t0 = clock::now();
   SearchResult result;
@@ -271,15 +295,32 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     result.elapsed_ms = 1e3 * elapsed_s();
     return result;
   };
-  const std::vector<double> h2d = distance_to_goal(grid, g, goal[0], goal[1], p.cost_weight);
+  int goal_r = -1, goal_c = -1, start_r = -1, start_c = -1;
+  if (!grid.cell(goal[0], goal[1], goal_r, goal_c) || !grid.cell(start[0], start[1], start_r, start_c)) {
+    result.disconnected = true;
+    return finish("no path: the goal is not connected to the start (every cell the cart's centre can reach was searched)");
+  }
+  const double weight = grid.cost ? p.cost_weight : 0.0;
+  std::unique_ptr<ObstacleHeuristic> own;
+  if (cached && (cached->goal_row() != goal_r || cached->goal_col() != goal_c ||
+                 cached->blocked_within() != g.cart_half_width || cached->cost_weight() != weight))
+    cached = nullptr;  // made for another goal cell or weight
+  result.heuristic_reused = cached != nullptr && cached->closed_cells() > 0;
+  if (!cached) own = std::make_unique<ObstacleHeuristic>(grid, g.cart_half_width, weight, goal_r, goal_c);
+  ObstacleHeuristic& h2d = cached ? *cached : *own;
+  h2d.aim(start_r, start_c);
   const double min_turn_radius = g.l1 / std::tan(p.alphas.back());
   auto h2d_at = [&](double x, double y) {
     int r, c;
-    return grid.cell(x, y, r, c) ? h2d[static_cast<size_t>(r) * grid.cols + c] : kInf;
+    return grid.cell(x, y, r, c) ? h2d.at(r, c) : kInf;
+  };
+  auto finish_counted = [&](std::string why) {
+    result.heuristic_cells = h2d.closed_cells();
+    return finish(std::move(why));
   };
   if (!std::isfinite(h2d_at(start[0], start[1]))) {
     result.disconnected = true;
-    return finish("no path: the goal is not connected to the start (every cell the cart's centre can reach was searched)");
+    return finish_counted("no path: the goal is not connected to the start (every cell the cart's centre can reach was searched)");
   }
   auto heuristic = [&](const TtState& s) {
     const double turn = min_turn_radius * std::abs(wrap(goal[2] - s[2]));
@@ -301,6 +342,8 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     const double ds = 2.5 * p.step;
     const double gc = std::cos(goal[2]), gs = std::sin(goal[2]);
     const int n = static_cast<int>(8.0 / ds);
+    // it drives n steps of ds at most: a goal farther than that is out of its reach
+    if (std::hypot(goal[0] - s[0], goal[1] - s[1]) > n * ds + p.goal_tol_xy) return false;
     for (int k = 0; k < n; ++k) {
       const double d_goal = std::hypot(goal[0] - s[0], goal[1] - s[1]);
       double lx = goal[0] - std::min(0.8, d_goal) * gc, ly = goal[1] - std::min(0.8, d_goal) * gs;
@@ -316,7 +359,8 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     }
     return false;
   };
-  std::vector<TtState> tail, checked;
+  std::vector<TtState> tail, checked, seg;
+  std::vector<StateTrig> trig;
   // The analytic expansion: the shortest Reeds-Shepp path of the cart to the goal at the
   // primitives' tightest radius, the hitch integrated along it (the TT model, steering
   // +-alpha_max on its arcs), kept if the hitch stays within its limit and both bodies clear.
@@ -344,14 +388,14 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     return footprints_clear(grid, g, checked.data(), checked.size(), p.margin);
   };
   auto primitive_cost = [&](const std::vector<TtState>& seg) {
-    if (p.cost_weight <= 0.0 || grid.cost.empty()) return 0.0;
+    if (p.cost_weight <= 0.0 || !grid.cost) return 0.0;
     double sum = 0.0;
     for (size_t k = 1; k < seg.size(); ++k) sum += grid.cost_at(seg[k][0], seg[k][1]);
     return p.cost_weight * p.primitive * sum / static_cast<double>(seg.size() - 1);
   };
 
   std::vector<Node> nodes;
-  nodes.push_back({0.0, start, -1, 1, {start}});
+  nodes.push_back({0.0, start, -1, 1, -1});
   using Entry = std::tuple<double, int>;  // (f, node): ties by insertion order, as heapq
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
   heap.push({heuristic(start), 0});
@@ -359,24 +403,25 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
   const auto tables = motions_for(p, g);  // held for the search: another thread may replace them
   const std::vector<Motion>& motions = *tables;
   auto reconstruct = [&](int i, const std::vector<TtState>& after) {
-    std::vector<std::vector<TtState>*> chain;
-    for (int j = i; j >= 0; j = nodes[static_cast<size_t>(j)].parent) chain.push_back(&nodes[static_cast<size_t>(j)].segment);
-    std::vector<TtState> path;
-    for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
-      const auto& seg = **it;
-      path.insert(path.end(), it == chain.rbegin() ? seg.begin() : seg.begin() + 1, seg.end());
+    std::vector<int> chain;  // the nodes from this one back to the start
+    for (int j = i; j >= 0; j = nodes[static_cast<size_t>(j)].parent) chain.push_back(j);
+    std::vector<TtState> path{start}, seg;
+    for (auto it = chain.rbegin() + 1; it < chain.rend(); ++it) {
+      const Node& n = nodes[static_cast<size_t>(*it)];
+      motions[static_cast<size_t>(n.motion)].roll(nodes[static_cast<size_t>(n.parent)].state, seg);
+      path.insert(path.end(), seg.begin() + 1, seg.end());
     }
     path.insert(path.end(), after.begin(), after.end());
     return path;
   };
   while (!heap.empty()) {
     if (result.expansions >= p.max_expansions)
-      return finish("no path found within " + std::to_string(p.max_expansions) + " expansions");
+      return finish_counted("no path found within " + std::to_string(p.max_expansions) + " expansions");
     if ((result.expansions & 63) == 0 && elapsed_s() > p.time_budget_s) {
       char buf[96];
       std::snprintf(buf, sizeof buf, "no path found within the %.3g s budget (%d expansions)", p.time_budget_s,
                     result.expansions);
-      return finish(buf);
+      return finish_counted(buf);
     }
     const int i = std::get<1>(heap.top());
     heap.pop();
@@ -387,34 +432,37 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     if (at_goal(s)) {
       result.path = reconstruct(i, {});
       result.found = true;
-      return finish("");
+      return finish_counted("");
     }
     if (result.expansions % p.shot_every == 1 && (shot(s, tail) || rs_shot(s, tail))) {
       result.path = reconstruct(i, std::vector<TtState>(tail.begin() + 1, tail.end()));
       result.found = true;
-      return finish("");
+      return finish_counted("");
     }
     const double g_here = nodes[static_cast<size_t>(i)].g;
     const int dir_in = nodes[static_cast<size_t>(i)].direction;
-    for (const Motion& motion : motions) {
-      std::vector<TtState> seg;
-      motion.roll(s, seg);
-      if (jackknifed(seg)) continue;
-      // both bodies every 2 steps of cart travel (the map's cells are coarser)
-      checked.clear();
-      for (size_t m = 2; m < seg.size(); m += 2) checked.push_back(seg[m]);
-      if (!footprints_clear(grid, g, checked.data(), checked.size(), p.margin)) continue;
-      if (closed.count(key_of(seg.back(), p))) continue;
+    const double cos_c = std::cos(s[2]), sin_c = std::sin(s[2]);
+    for (size_t m = 0; m < motions.size(); ++m) {
+      const Motion& motion = motions[m];
+      // The hitch obeys an autonomous scalar ODE: along a primitive it moves one way, so it is
+      // within its limit all along if it is at both ends (the start is): the end state alone
+      // decides that and whether the end's cell is closed, before the primitive is rolled.
+      bool tabulated;
+      const TtState last = motion.end(s, cos_c, sin_c, tabulated);
+      if (tabulated && (std::abs(last[3]) > theta1_max || closed.count(key_of(last, p)))) continue;
+      motion.roll(s, cos_c, sin_c, seg, trig);
+      if (!tabulated && (jackknifed(seg) || closed.count(key_of(seg.back(), p)))) continue;
+      if (!motion.clear(grid, seg, trig, p.margin)) continue;
       const int direction = motion.direction > 0 ? 1 : -1;
       double g2 = g_here + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(motion.alpha);
       if (direction != dir_in) g2 += p.gear_change_cost;
       g2 += primitive_cost(seg);
       const TtState end = seg.back();
-      nodes.push_back({g2, end, i, direction, std::move(seg)});
+      nodes.push_back({g2, end, i, direction, static_cast<int>(m)});
       heap.push({g2 + heuristic(end), static_cast<int>(nodes.size()) - 1});
     }
   }
-  return finish("no path: every reachable state was searched");
+  return finish_counted("no path: every reachable state was searched");
 }
 
 }  // namespace cartpush::planning

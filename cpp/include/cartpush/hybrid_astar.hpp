@@ -5,8 +5,9 @@
 // cart forward or backward along arcs of a few virtual steering angles (the cart's arc in
 // closed form, the hitch tabulated from RK4 of its own ODE); a primitive is kept if |theta1| stays within
 // its limit and both capsules (the cart's and the base's) stay clear of the obstacles. The
-// heuristic is the larger of the straight-line and an obstacle-aware 2-D Dijkstra distance
-// (computed once per goal: a start it does not reach is refused before any search), plus the
+// heuristic is the larger of the straight-line and an obstacle-aware 2-D distance to the goal
+// (obstacle_heuristic.hpp: expanded lazily, as far as the search asks, and kept per goal by
+// its caller for re-plans; a start it does not reach is refused before any search), plus the
 // turn still to make. Every few expansions a goal shot (pure pursuit toward the goal pose,
 // forward) and, if it fails, the analytic expansion (the cart's Reeds-Shepp path, forward and
 // backward, the hitch integrated along it), each checked like a primitive, end the search. An optional traversal cost per
@@ -15,6 +16,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -27,12 +29,14 @@ using TtState = std::array<double, 4>;  // x_c, y_c, theta_c, theta1
 // The grid the search reads: distance (m) from each cell's centre to the nearest obstacle
 // cell's centre, row-major, row = floor(v / resolution), col = floor(u / resolution) in the
 // map frame rotated by origin_yaw (map_server's convention); optional traversal cost per cell.
+// The grid does not own its cells: they belong to the caller (a costmap's arrays, held by
+// the SearchGrid that binds them), who keeps them alive and unchanged while it is used.
 struct DistanceGrid {
   int rows = 0, cols = 0;
   double resolution = 0.05;
   double origin_x = 0.0, origin_y = 0.0, origin_yaw = 0.0;
-  std::vector<double> distance;
-  std::vector<double> cost;  // empty, or rows * cols values in [0, 1]
+  const double* distance = nullptr;  // rows * cols values
+  const double* cost = nullptr;      // nullptr, or rows * cols values in [0, 1]
   double cos_yaw = 1.0, sin_yaw = 0.0;  // of origin_yaw (set_origin): every look-up uses them
 
   void set_origin(double x, double y, double yaw);
@@ -40,6 +44,7 @@ struct DistanceGrid {
   // The cell of a world point; false outside the grid. Inline: the search's inner loop.
   bool cell(double x, double y, int& r, int& c) const {
     const double dx = x - origin_x, dy = y - origin_y;
+    // a division, as the map's world_to_cell: cells on exact boundaries are the same cells
     const double u = (cos_yaw * dx + sin_yaw * dy) / resolution, v = (-sin_yaw * dx + cos_yaw * dy) / resolution;
     // floor is truncation for non-negative values (and a library call without SSE4.1)
     if (!(u >= 0.0 && v >= 0.0 && u < cols && v < rows)) return false;
@@ -87,6 +92,8 @@ struct SearchParams {
 
 struct SearchResult {
   bool found = false;
+  bool heuristic_reused = false;  // the obstacle heuristic came from an earlier search to this goal
+  size_t heuristic_cells = 0;     // cells of the obstacle heuristic closed when the search ended
   bool disconnected = false;  // refused before any search: the 2-D distance does not reach the start
   std::vector<TtState> path;
   std::string message;  // why not, when not found
@@ -102,20 +109,37 @@ struct SearchResult {
 // theta1_max + 0.1 (else integrated).
 constexpr double kHitchGrid = 2.5e-4;
 
+// The trigonometry of a rolled state that the footprint check needs: the cosine and sine of
+// the cart's heading and of the hitch angle.
+struct StateTrig {
+  double cos_c, sin_c, cos_h, sin_h;
+};
+
 struct Motion {
   double direction, alpha, w_c;
-  std::vector<double> dx, dy, dyaw;
+  std::vector<double> dx, dy, dyaw, cos_dyaw, sin_dyaw;
   double h_lo = 0.0;
   int n_grid = 0;
   Motion(double direction, double alpha, const SearchParams& p, const ChainShape& g);
   void roll(const TtState& s, std::vector<TtState>& out) const;  // with the step and shape it was built for
+  // roll from s whose heading's cosine and sine are given, with each state's trigonometry
+  // (the cart's heading by rotation, the hitch's interpolated from its table like the hitch)
+  void roll(const TtState& s, double cos_c, double sin_c, std::vector<TtState>& out, std::vector<StateTrig>& trig) const;
+  // The last state alone (what roll ends at), and whether the hitch is tabulated from s.
+  TtState end(const TtState& s, double cos_c, double sin_c, bool& tabulated) const;
+  // Both bodies clear at every second state of `rolled` (roll's output), after the first.
+  bool clear(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
+             double margin) const;
 
  private:
-  const double* row(size_t i) const;  // the hitch over the steps from grid point i, tabulated on first use
+  size_t row(size_t i) const;  // the offset of grid point i's row in the tables, tabulated on first use
   double step = 0.02;
   ChainShape shape;
-  mutable std::vector<double> hitch;  // [grid point][step]
+  // [grid point][step]: the hitch and its cosine and sine; allocated, not touched, up front
+  // (the memory of a row is used once the row is)
+  std::unique_ptr<double[]> hitch, cos_hitch, sin_hitch;
   mutable std::unique_ptr<std::once_flag[]> row_ready;
+  mutable std::unique_ptr<std::atomic<bool>[]> row_done;  // set once a row is written (read without a lock)
 };
 
 // The search's motions for these parameters (tabulated once, reused while they stay the same;
@@ -132,13 +156,13 @@ std::vector<TtState> primitive(const TtState& s, double direction, double alpha,
 // Every capsule of both bodies, for every state, clear by more than its radius + margin + half a cell.
 bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n,
                       double margin);
-// Obstacle-aware distance (m) to the goal's cell over cells farther than cart_half_width from
-// an obstacle, 8-connected, each step weighted by 1 + cost_weight x the mean traversal cost of its
-// two cells (when the grid has one); infinity where it does not reach.
-std::vector<double> distance_to_goal(const DistanceGrid& grid, const ChainShape& g, double gx, double gy,
-                                     double cost_weight = 0.0);
+class ObstacleHeuristic;
 
+// The search from start to the goal pose. `cached`: the obstacle heuristic to this goal's
+// cell for this grid (ObstacleHeuristic with the chain's cart_half_width and the params'
+// cost_weight), held by the caller to be reused by later searches to the same goal; the
+// search makes its own when it is null (or does not fit: another goal cell or weight).
 SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchParams& p, const TtState& start,
-                  const std::array<double, 3>& goal);
+                  const std::array<double, 3>& goal, ObstacleHeuristic* cached = nullptr);
 
 }  // namespace cartpush::planning

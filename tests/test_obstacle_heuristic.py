@@ -1,0 +1,104 @@
+"""The global search's obstacle heuristic (cpp/src/obstacle_heuristic.cpp): expanded lazily,
+kept per goal on a costmap's search grid. Checked against an independent shortest-path
+solver (scipy's Dijkstra on the same 8-connected graph) on navigation2's depot map, and by
+what caching must not change: a re-plan to the same goal finds the path a fresh search finds."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from cartpush.navigation.costmap import Costmap
+from cartpush.navigation.hybrid_astar import plan
+from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap, load_map
+from cartpush.planning.geometry import GEOMETRY
+
+DEPOT = Path(__file__).parent / "data" / "nav2_maps" / "depot.yaml"
+START, GOAL = (3.5, 7.5, 0.0), (12.0, 2.5, -math.pi / 2)  # across the depot, between its pillars
+
+
+def reference_distances(costmap: Costmap, goal_cell, weight: float) -> np.ndarray:
+    """The heuristic's definition solved by scipy: from the goal's cell over the cells the
+    cart's centre line may cross (farther than cart_half_width from an obstacle), 8-connected,
+    each step's length x (1 + weight x the mean cost of its two cells)."""
+    rows, cols = costmap.distance.shape
+    free = costmap.distance > GEOMETRY.cart_half_width
+    free[goal_cell] = True  # the search starts from the goal's cell whatever it is
+    cost = costmap.cost.ravel()
+    src, dst, w = [], [], []
+    index = np.arange(rows * cols).reshape(rows, cols)
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        # every pair of cells (r, c), (r + dr, c + dc) on the grid
+        a = index[:rows - dr, max(0, -dc):cols - max(0, dc)].ravel()
+        b = index[dr:, max(0, dc):cols - max(0, -dc)].ravel()
+        keep = free.ravel()[a] & free.ravel()[b]
+        step = costmap.map.resolution * math.hypot(dr, dc)
+        a, b = a[keep], b[keep]
+        src.append(a), dst.append(b), w.append(step * (1.0 + weight * 0.5 * (cost[a] + cost[b])))
+    src, dst, w = np.concatenate(src), np.concatenate(dst), np.concatenate(w)
+    graph = coo_matrix((w, (src, dst)), shape=(rows * cols, rows * cols)).tocsr()
+    return dijkstra(graph, directed=False, indices=goal_cell[0] * cols + goal_cell[1]).reshape(rows, cols)
+
+
+@pytest.mark.parametrize("weight", [0.0, 2.0])
+def test_the_lazy_heuristic_equals_scipys_dijkstra_on_the_nav2_depot(weight):
+    costmap = Costmap.inflate(load_map(DEPOT))
+    goal_cell = tuple(int(v) for v in costmap.map.world_to_cell(*GOAL[:2]))
+    expected = reference_distances(costmap, goal_cell, weight)
+    rng = np.random.default_rng(3)
+    rows, cols = expected.shape
+    # the start's cell first (the expansion is aimed there), then cells all over the map:
+    # reachable ones, walled-off ones and obstacles
+    cells = np.vstack([costmap.map.world_to_cell(*START[:2]),
+                       np.column_stack([rng.integers(0, rows, 3000), rng.integers(0, cols, 3000)])])
+    got = costmap.search_grid.obstacle_heuristic(GOAL[:2], cells, GEOMETRY.cart_half_width, weight)
+    want = expected[cells[:, 0], cells[:, 1]]
+    assert np.isfinite(want).sum() > 1000 and np.isinf(want).sum() > 100  # both kinds are asked for
+    np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
+    np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=1e-12)
+
+
+def test_a_replan_to_the_same_goal_reuses_the_heuristic_and_finds_what_a_fresh_search_finds():
+    costmap = Costmap.inflate(load_map(DEPOT))
+    first = costmap.search_grid.plan([*START, 0.0], GOAL, *_search(costmap))
+    assert first["found"] and not first["heuristic_reused"]
+    # from a point half way along the first path (as after a stall), on the same costmap
+    mid = first["path"][len(first["path"]) // 2]
+    again = costmap.search_grid.plan([*mid[:3], 0.0], GOAL, *_search(costmap))
+    fresh_map = Costmap.inflate(load_map(DEPOT))
+    fresh = fresh_map.search_grid.plan([*mid[:3], 0.0], GOAL, *_search(fresh_map))
+    assert again["heuristic_reused"] and not fresh["heuristic_reused"]
+    assert again["found"] and again["expansions"] == fresh["expansions"]
+    np.testing.assert_array_equal(again["path"], fresh["path"])
+    assert costmap.search_grid.cached_goals == 1
+    # the same start again: nothing more to expand, the same path
+    repeat = costmap.search_grid.plan([*START, 0.0], GOAL, *_search(costmap))
+    assert repeat["heuristic_cells"] == again["heuristic_cells"]
+    np.testing.assert_array_equal(repeat["path"], first["path"])
+
+
+def _search(costmap):
+    from cartpush.navigation.hybrid_astar import chain_shape, search_params
+
+    params = search_params(GEOMETRY.d_safe)
+    params.cost_weight = costmap.inflation.weight
+    return chain_shape(), params
+
+
+def test_a_short_route_on_a_large_map_expands_the_route_not_the_map():
+    """A 6 m route in one corner of a 100 x 100 m hall (4 M cells): the heuristic closes a
+    few thousand cells, not the map's millions, and the path is the one found on a map cut
+    down to the corner."""
+    res = 0.05
+    n = int(100.0 / res)
+    cells = np.full((n, n), FREE, dtype=np.int8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = OCCUPIED
+    big = Costmap.inflate(OccupancyMap(cells, res, (0.0, 0.0, 0.0)))
+    start, goal = (2.0, 2.0, 0.0), (8.0, 3.0, 0.0)
+    out = big.search_grid.plan([*start, 0.0], goal, *_search(big))
+    assert out["found"] and out["heuristic_cells"] < 0.01 * cells.size, out["heuristic_cells"]
+    path = np.array(plan(big, start, goal))
+    assert math.hypot(*(path[-1, :2] - goal[:2])) < 0.25
