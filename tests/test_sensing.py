@@ -147,10 +147,13 @@ def test_a_stalled_cart_is_replanned_from_where_it_is(pgm_map, room):
     from cartpush.navigation.hybrid_astar import to_reference
     from cartpush.navigation.replanning import STALL_WINDOW_S, Replanner
 
+    from cartpush.navigation.costmap import Costmap
+
     occupancy = load_map(pgm_map(room(40, 80)))
     start, goal = (2.0, 2.0, 0.0), (7.0, 2.0, 0.0)
-    path = global_path(occupancy, start, goal)
-    replanner = Replanner(occupancy, goal, path)
+    costmap = Costmap.inflate(occupancy)  # the map's, kept by the caller (the ROS node keeps one per map)
+    path = global_path(occupancy, start, goal, costmap=costmap)
+    replanner = Replanner(occupancy, goal, path, costmap=costmap)
     replanner.follow(to_reference(list(path)))
     state = SimpleNamespace(cart=np.array(start))
     obs = SimpleNamespace(scan=np.zeros((0, 2)))
@@ -160,3 +163,20 @@ def test_a_stalled_cart_is_replanned_from_where_it_is(pgm_map, room):
     assert STALL_WINDOW_S <= first * 0.1 <= STALL_WINDOW_S + 1.0  # the reference is 0.6 m ahead after 2 s
     assert replanner.replans[0]["why"] == "no progress" and len(replanner.paths) == 2
     np.testing.assert_allclose(replanner.paths[1][0][:3], start, atol=1e-9)  # from where the cart stands
+    # nothing was marked: the re-plan searched the same costmap, with the first search's heuristic
+    assert replanner.layer.costmap is costmap and costmap.search_grid.cached_goals == 1
+
+
+def test_a_costmap_of_another_map_or_inflation_is_refused(pgm_map, room):
+    from cartpush.navigation.costmap import Costmap, Inflation
+    from cartpush.navigation.maps import load_map
+    from cartpush.navigation.navigate import map_costmap
+
+    occupancy, other = load_map(pgm_map(room(40, 80))), load_map(pgm_map(room(40, 80)))
+    message = "^costmap must be the occupancy map's, with the settings' inflation$"
+    with pytest.raises(ValueError, match=message):
+        map_costmap(occupancy, None, Costmap.inflate(other))
+    with pytest.raises(ValueError, match=message):
+        map_costmap(occupancy, None, Costmap.inflate(occupancy, 0.0, Inflation(weight=0.5)))
+    kept = Costmap.inflate(occupancy)
+    assert map_costmap(occupancy, None, kept) is kept

@@ -71,11 +71,22 @@ def capsule_clearance(costmap: Costmap, poses, capsules: Capsule | tuple[Capsule
     return d.min(axis=1) - radius
 
 
+def map_costmap(occupancy: OccupancyMap, inflation: Inflation | None = None, costmap: Costmap | None = None) -> Costmap:
+    """`costmap` if it is this map's with this inflation (a caller's, kept per map), else the
+    map's costmap built now; ValueError for a costmap of another map or inflation."""
+    if costmap is None:
+        return Costmap.inflate(occupancy, 0.0, inflation)
+    if costmap.map is not occupancy or costmap.inflation != (inflation if inflation is not None else Inflation()):
+        raise ValueError("costmap must be the occupancy map's, with the settings' inflation")
+    return costmap
+
+
 def global_path(occupancy: OccupancyMap, start, goal, plan_timeout_s: float = PLAN_TIMEOUT_S,
-                inflation: Inflation | None = None) -> np.ndarray:
+                inflation: Inflation | None = None, costmap: Costmap | None = None) -> np.ndarray:
     """The global path (Hybrid A* on the TT model, else a maneuver with the arms) from start to
-    goal; ValueError (in collision) or NoPathError."""
-    return plan_path(Costmap.inflate(occupancy, 0.0, inflation), start, goal, plan_timeout_s)
+    goal on the map's costmap (`costmap`, kept by the caller, or one built now); ValueError (in
+    collision) or NoPathError."""
+    return plan_path(map_costmap(occupancy, inflation, costmap), start, goal, plan_timeout_s)
 
 
 def map_obstacle_points(costmap: Costmap, scanner: bool) -> np.ndarray:
@@ -87,7 +98,7 @@ def map_obstacle_points(costmap: Costmap, scanner: bool) -> np.ndarray:
 
 def run_navigation(occupancy: OccupancyMap, start, goal, settings: NavigationSettings = NavigationSettings(), *,
                    robot=None, path: np.ndarray | None = None, progress=None, status=None,
-                   truth: OccupancyMap | None = None, record=None, observer=None):
+                   truth: OccupancyMap | None = None, record=None, observer=None, costmap: Costmap | None = None):
     """One navigation run with `settings` on the robot `robot(start_cart_pose)` makes (a
     factory with `name`, `controller` and `scanner`; the kinematic simulator if None). `path`
     reuses a global path already planned for start and goal; `status(text)` hears when the
@@ -96,12 +107,13 @@ def run_navigation(occupancy: OccupancyMap, start, goal, settings: NavigationSet
     collisions are measured on it; `record` (a cartpush.recording.Recorder) gets the run as
     ROS 2 messages, `observer` sees every planning tick (see run_tracking). One costmap (with
     the settings' inflation) serves the global search, the local planner's map points and the
-    metrics.
+    metrics: `costmap`, when the caller keeps the map's (map_costmap: built once per map, its
+    search's heuristics kept for re-plans to the same goal), else one built here.
     Returns (metrics, tracking run, global path, pedestrian positions per tick)."""
     planner, pedestrians, seed = settings.planner, settings.pedestrians, settings.seed
     plan_timeout_s, inflation = settings.plan_timeout_s, settings.inflation
     robot = robot if robot is not None else KinematicFactory()
-    costmap = Costmap.inflate(occupancy, 0.0, inflation)
+    costmap = map_costmap(occupancy, inflation, costmap)
     global_plan_ms = None  # a path handed in was planned elsewhere
     if path is None:
         check_endpoints(costmap, start, goal)  # ValueError before anything is said
@@ -117,7 +129,7 @@ def run_navigation(occupancy: OccupancyMap, start, goal, settings: NavigationSet
     real_time = {"max_iter": REAL_TIME_MAX_ITER} if getattr(robot, "real_time", False) else {}
     mpc = MpcPlanner(planner, settings.solver, **real_time)
     walkers = Pedestrians(costmap, np.array(path), pedestrians, seed)
-    replanner = Replanner(occupancy, goal, path, plan_timeout_s=plan_timeout_s, inflation=inflation)
+    replanner = Replanner(occupancy, goal, path, plan_timeout_s=plan_timeout_s, inflation=inflation, costmap=costmap)
     replanner.follow(reference)
     log = []
 

@@ -33,10 +33,11 @@ class ObstacleLayer:
 
     MAP_TOLERANCE = 2  # cells
 
-    def __init__(self, occupancy: OccupancyMap, inflation: Inflation | None = None):
+    def __init__(self, occupancy: OccupancyMap, inflation: Inflation | None = None, mapped: Costmap | None = None):
+        """`mapped`: the map's costmap with this inflation, when the caller has it already."""
         self.map = OccupancyMap(occupancy.cells.copy(), occupancy.resolution, occupancy.origin, occupancy.name)
         self.inflation = inflation
-        self._mapped = Costmap.inflate(occupancy, 0.0, inflation)
+        self._mapped = mapped if mapped is not None else Costmap.inflate(occupancy, 0.0, inflation)
         self.marked = 0  # cells marked that the map had free
         self._costmap: Costmap | None = None
 
@@ -59,6 +60,10 @@ class ObstacleLayer:
 
     @property
     def costmap(self) -> Costmap:
+        """The map's costmap while nothing is marked (its search grid keeps the heuristic of the
+        first global search: a re-plan to the same goal reuses it), then the marked map's."""
+        if not self.marked:
+            return self._mapped
         if self._costmap is None:
             self._costmap = Costmap.inflate(self.map, 0.0, self.inflation)
         return self._costmap
@@ -69,8 +74,10 @@ class Replanner:
     a stall, at most MAX_REPLANS times. `paths` holds every global path followed."""
 
     def __init__(self, occupancy: OccupancyMap, goal, path, max_replans: int = MAX_REPLANS,
-                 plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation | None = None):
-        self.layer = ObstacleLayer(occupancy, inflation)
+                 plan_timeout_s: float = PLAN_TIMEOUT_S, inflation: Inflation | None = None,
+                 costmap: Costmap | None = None):
+        """`costmap`: the map's, with this inflation, when the caller has it (and its search's cache)."""
+        self.layer = ObstacleLayer(occupancy, inflation, costmap)
         self.goal = np.asarray(goal, dtype=float)
         self.paths = [np.asarray(path)]
         self.max_replans = max_replans

@@ -167,6 +167,7 @@ class CartpushNode:
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
         self.occupancy = occupancy
+        self._costmap = None  # of self.occupancy (see costmap)
         self.goals: queue.Queue = queue.Queue()
         self.last_run = None  # (metrics, tracking run, global path) of the last goal reached or not
         n = self.node
@@ -197,6 +198,16 @@ class CartpushNode:
         self.status("idle", map=occupancy is not None)
 
     # ------------------------------------------------------------------ topics
+    def costmap(self):
+        """The map's costmap, built once per map received (a goal's search, its re-plans and
+        the next goals' searches share it, and with it the heuristics kept per goal)."""
+        from cartpush.navigation.costmap import Costmap
+
+        occupancy = self.occupancy
+        if self._costmap is None or self._costmap.map is not occupancy:
+            self._costmap = Costmap.inflate(occupancy, 0.0, self.settings.inflation)
+        return self._costmap
+
     def _on_map(self, msg) -> None:
         first = self.occupancy is None
         self.occupancy = occupancy_from_grid(msg)
@@ -293,14 +304,15 @@ class CartpushNode:
             if self.robot.failure:
                 raise RuntimeError(self.robot.failure)
             start = chain_state(obs, self.robot.arm).cart
+            occupancy, costmap = self.occupancy, self.costmap()  # one map for the whole goal
             t0 = time.perf_counter()
-            path = global_path(self.occupancy, tuple(start), goal, self.settings.plan_timeout_s,
-                               self.settings.inflation)  # the robot waits, at rest
+            path = global_path(occupancy, tuple(start), goal, self.settings.plan_timeout_s,
+                               self.settings.inflation, costmap)  # the robot waits, at rest
             plan_ms = (time.perf_counter() - t0) * 1e3
             self.pub["plan"].publish(self._path(path))
             metrics, run, path, _ = run_navigation(
-                self.occupancy, tuple(start), goal, self.settings, robot=RobotOnce(self.robot, self.config.controller),
-                path=path, observer=self._observe_tick, record=self.record)
+                occupancy, tuple(start), goal, self.settings, robot=RobotOnce(self.robot, self.config.controller),
+                path=path, observer=self._observe_tick, record=self.record, costmap=costmap)
             metrics["global_plan_ms"] = plan_ms
             self.last_run = (metrics, run, path)
         except (ValueError, NoPathError, RuntimeError) as err:
