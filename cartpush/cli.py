@@ -329,7 +329,7 @@ def cmd_navigate(args) -> int:
     from cartpush.navigation.figures import navigation_figures
     from cartpush.navigation.navigate import run_navigation
     from cartpush.sim.robots import robot_factory
-    from cartpush.sim.world import load_world_obstacles, with_boxes
+    from cartpush.sim.world import load_world_obstacles
 
     out = _out_dir(args.out)
     config = _robot_config(args)
@@ -347,14 +347,13 @@ def cmd_navigate(args) -> int:
                               robot_config=config)
     except ValueError as err:  # MapError, WorldError, a simulation that cannot take the boxes
         raise InputError(str(err)) from None
-    truth = with_boxes(occupancy, boxes) if boxes else None
     record = _record_path(args.record)
     with staged(out) as stage:
         recorder = _start_recording(record, stage)
         try:
             metrics, run, path, peds = run_navigation(
                 occupancy, start, goal, settings, progress=_progress("navigate"), robot=robot,
-                status=_tty_status("navigate"), truth=truth, record=recorder)
+                status=_tty_status("navigate"), world=boxes, record=recorder)
         except ValueError as err:  # the start or goal in collision, outside the map
             raise InputError(str(err)) from None
         except NoPathError as err:

@@ -180,3 +180,35 @@ def test_a_costmap_of_another_map_or_inflation_is_refused(pgm_map, room):
         map_costmap(occupancy, None, Costmap.inflate(occupancy, 0.0, Inflation(weight=0.5)))
     kept = Costmap.inflate(occupancy)
     assert map_costmap(occupancy, None, kept) is kept
+
+
+@pytest.mark.slow
+def test_a_box_across_the_aisle_ahead_is_replanned_around_long_before_the_cart_reaches_it():
+    """AWS RoboMaker's small warehouse (not drawn here), on the MuJoCo robot with its LiDAR: a
+    box the map does not show lies across the 3.5 m aisle the route runs up, 5 m ahead. The
+    re-plan comes as soon as the scan shows the path blocked, not when the cart stalls at the
+    box (it did: 0.12 m from it, 19 s in), and the cart keeps d_safe from everything, measured
+    on the bodies' capsules against the world's boxes."""
+    from pathlib import Path
+
+    from cartpush.navigation.clearance import WorldGeometry
+    from cartpush.navigation.maps import load_map
+    from cartpush.navigation.navigate import run_navigation
+    from cartpush.planning.geometry import GEOMETRY
+    from cartpush.sim.robots import robot_factory
+
+    occupancy = load_map(Path(__file__).parent / "data" / "aws_small_warehouse" / "map.yaml")
+    box = Box(0.8, -3.0, 0.0, 3.6, 0.5, 0.9)  # wall to wall across the aisle at y = -3
+    start, goal = (0.7, -8.5, math.pi / 2), (0.6, 2.0, math.pi / 2)
+    m, run, path, _ = run_navigation(occupancy, start, goal, world=(box,),
+                                     robot=robot_factory("mujoco", occupancy, world_obstacles=(box,)))
+    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None, m
+    first = m["replanned_at"][0]
+    assert first["why"] == "path blocked by an obstacle the map does not show"
+    k = int(np.searchsorted(run.t, first["t"]))
+    cart_caps, base_caps = GEOMETRY.capsules
+    to_box = WorldGeometry([box])
+    gap = min(to_box.clearance(run.cart[k:k + 1], cart_caps, upto=20.0)[0],
+              to_box.clearance(run.base[k:k + 1], base_caps, upto=20.0)[0])
+    assert gap > 1.0, first  # re-planned before the cart came within 1 m of the box
+    assert m["min_clearance_m"] >= GEOMETRY.d_safe - 0.01, m["min_clearance_m"]

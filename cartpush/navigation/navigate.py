@@ -24,6 +24,7 @@ import numpy as np
 
 from cartpush.navigation.global_planner import plan_path
 from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S, check_endpoints, to_reference
+from cartpush.navigation.clearance import WorldGeometry
 from cartpush.navigation.costmap import Costmap, Inflation
 from cartpush.navigation.maps import OccupancyMap
 from cartpush.navigation.pedestrians import RADIUS as PED_RADIUS
@@ -35,6 +36,7 @@ from cartpush.planning.geometry import GEOMETRY, Capsule
 from cartpush.planning.kinematic_sim import KinematicFactory
 from cartpush.planning.mpc import REAL_TIME_MAX_ITER, MpcPlanner
 from cartpush.planning.obstacles import ObstacleSet
+from cartpush.sim.world import wall_boxes
 from cartpush.planning.solvers import DEFAULT_SOLVER
 from cartpush.planning.tracking import run_tracking
 
@@ -71,6 +73,17 @@ def capsule_clearance(costmap: Costmap, poses, capsules: Capsule | tuple[Capsule
     return d.min(axis=1) - radius
 
 
+def body_clearance(occupancy: OccupancyMap, costmap: Costmap, run, world=None) -> np.ndarray:
+    """Per tick, the least clearance of the cart's and the base's capsules: against the world's
+    geometry (the map's walls as boxes, and the boxes of `world`) when `world` is given (a
+    tuple, maybe empty), else against the costmap's cells."""
+    cart_caps, base_caps = GEOMETRY.capsules
+    if world is None:
+        return np.minimum(capsule_clearance(costmap, run.cart, cart_caps), capsule_clearance(costmap, run.base, base_caps))
+    geometry = WorldGeometry(wall_boxes(occupancy) + tuple(world))
+    return np.minimum(geometry.clearance(run.cart, cart_caps), geometry.clearance(run.base, base_caps))
+
+
 def map_costmap(occupancy: OccupancyMap, inflation: Inflation | None = None, costmap: Costmap | None = None) -> Costmap:
     """`costmap` if it is this map's with this inflation (a caller's, kept per map), else the
     map's costmap built now; ValueError for a costmap of another map or inflation."""
@@ -98,13 +111,15 @@ def map_obstacle_points(costmap: Costmap, scanner: bool) -> np.ndarray:
 
 def run_navigation(occupancy: OccupancyMap, start, goal, settings: NavigationSettings = NavigationSettings(), *,
                    robot=None, path: np.ndarray | None = None, progress=None, status=None,
-                   truth: OccupancyMap | None = None, record=None, observer=None, costmap: Costmap | None = None):
+                   world=(), record=None, observer=None, costmap: Costmap | None = None):
     """One navigation run with `settings` on the robot `robot(start_cart_pose)` makes (a
     factory with `name`, `controller` and `scanner`; the kinematic simulator if None). `path`
     reuses a global path already planned for start and goal; `status(text)` hears when the
-    (slow) global search starts, once the poses are accepted; `truth` is the world as it is,
-    when it holds more than the map (a simulation's unmapped obstacles): clearance and
-    collisions are measured on it; `record` (a cartpush.recording.Recorder) gets the run as
+    (slow) global search starts, once the poses are accepted; `world`: the boxes the map does
+    not show (a simulation's unmapped obstacles). For a robot that sees with a scanner,
+    clearance and collisions are measured on the bodies' capsules against the world's
+    geometry (the map's walls as the boxes the simulation is built from, and `world`); for one
+    that plans on the map's cells (the kinematic robot), against the costmap's cells; `record` (a cartpush.recording.Recorder) gets the run as
     ROS 2 messages, `observer` sees every planning tick (see run_tracking). One costmap (with
     the settings' inflation) serves the global search, the local planner's map points and the
     metrics: `costmap`, when the caller keeps the map's (map_costmap: built once per map, its
@@ -147,10 +162,8 @@ def run_navigation(occupancy: OccupancyMap, start, goal, settings: NavigationSet
 
     run = run_tracking(reference, mpc, obstacles, settle_s=8.0, progress=progress, moving=moving, plant=robot,
                        supervisor=replanner, observer=observe if watchers else None)
-    costmap = Costmap.inflate(truth, 0.0, inflation) if truth is not None else costmap
     n = len(run.t)
-    cart_caps, base_caps = GEOMETRY.capsules
-    clear = np.minimum(capsule_clearance(costmap, run.cart, cart_caps), capsule_clearance(costmap, run.base, base_caps))
+    clear = body_clearance(occupancy, costmap, run, world if robot.scanner else None)
     while len(log) < n:  # the last logged step has no planning tick after it: walkers as they are
         log.append(walkers.pos.copy())
     peds = np.array(log[:n]) if pedestrians else np.zeros((n, 0, 2))
@@ -193,6 +206,7 @@ def run_navigation(occupancy: OccupancyMap, start, goal, settings: NavigationSet
         "seed": seed,
         "payload_kg": robot.payload_kg,
         "replans": len(replanner.replans),
+        "replanned_at": replanner.replans,  # [{t, x, y, why}]: when, where the cart was, and why
         "failure": failure,  # why the run stopped early: diverged, arm out of reach, stalled, a fault
         "runtime": getattr(robot.robot, "stats", None),  # the on-robot runtime's counters (hil, robot)
     }

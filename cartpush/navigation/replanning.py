@@ -20,7 +20,7 @@ from cartpush.planning.tracking import Stop
 STALL_WINDOW_S = 4.0  # progress is judged over this long
 STALL_PROGRESS_M = 0.15  # the cart moved less than this in the window ...
 STALL_LAG_M = 0.6  # ... while its reference point is this far ahead: a stall
-CHECK_AHEAD_M = 3.0  # the part of the remaining path checked against what the scanner saw
+CHECK_AHEAD_M = 10.0  # the part of the remaining path checked against what the scanner saw (its range: 12 m)
 MAX_REPLANS = 4
 
 
@@ -88,13 +88,15 @@ class Replanner:
         self._reference = None  # what the loop follows now (see follow)
 
     def __call__(self, t, state, obs, t_in_ref, robot):
-        newly = self.layer.mark(obs.scan)
+        self.layer.mark(obs.scan)
         x, y = float(state.cart[0]), float(state.cart[1])
         self._history.append((t, x, y))
         while len(self._history) > 1 and self._history[1][0] <= t - STALL_WINDOW_S:
             self._history.popleft()  # the oldest sample kept is the last one before the window
         why = None
-        if newly and self._blocked_ahead(state.cart):
+        # every tick once something unmapped was seen: the path ahead comes into the checked
+        # stretch as the cart goes, not only when the scanner marks something new
+        if self.layer.marked and self._blocked_ahead(state.cart):
             why = "path blocked by an obstacle the map does not show"
         elif self._stalled(t, state.cart, t_in_ref):
             why = "no progress"
