@@ -44,6 +44,7 @@ add_library(cartpush_cpp STATIC
   cpp/src/runtime.cpp
   cpp/src/hybrid_astar.cpp
   cpp/src/obstacle_heuristic.cpp
+  cpp/src/free_space_heuristic.cpp
   cpp/src/distance_transform.cpp
   cpp/src/reeds_shepp.cpp
   cpp/src/riccati_qp.cpp)

@@ -126,14 +126,14 @@ def test_cpp_primitives_equal_rk4_of_the_python_tt_model():
 
 
 def test_cpp_and_python_searches_find_the_same_path():
-    """The same search (the C++ one without the traversal cost and the Reeds-Shepp expansion,
-    as the paper's): on the room
+    """The same search (the C++ one without the traversal cost, the Reeds-Shepp expansion and
+    the free-space heuristic, as the paper's): on the room
     with a heading-reversal goal both return the same states."""
     from cartpush.navigation.hybrid_astar import plan_python
 
     cost = room(inflation=Inflation(weight=0.0))
     goal = (5.5, 4.0, math.pi / 2)
-    a = np.array(plan(cost, (2.0, 1.5, 0.0), goal, analytic=False))
+    a = np.array(plan(cost, (2.0, 1.5, 0.0), goal, analytic=False, free_space=False))
     b = np.array(plan_python(cost, (2.0, 1.5, 0.0), goal, max_expansions=4000))
     assert a.shape == b.shape
     np.testing.assert_allclose(a, b, atol=1e-4)  # the Python hitch is tabulated (~1e-6 rad)

@@ -12,7 +12,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from cartpush.navigation.costmap import Costmap
-from cartpush.navigation.hybrid_astar import plan
+from cartpush.navigation.hybrid_astar import free_space_table, plan
 from cartpush.navigation.maps import FREE, OCCUPIED, OccupancyMap, load_map
 from cartpush.planning.geometry import GEOMETRY
 
@@ -63,19 +63,19 @@ def test_the_lazy_heuristic_equals_scipys_dijkstra_on_the_nav2_depot(weight):
 
 def test_a_replan_to_the_same_goal_reuses_the_heuristic_and_finds_what_a_fresh_search_finds():
     costmap = Costmap.inflate(load_map(DEPOT))
-    first = costmap.search_grid.plan([*START, 0.0], GOAL, *_search(costmap))
+    first = costmap.search_grid.plan([*START, 0.0], GOAL, *_search(costmap), free_space_table())
     assert first["found"] and not first["heuristic_reused"]
     # from a point half way along the first path (as after a stall), on the same costmap
     mid = first["path"][len(first["path"]) // 2]
-    again = costmap.search_grid.plan([*mid[:3], 0.0], GOAL, *_search(costmap))
+    again = costmap.search_grid.plan([*mid[:3], 0.0], GOAL, *_search(costmap), free_space_table())
     fresh_map = Costmap.inflate(load_map(DEPOT))
-    fresh = fresh_map.search_grid.plan([*mid[:3], 0.0], GOAL, *_search(fresh_map))
+    fresh = fresh_map.search_grid.plan([*mid[:3], 0.0], GOAL, *_search(fresh_map), free_space_table())
     assert again["heuristic_reused"] and not fresh["heuristic_reused"]
     assert again["found"] and again["expansions"] == fresh["expansions"]
     np.testing.assert_array_equal(again["path"], fresh["path"])
     assert costmap.search_grid.cached_goals == 1
     # the same start again: nothing more to expand, the same path
-    repeat = costmap.search_grid.plan([*START, 0.0], GOAL, *_search(costmap))
+    repeat = costmap.search_grid.plan([*START, 0.0], GOAL, *_search(costmap), free_space_table())
     assert repeat["heuristic_cells"] == again["heuristic_cells"]
     np.testing.assert_array_equal(repeat["path"], first["path"])
 
@@ -102,3 +102,41 @@ def test_a_short_route_on_a_large_map_expands_the_route_not_the_map():
     assert out["found"] and out["heuristic_cells"] < 0.01 * cells.size, out["heuristic_cells"]
     path = np.array(plan(big, start, goal))
     assert math.hypot(*(path[-1, :2] - goal[:2])) < 0.25
+
+
+def test_the_free_space_heuristic_turns_the_cart_round_in_far_fewer_expansions():
+    """navigation2's depot, a goal facing back across the hall: the obstacle heuristic alone
+    does not know the cart must loop round (54 k expansions); with the free-space table the
+    search finds as good a path, with the same margin, in a tenth of them."""
+    goal = (10.0, 9.0, math.pi)
+    runs = {}
+    for name, table in (("without", None), ("with", free_space_table())):
+        costmap = Costmap.inflate(load_map(DEPOT))
+        runs[name] = costmap.search_grid.plan([*START, 0.0], goal, *_search(costmap), table)
+        assert runs[name]["found"], name
+    assert runs["with"]["expansions"] * 10 < runs["without"]["expansions"], runs
+    lengths = {k: float(np.hypot(*np.diff(r["path"][:, :2], axis=0).T).sum()) for k, r in runs.items()}
+    assert lengths["with"] < 1.1 * lengths["without"], lengths
+
+
+def test_the_free_space_table_is_kept_on_disk_and_rebuilt_from_a_bad_file(tmp_path, monkeypatch):
+    from cartpush import _core
+    from cartpush.navigation import hybrid_astar
+
+    monkeypatch.setenv("CARTPUSH_CACHE", str(tmp_path))
+    hybrid_astar._free_space_table.cache_clear()
+    built = hybrid_astar.free_space_table()
+    files = list(tmp_path.glob("free_space_*.npy"))
+    assert len(files) == 1
+    hybrid_astar._free_space_table.cache_clear()
+    np.testing.assert_array_equal(hybrid_astar.free_space_table().values, built.values)  # read back
+    files[0].write_bytes(b"not a table")
+    hybrid_astar._free_space_table.cache_clear()
+    np.testing.assert_array_equal(hybrid_astar.free_space_table().values, built.values)  # built again
+    assert built.at(0.0, 0.0, math.pi) > 2 * math.pi * 1.0  # turning round on the spot costs a loop
+    assert math.isinf(built.at(6.0, 0.0, 0.0))  # beyond its reach
+    hybrid_astar._free_space_table.cache_clear()
+    with pytest.raises(ValueError, match="^a free-space table needs a positive reach and side x side x 36 values$"):
+        _core.FreeSpaceTable(5.0, np.zeros(10))
+    with pytest.raises(ValueError, match=r"^reach must be in \(0, 20\] m$"):
+        _core.FreeSpaceTable.build(hybrid_astar.chain_shape(), hybrid_astar.search_params(), 0.0)

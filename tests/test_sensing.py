@@ -113,19 +113,6 @@ def test_dense_points_do_not_hide_the_corner_ahead():
     assert np.min(gaps[~np.eye(len(pts), dtype=bool)]) >= 0.15
 
 
-@pytest.mark.slow
-def test_a_box_the_map_does_not_show_is_seen_avoided_and_replanned_around(tmp_path, pgm_map, room, cli):
-    world = tmp_path / "world.yaml"
-    world.write_text("boxes:\n  - {x: 4.6, y: 2.0, yaw: 0.2, size_x: 0.6, size_y: 0.8, height: 0.9}\n")
-    out = tmp_path / "out"
-    res = cli("navigate", "--map", pgm_map(room(40, 80)), "--start", "2.0,2.0,0", "--goal", "7.0,2.0,0",
-                   "--world-obstacles", str(world), "--out", str(out))
-    m = json.loads((out / "metrics.json").read_text())
-    assert res.returncode == 0, (res.stderr, m)
-    assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["replans"] >= 1
-    assert m["min_clearance_m"] > 0.05  # measured against the box as well as the walls
-
-
 def test_world_obstacles_need_a_robot_that_sees(tmp_path, pgm_map, room, cli):
     world = tmp_path / "world.yaml"
     world.write_text("boxes:\n  - {x: 4.0, y: 2.0, size_x: 0.6, size_y: 0.8, height: 0.9}\n")
@@ -183,32 +170,35 @@ def test_a_costmap_of_another_map_or_inflation_is_refused(pgm_map, room):
 
 
 @pytest.mark.slow
-def test_a_box_across_the_aisle_ahead_is_replanned_around_long_before_the_cart_reaches_it():
-    """AWS RoboMaker's small warehouse (not drawn here), on the MuJoCo robot with its LiDAR: a
-    box the map does not show lies across the 3.5 m aisle the route runs up, 5 m ahead. The
-    re-plan comes as soon as the scan shows the path blocked, not when the cart stalls at the
-    box (it did: 0.12 m from it, 19 s in), and the cart keeps d_safe from everything, measured
-    on the bodies' capsules against the world's boxes."""
+def test_a_box_across_the_aisle_ahead_is_seen_and_replanned_around_long_before_the_cart_reaches_it(tmp_path, cli):
+    """AWS RoboMaker's small warehouse (not drawn here), `cartpush navigate` on the MuJoCo robot
+    with its LiDAR: a box the map does not show (--world-obstacles) lies across the 3.5 m
+    aisle the route runs up, 5 m ahead. The re-plan comes as soon as the scan shows the path
+    blocked, not when the cart stalls at the box (it did: 0.12 m from it, 19 s in), and the
+    cart keeps d_safe from everything, measured on the bodies' capsules against the world's
+    boxes (the map's walls and this one)."""
     from pathlib import Path
 
     from cartpush.navigation.clearance import WorldGeometry
-    from cartpush.navigation.maps import load_map
-    from cartpush.navigation.navigate import run_navigation
     from cartpush.planning.geometry import GEOMETRY
-    from cartpush.sim.robots import robot_factory
 
-    occupancy = load_map(Path(__file__).parent / "data" / "aws_small_warehouse" / "map.yaml")
     box = Box(0.8, -3.0, 0.0, 3.6, 0.5, 0.9)  # wall to wall across the aisle at y = -3
-    start, goal = (0.7, -8.5, math.pi / 2), (0.6, 2.0, math.pi / 2)
-    m, run, path, _ = run_navigation(occupancy, start, goal, world=(box,),
-                                     robot=robot_factory("mujoco", occupancy, world_obstacles=(box,)))
+    world = tmp_path / "world.yaml"
+    world.write_text("boxes:\n  - {x: 0.8, y: -3.0, yaw: 0.0, size_x: 3.6, size_y: 0.5, height: 0.9}\n")
+    out = tmp_path / "out"
+    res = cli("navigate", "--map", str(Path(__file__).parent / "data" / "aws_small_warehouse" / "map.yaml"),
+              "--start", "0.7,-8.5,1.5708", "--goal", "0.6,2.0,1.5708", "--world-obstacles", str(world),
+              "--out", str(out))
+    m = json.loads((out / "metrics.json").read_text())
+    assert res.returncode == 0, (res.stderr, m)
     assert m["ok"] and m["reached"] and m["collisions"] == 0 and m["failure"] is None, m
     first = m["replanned_at"][0]
     assert first["why"] == "path blocked by an obstacle the map does not show"
-    k = int(np.searchsorted(run.t, first["t"]))
+    trace = np.load(out / m["trace"])
+    k = int(np.searchsorted(trace["t"], first["t"]))
     cart_caps, base_caps = GEOMETRY.capsules
     to_box = WorldGeometry([box])
-    gap = min(to_box.clearance(run.cart[k:k + 1], cart_caps, upto=20.0)[0],
-              to_box.clearance(run.base[k:k + 1], base_caps, upto=20.0)[0])
+    gap = min(to_box.clearance(trace["cart"][k:k + 1], cart_caps, upto=20.0)[0],
+              to_box.clearance(trace["base"][k:k + 1], base_caps, upto=20.0)[0])
     assert gap > 1.0, first  # re-planned before the cart came within 1 m of the box
     assert m["min_clearance_m"] >= GEOMETRY.d_safe - 0.01, m["min_clearance_m"]

@@ -261,14 +261,54 @@ def chain_shape(geom: ChainGeometry = GEOMETRY) -> "_core.ChainShape":
     return c
 
 
+FREE_SPACE_REACH_M = 5.0  # the free-space heuristic's table covers goals this near (each axis)
+
+
+def free_space_table(geom: ChainGeometry = GEOMETRY) -> "_core.FreeSpaceTable":
+    """The free-space heuristic's table for a chain and this module's search constants
+    (cpp/include/cartpush/free_space_heuristic.hpp): built once per chain (some 0.2 s), kept
+    in this process and in $CARTPUSH_CACHE (a 0.7 MB file), so a robot builds it once."""
+    return _free_space_table(resolve(geom))
+
+
+@functools.lru_cache(maxsize=8)
+def _free_space_table(geom: ChainGeometry) -> "_core.FreeSpaceTable":
+    import hashlib
+    import os
+
+    from cartpush.planning.solvers import cache_dir
+
+    shape, params = chain_shape(geom), search_params()
+    params.alphas = list(steering_angles(geom))
+    key = repr((shape.l1, shape.radius, shape.r_f, shape.theta1_max, params.step, params.primitive,
+                tuple(steering_angles(geom)), params.reverse_cost, params.gear_change_cost, params.steer_cost,
+                FREE_SPACE_REACH_M, _core.FreeSpaceTable.lattice)).encode()
+    path = cache_dir() / f"free_space_{hashlib.sha256(key).hexdigest()[:16]}.npy"
+    try:
+        return _core.FreeSpaceTable(FREE_SPACE_REACH_M, np.load(path))
+    except (OSError, ValueError):
+        pass  # not built here yet (or a file that is not a table): build it
+    table = _core.FreeSpaceTable.build(shape, params, FREE_SPACE_REACH_M)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
+        with open(partial, "wb") as f:
+            np.save(f, table.values)
+        os.replace(partial, path)  # atomic: a process reading at the same time sees all or nothing
+    except OSError:
+        pass  # a cache that cannot be written: the table is kept in this process only
+    return table
+
+
 def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, goal_tol=(0.25, 0.25),
          margin: float = 0.0, time_budget_s: float = PLAN_TIMEOUT_S, analytic: bool = True,
-         stats: dict | None = None) -> list[np.ndarray]:
+         stats: dict | None = None, free_space: bool = True) -> list[np.ndarray]:
     """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
     at the start, both bodies `margin` clear of the obstacles beyond their capsules (the start
     and goal only need to be clear), searched in C++ for at most `time_budget_s`, paying the
     costmap's traversal cost (its inflation layer's weight x cost per metre), with the
-    Reeds-Shepp analytic expansion unless `analytic` is False. The obstacle heuristic is the
+    Reeds-Shepp analytic expansion unless `analytic` is False and the free-space heuristic
+    (free_space_table) near the goal unless `free_space` is False. The obstacle heuristic is the
     costmap's search grid's, kept for the goal: a later search to the same goal on the same
     costmap reuses it. `stats` (a dict) is given the search's counts (expansions, the
     heuristic's closed cells, whether it was reused), added to what it holds. Raises
@@ -276,7 +316,8 @@ def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, go
     check_endpoints(costmap, start, goal)
     params = search_params(margin, goal_tol, max_expansions, time_budget_s, analytic)
     params.cost_weight = costmap.inflation.weight
-    out = costmap.search_grid.plan([*start, 0.0], goal, chain_shape(), params)
+    out = costmap.search_grid.plan([*start, 0.0], goal, chain_shape(), params,
+                                   free_space_table() if free_space else None)
     if stats is not None:
         stats["searches"] = stats.get("searches", 0) + 1
         stats["expansions"] = stats.get("expansions", 0) + out["expansions"]

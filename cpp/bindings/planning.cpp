@@ -13,6 +13,7 @@
 #include <pybind11/stl.h>
 
 #include "cartpush/distance_transform.hpp"
+#include "cartpush/free_space_heuristic.hpp"
 #include "cartpush/hybrid_astar.hpp"
 #include "cartpush/obstacle_heuristic.hpp"
 #include "cartpush/reeds_shepp.hpp"
@@ -85,11 +86,11 @@ class SearchGrid {
   }
 
   SearchResult plan(const TtState& start, const std::array<double, 3>& goal, const ChainShape& shape,
-                    const SearchParams& params) {
+                    const SearchParams& params, const planning::FreeSpaceTable* free_space) {
     std::shared_ptr<planning::ObstacleHeuristic> h = heuristic_for(goal, shape, params);
-    if (!h) return planning::plan(grid, shape, params, start, goal);  // the goal is off the grid
+    if (!h) return planning::plan(grid, shape, params, start, goal, nullptr, free_space);  // the goal is off the grid
     const std::lock_guard<std::mutex> hold(h->mutex);  // one search at a time reads it
-    return planning::plan(grid, shape, params, start, goal, h.get());
+    return planning::plan(grid, shape, params, start, goal, h.get(), free_space);
   }
 
   size_t cached_goals() {
@@ -142,12 +143,12 @@ py::dict result_dict(const SearchResult& r) {
 }
 
 SearchResult plan_on(SearchGrid& grid, const py::handle& start, const py::handle& goal, const ChainShape& shape,
-                     const SearchParams& params) {
+                     const SearchParams& params, const planning::FreeSpaceTable* free_space) {
   const TtState s = vector_of<4>(start, "start");
   const auto g = vector_of<3>(goal, "goal");
   if (params.alphas.empty()) throw py::value_error("alphas must not be empty");
   py::gil_scoped_release release;
-  return grid.plan(s, g, shape, params);
+  return grid.plan(s, g, shape, params, free_space);
 }
 
 py::array_t<double> states_array(const std::vector<TtState>& states) {
@@ -227,10 +228,13 @@ void bind_planning(py::module_& m) {
       .def(
           "plan",
           [](SearchGrid& grid, const py::handle& start, const py::handle& goal, const ChainShape& shape,
-             const SearchParams& params) { return result_dict(plan_on(grid, start, goal, shape, params)); },
-          py::arg("start"), py::arg("goal"), py::arg("shape"), py::arg("params"),
+             const SearchParams& params, const planning::FreeSpaceTable* free_space) {
+            return result_dict(plan_on(grid, start, goal, shape, params, free_space));
+          },
+          py::arg("start"), py::arg("goal"), py::arg("shape"), py::arg("params"), py::arg("free_space") = nullptr,
           "Hybrid A* from start (x_c, y_c, theta_c, theta1) to the goal cart pose (as hybrid_astar), "
-          "reusing the obstacle heuristic of an earlier search to the same goal cell.")
+          "reusing the obstacle heuristic of an earlier search to the same goal cell; `free_space`: "
+          "the free-space heuristic's table (FreeSpaceTable.build) for this shape and these params.")
       .def(
           "obstacle_heuristic",
           [](SearchGrid& grid, const py::handle& goal_xy, const py::handle& cells, double blocked_within,
@@ -257,12 +261,53 @@ void bind_planning(py::module_& m) {
       .def_property_readonly("cached_goals", &SearchGrid::cached_goals, "goals whose obstacle heuristic is kept")
       .def_property_readonly("shape", [](const SearchGrid& g) { return py::make_tuple(g.grid.rows, g.grid.cols); });
 
+  py::class_<planning::FreeSpaceTable>(
+      m, "FreeSpaceTable",
+      "The global search's free-space heuristic: the least cost of its own primitives from a state "
+      "with the hitch straight to each goal pose within `reach` (cpp/include/cartpush/free_space_heuristic.hpp).")
+      .def(py::init([](double reach, const py::handle& values) {
+             using F = py::array_t<float, py::array::c_style | py::array::forcecast>;
+             F v = F::ensure(values);
+             if (!v) {
+               PyErr_Clear();
+               throw py::value_error("values must be an array of numbers");
+             }
+             try {
+               return planning::FreeSpaceTable(reach, std::vector<float>(v.data(), v.data() + v.size()));
+             } catch (const std::invalid_argument& err) {
+               throw py::value_error(err.what());
+             }
+           }),
+           py::arg("reach"), py::arg("values"), "A table of values as `values` gives them (from a file).")
+      .def_static(
+          "build",
+          [](const ChainShape& shape, const SearchParams& params, double reach) {
+            if (!(std::isfinite(reach) && reach > 0 && reach <= 20)) throw py::value_error("reach must be in (0, 20] m");
+            if (params.alphas.empty()) throw py::value_error("alphas must not be empty");
+            py::gil_scoped_release release;
+            return planning::FreeSpaceTable::build(shape, params, reach);
+          },
+          py::arg("shape"), py::arg("params"), py::arg("reach"), "The table for goals within `reach` m (each axis).")
+      .def("at", &planning::FreeSpaceTable::at, py::arg("dx"), py::arg("dy"), py::arg("dtheta"),
+           "The cost to a goal at (dx, dy) in the state's frame with heading dtheta relative to it.")
+      .def_property_readonly("reach", &planning::FreeSpaceTable::reach)
+      .def_property_readonly_static("lattice", [](const py::object&) {
+        using T = planning::FreeSpaceTable;  // what a table's values depend on besides the chain and params
+        return py::make_tuple(T::kCell, T::kHeading, T::kHeadings, T::kLatticeXy, T::kLatticeHeading, T::kLatticeHitch);
+      })
+      .def_property_readonly("values", [](const planning::FreeSpaceTable& t) {
+        const auto& v = t.values();
+        py::array_t<float> out(static_cast<py::ssize_t>(v.size()));
+        std::copy(v.begin(), v.end(), out.mutable_data());
+        return out;
+      });
+
   m.def(
       "hybrid_astar",
       [](const py::handle& distance, double resolution, const py::handle& origin, const py::handle& start,
          const py::handle& goal, const ChainShape& shape, const SearchParams& params, const py::handle& cost) {
         SearchGrid grid(distance, resolution, origin, cost);
-        return result_dict(plan_on(grid, start, goal, shape, params));
+        return result_dict(plan_on(grid, start, goal, shape, params, nullptr));
       },
       py::arg("distance"), py::arg("resolution"), py::arg("origin"), py::arg("start"), py::arg("goal"),
       py::arg("shape"), py::arg("params"), py::arg("cost") = py::none(),

@@ -1,4 +1,5 @@
 #include "cartpush/hybrid_astar.hpp"
+#include "cartpush/free_space_heuristic.hpp"
 #include "cartpush/obstacle_heuristic.hpp"
 #include "cartpush/reeds_shepp.hpp"
 
@@ -285,7 +286,7 @@ bool Motion::clear(const DistanceGrid& grid, const std::vector<TtState>& rolled,
 }
 
 SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchParams& p, const TtState& start,
-                  const std::array<double, 3>& goal, ObstacleHeuristic* cached) {
+                  const std::array<double, 3>& goal, ObstacleHeuristic* cached, const FreeSpaceTable* free_space) {
   using clock = std::chrono::steady_clock;
   const auto t0 = clock::now();
   SearchResult result;
@@ -323,8 +324,14 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     return finish_counted("no path: the goal is not connected to the start (every cell the cart's centre can reach was searched)");
   }
   auto heuristic = [&](const TtState& s) {
-    const double turn = min_turn_radius * std::abs(wrap(goal[2] - s[2]));
-    return std::max(std::hypot(s[0] - goal[0], s[1] - goal[1]), h2d_at(s[0], s[1])) + 0.5 * turn;
+    const double dx = goal[0] - s[0], dy = goal[1] - s[1];
+    const double around = std::max(std::hypot(dx, dy), h2d_at(s[0], s[1]));
+    if (free_space) {  // the turns the goal needs, from the table, where it reaches
+      const double c = std::cos(s[2]), sn = std::sin(s[2]);
+      const double turns = free_space->at(c * dx + sn * dy, -sn * dx + c * dy, goal[2] - s[2]);
+      if (std::isfinite(turns)) return std::max(around, turns);
+    }
+    return around + 0.5 * min_turn_radius * std::abs(wrap(goal[2] - s[2]));
   };
   auto at_goal = [&](const TtState& s) {
     return std::hypot(s[0] - goal[0], s[1] - goal[1]) < p.goal_tol_xy && std::abs(wrap(s[2] - goal[2])) < p.goal_tol_th;

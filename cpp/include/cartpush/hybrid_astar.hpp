@@ -7,8 +7,9 @@
 // its limit and both capsules (the cart's and the base's) stay clear of the obstacles. The
 // heuristic is the larger of the straight-line and an obstacle-aware 2-D distance to the goal
 // (obstacle_heuristic.hpp: expanded lazily, as far as the search asks, and kept per goal by
-// its caller for re-plans; a start it does not reach is refused before any search), plus the
-// turn still to make. Every few expansions a goal shot (pure pursuit toward the goal pose,
+// its caller for re-plans; a start it does not reach is refused before any search) and,
+// near the goal, the free-space cost of the turns the goal needs (free_space_heuristic.hpp);
+// without that table, the 2-D distance plus half the turn still to make. Every few expansions a goal shot (pure pursuit toward the goal pose,
 // forward) and, if it fails, the analytic expansion (the cart's Reeds-Shepp path, forward and
 // backward, the hitch integrated along it), each checked like a primitive, end the search. An optional traversal cost per
 // cell (0 free ... 1 at the inscribed radius) makes paths keep their distance where there is
@@ -157,12 +158,17 @@ std::vector<TtState> primitive(const TtState& s, double direction, double alpha,
 bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n,
                       double margin);
 class ObstacleHeuristic;
+class FreeSpaceTable;
 
 // The search from start to the goal pose. `cached`: the obstacle heuristic to this goal's
 // cell for this grid (ObstacleHeuristic with the chain's cart_half_width and the params'
 // cost_weight), held by the caller to be reused by later searches to the same goal; the
 // search makes its own when it is null (or does not fit: another goal cell or weight).
+// `free_space`: the free-space heuristic's table for this chain and these parameters (the
+// heuristic is the larger of it and the obstacle heuristic where the table reaches; without
+// it, the obstacle heuristic plus half the turn still to make at the tightest radius).
 SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchParams& p, const TtState& start,
-                  const std::array<double, 3>& goal, ObstacleHeuristic* cached = nullptr);
+                  const std::array<double, 3>& goal, ObstacleHeuristic* cached = nullptr,
+                  const FreeSpaceTable* free_space = nullptr);
 
 }  // namespace cartpush::planning
