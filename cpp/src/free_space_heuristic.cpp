@@ -14,31 +14,10 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr float kInfF = std::numeric_limits<float>::infinity();
 
-double wrap(double a) {  // (-pi, pi]
-  double m = std::fmod(kPi - a, 2.0 * kPi);
-  if (m < 0.0) m += 2.0 * kPi;
-  return kPi - m;
-}
-
 int side_of(double reach) { return static_cast<int>(std::ceil(2.0 * reach / FreeSpaceTable::kCell)); }
 
-struct LatticeKey {
-  long x, y, th, h;
-  bool operator==(const LatticeKey& o) const { return x == o.x && y == o.y && th == o.th && h == o.h; }
-};
-struct LatticeHash {
-  size_t operator()(const LatticeKey& k) const {
-    size_t h = static_cast<size_t>(k.x) * 73856093u;
-    h ^= static_cast<size_t>(k.y) * 19349663u + (h << 6) + (h >> 2);
-    h ^= static_cast<size_t>(k.th) * 83492791u + (h << 6) + (h >> 2);
-    h ^= static_cast<size_t>(k.h) * 2654435761u + (h << 6) + (h >> 2);
-    return h;
-  }
-};
-
-LatticeKey lattice_key(const TtState& s) {
-  return {std::lround(s[0] / FreeSpaceTable::kLatticeXy), std::lround(s[1] / FreeSpaceTable::kLatticeXy),
-          std::lround(wrap(s[2]) / FreeSpaceTable::kLatticeHeading), std::lround(s[3] / FreeSpaceTable::kLatticeHitch)};
+Key lattice_key(const TtState& s) {
+  return state_key(s, FreeSpaceTable::kLatticeXy, FreeSpaceTable::kLatticeHeading, FreeSpaceTable::kLatticeHitch);
 }
 
 // The table cell of a goal at (dx, dy, dtheta) from the origin; false outside.
@@ -71,7 +50,7 @@ FreeSpaceTable FreeSpaceTable::build(const ChainShape& g, const SearchParams& p,
   using Entry = std::pair<double, int>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
   heap.push({0.0, 0});
-  std::unordered_set<LatticeKey, LatticeHash> closed;
+  std::unordered_set<Key, KeyHash> closed;
   const double bound = reach + 2.0 * p.primitive;  // states a little beyond the table still lead back into it
   while (!heap.empty()) {
     const int i = heap.top().second;

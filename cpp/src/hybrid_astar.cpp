@@ -20,13 +20,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// (-pi, pi], as cartpush.planning.geometry.wrap
-double wrap(double a) {
-  double m = std::fmod(kPi - a, 2.0 * kPi);
-  if (m < 0.0) m += 2.0 * kPi;
-  return kPi - m;
-}
-
 // wrap for an angle within (-3 pi, 3 pi] (a wrapped heading plus less than a turn): no fmod
 double wrap_near(double a) {
   if (a > kPi) return a - 2.0 * kPi;
@@ -49,25 +42,7 @@ double hitch_step(double th1, double direction, double w_c, double ds, const Cha
   return th1 + ds / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
 }
 
-// The search's grid key of a state (Python's round: half to even, as nearbyint).
-struct Key {
-  long x, y, th, h;
-  bool operator==(const Key& o) const { return x == o.x && y == o.y && th == o.th && h == o.h; }
-};
-struct KeyHash {
-  size_t operator()(const Key& k) const {
-    size_t h = static_cast<size_t>(k.x) * 73856093u;
-    h ^= static_cast<size_t>(k.y) * 19349663u + (h << 6) + (h >> 2);
-    h ^= static_cast<size_t>(k.th) * 83492791u + (h << 6) + (h >> 2);
-    h ^= static_cast<size_t>(k.h) * 2654435761u + (h << 6) + (h >> 2);
-    return h;
-  }
-};
-
-Key key_of(const TtState& s, const SearchParams& p) {
-  return {std::lround(std::nearbyint(s[0] / p.xy_res)), std::lround(std::nearbyint(s[1] / p.xy_res)),
-          std::lround(std::nearbyint(wrap(s[2]) / p.th_res)), std::lround(std::nearbyint(s[3] / p.hitch_res))};
-}
+Key key_of(const TtState& s, const SearchParams& p) { return state_key(s, p.xy_res, p.th_res, p.hitch_res); }
 
 struct Node {
   double g;
@@ -78,6 +53,17 @@ struct Node {
 };
 
 }  // namespace
+
+double wrap(double a) {
+  double m = std::fmod(kPi - a, 2.0 * kPi);
+  if (m < 0.0) m += 2.0 * kPi;
+  return kPi - m;
+}
+
+Key state_key(const TtState& s, double xy_res, double th_res, double hitch_res) {
+  return {std::lround(std::nearbyint(s[0] / xy_res)), std::lround(std::nearbyint(s[1] / xy_res)),
+          std::lround(std::nearbyint(wrap(s[2]) / th_res)), std::lround(std::nearbyint(s[3] / hitch_res))};
+}
 
 void DistanceGrid::set_origin(double x, double y, double yaw) {
   origin_x = x, origin_y = y, origin_yaw = yaw;

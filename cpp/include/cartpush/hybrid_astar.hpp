@@ -59,6 +59,26 @@ struct DistanceGrid {
   double cost_at(double x, double y) const;    // 0 without a cost grid, 1 outside it
 };
 
+// (-pi, pi], as cartpush.planning.geometry.wrap.
+double wrap(double a);
+
+// A search state's cell in (x, y, heading, hitch) at given cell sizes (Python's round: half
+// to even, as nearbyint): what a search's closed set holds.
+struct Key {
+  long x, y, th, h;
+  bool operator==(const Key& o) const { return x == o.x && y == o.y && th == o.th && h == o.h; }
+};
+struct KeyHash {
+  size_t operator()(const Key& k) const {
+    size_t h = static_cast<size_t>(k.x) * 73856093u;
+    h ^= static_cast<size_t>(k.y) * 19349663u + (h << 6) + (h >> 2);
+    h ^= static_cast<size_t>(k.th) * 83492791u + (h << 6) + (h >> 2);
+    h ^= static_cast<size_t>(k.h) * 2654435761u + (h << 6) + (h >> 2);
+    return h;
+  }
+};
+Key state_key(const std::array<double, 4>& s, double xy_res, double th_res, double hitch_res);
+
 struct CapsuleShape {
   double offset, lateral, half_length, radius;
 };
