@@ -7,7 +7,8 @@ steady hitch inside the jackknife limit (the hitch point, Joint1, trails the car
 L1 + R = 0.8 m); 0.45 rad turns sharper for as long as the hitch stays inside it. A node is kept only if both bodies (the cart's capsule and the
 base's) are clear of the inflated map and |theta1| stays within its limit. The heuristic is
 the larger of the straight-line distance and an obstacle-aware 2D Dijkstra distance to the
-goal; every few expansions a goal shot (a closed-loop steering rollout toward the goal pose,
+goal (in C++: also, near the goal, the free-space cost of the turns it needs, see
+free_space_table); every few expansions a goal shot (a closed-loop steering rollout toward the goal pose,
 forward) and, where it fails, the analytic expansion (the cart's Reeds-Shepp path at the
 primitives' tightest radius, forward and backward, the hitch integrated along it; in C++
 only), each checked like a primitive, may end the search. A time budget
