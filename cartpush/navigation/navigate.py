@@ -36,9 +36,9 @@ from cartpush.planning.geometry import GEOMETRY, Capsule
 from cartpush.planning.kinematic_sim import KinematicFactory
 from cartpush.planning.mpc import REAL_TIME_MAX_ITER, MpcPlanner
 from cartpush.planning.obstacles import ObstacleSet
-from cartpush.sim.world import wall_boxes
 from cartpush.planning.solvers import DEFAULT_SOLVER
 from cartpush.planning.tracking import run_tracking
+from cartpush.sim.world import wall_boxes
 
 GOAL_TOLERANCE_M, GOAL_TOLERANCE_RAD = 0.3, 0.35
 #: The paper's navigation frameworks: name -> (local planner, arm controller).
@@ -119,8 +119,8 @@ def run_navigation(occupancy: OccupancyMap, start, goal, settings: NavigationSet
     not show (a simulation's unmapped obstacles). For a robot that sees with a scanner,
     clearance and collisions are measured on the bodies' capsules against the world's
     geometry (the map's walls as the boxes the simulation is built from, and `world`); for one
-    that plans on the map's cells (the kinematic robot), against the costmap's cells; `record` (a cartpush.recording.Recorder) gets the run as
-    ROS 2 messages, `observer` sees every planning tick (see run_tracking). One costmap (with
+    that plans on the map's cells (the kinematic robot), against the costmap's cells. `record`
+    (a cartpush.recording.Recorder) gets the run as ROS 2 messages, `observer` sees every planning tick (see run_tracking). One costmap (with
     the settings' inflation) serves the global search, the local planner's map points and the
     metrics: `costmap`, when the caller keeps the map's (map_costmap: built once per map, its
     search's heuristics kept for re-plans to the same goal), else one built here.
