@@ -190,3 +190,37 @@ def test_a_rejected_step_is_retried_then_solved_to_convergence_and_the_run_goes_
     assert calls["forced_steps"] == sevenths * (1 + rti.RETRIES)  # each retried, then solved to convergence
     assert m["mean_error"] == pytest.approx(free["mean_error"], rel=0.05)
     assert {"rti", "converged", "cold"} <= set(run.modes)
+
+
+def test_a_new_reference_mid_run_keeps_the_rti_warm():
+    """A re-plan hands the loop a new reference (here at 4 s: a path bending 0.4 rad left from
+    where the cart is). The next tick starts from the plan it has (the RTI's step, checked,
+    with its fall-back), not from a cold solve: the run's only cold solve is its first, and
+    the cart follows the new reference."""
+    from cartpush.planning.mpc import MpcPlanner
+    from cartpush.planning.references import Reference
+    from cartpush.planning.tracking import run_tracking
+
+    t = np.linspace(0.0, 12.0, 121)
+    straight = Reference("straight", t, np.column_stack([0.3 * t, np.zeros_like(t), np.zeros_like(t)]))
+    handed = {}
+
+    def replan_at_4_s(now, state, obs, t_in_ref, robot):
+        if now < 4.0 or handed:
+            return None
+        x, y, th = state.cart
+        s = 0.3 * t
+        heading = th + 0.4 * np.minimum(s / 1.5, 1.0)  # bending over its first 1.5 m
+        xs = x + np.concatenate([[0.0], np.cumsum(np.cos(heading[:-1]) * np.diff(s))])
+        ys = y + np.concatenate([[0.0], np.cumsum(np.sin(heading[:-1]) * np.diff(s))])
+        handed["ref"] = Reference("bent", t, np.column_stack([xs, ys, heading]))
+        handed["tick"] = int(round(now / 0.1))
+        return handed["ref"]
+
+    run = run_tracking(straight, MpcPlanner("lf-mpc", "rti"), supervisor=replan_at_4_s)
+    m = run.metrics()
+    assert handed and m["solver_failures"] == 0, m
+    assert run.modes[0] == "cold" and m["cold_solves"] == 1, [i for i, mode in enumerate(run.modes) if mode == "cold"]
+    assert run.modes[handed["tick"] + 1] != "cold"
+    end = handed["ref"].poses[-1]
+    assert np.hypot(*(run.cart[-1, :2] - end[:2])) < 0.1  # where the new reference ends

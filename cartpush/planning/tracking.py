@@ -132,7 +132,7 @@ def run_tracking(
     people make way). `plant(start_cart_pose)` makes the robot (the kinematic simulator by
     default; ``sim.push_plant.MujocoPushPlant`` for the dynamic one).
     `supervisor(t, state, obs, t_in_reference, robot)` may return a new Reference to follow
-    from t on (a re-plan) or raise Stop; `observer(t, state, obs, result, robot)` sees every
+    from t on (a re-plan: the planner keeps its plan as the next tick's start) or raise Stop; `observer(t, state, obs, result, robot)` sees every
     tick once planned (a recording, a ROS node's topics)."""
     dt, n = planner.config.dt, planner.config.horizon
     model, geom = planner.model, planner.model.geom
@@ -172,9 +172,10 @@ def run_tracking(
                     failure = str(stop)
                     break
                 if new is not None:
+                    # the planner keeps its plan: the next tick starts from it (the RTI's step is
+                    # checked and falls back to a converged solve), not from a cold solve
                     reference, t_ref = new, t
                     followed.append((t, new))
-                    planner.reset()
             x = state.model_state(model)
             if pose_noise > 0:
                 x[:2] += rng.normal(0.0, pose_noise, 2)
