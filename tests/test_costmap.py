@@ -149,3 +149,22 @@ def test_the_costmap_grids_are_read_only():
     for grid in (costmap.distance, costmap.cost):
         with pytest.raises(ValueError, match="read-only"):
             grid[0, 0] = 1.0
+
+
+def test_a_robot_that_receives_maps_plans_every_goal_on_one_costmap_per_map():
+    """CostmapPerMap (the ROS node's): the same map, the same costmap, and the second goal's
+    search to the first goal's cell reuses its heuristic; a new map, a new costmap."""
+    from cartpush.navigation.costmap import CostmapPerMap
+    from cartpush.navigation.hybrid_astar import plan
+
+    costmaps = CostmapPerMap()
+    occupancy = corridor(3.0)
+    first = costmaps(occupancy)
+    stats = {}
+    plan(first, (3.0, 1.5, 0.0), (11.0, 1.5, 0.0), stats=stats)
+    assert costmaps(occupancy) is first and not stats["heuristic_reused"]
+    again = {}
+    plan(costmaps(occupancy), (5.0, 1.5, 0.0), (11.0, 1.5, 0.0), stats=again)
+    assert again["heuristic_reused"]
+    received = corridor(3.0)  # the same walls, received again: another map
+    assert costmaps(received) is not first and costmaps(received).map is received

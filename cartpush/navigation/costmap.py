@@ -130,3 +130,18 @@ class Costmap:
         if not self.inflation.unknown_is_lethal:
             return np.zeros((0, 2))
         return self.map.border_points(self.map.cells == UNKNOWN, next_to=self.map.cells == FREE)
+
+
+class CostmapPerMap:
+    """The costmap of the map last asked for, built once per map: a robot that receives maps
+    (the ROS node's /map) plans every goal, and every re-plan, on the same costmap, and so with
+    the heuristics its search keeps per goal. A new map (another object) gets a new costmap."""
+
+    def __init__(self, inflation: Inflation | None = None):
+        self.inflation = inflation
+        self._costmap: Costmap | None = None
+
+    def __call__(self, occupancy: OccupancyMap) -> Costmap:
+        if self._costmap is None or self._costmap.map is not occupancy:
+            self._costmap = Costmap.inflate(occupancy, 0.0, self.inflation)
+        return self._costmap

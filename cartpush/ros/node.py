@@ -28,7 +28,7 @@ from collections import deque
 import numpy as np
 
 from cartpush.hardware import JOINTS, RobotConfig, open_bus
-from cartpush.navigation.costmap import Inflation
+from cartpush.navigation.costmap import CostmapPerMap, Inflation
 from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S
 from cartpush.navigation.navigate import NavigationSettings
 from cartpush.planning.geometry import GEOMETRY, capsule_outline
@@ -167,7 +167,9 @@ class CartpushNode:
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
         self.occupancy = occupancy
-        self._costmap = None  # of self.occupancy (see costmap)
+        # the map's costmap, built once per map received: a goal's search, its re-plans and the
+        # next goals' searches share it (and the heuristics its search keeps per goal)
+        self.costmaps = CostmapPerMap(self.settings.inflation)
         self.goals: queue.Queue = queue.Queue()
         self.last_run = None  # (metrics, tracking run, global path) of the last goal reached or not
         n = self.node
@@ -198,16 +200,6 @@ class CartpushNode:
         self.status("idle", map=occupancy is not None)
 
     # ------------------------------------------------------------------ topics
-    def costmap(self):
-        """The map's costmap, built once per map received (a goal's search, its re-plans and
-        the next goals' searches share it, and with it the heuristics kept per goal)."""
-        from cartpush.navigation.costmap import Costmap
-
-        occupancy = self.occupancy
-        if self._costmap is None or self._costmap.map is not occupancy:
-            self._costmap = Costmap.inflate(occupancy, 0.0, self.settings.inflation)
-        return self._costmap
-
     def _on_map(self, msg) -> None:
         first = self.occupancy is None
         self.occupancy = occupancy_from_grid(msg)
@@ -304,7 +296,8 @@ class CartpushNode:
             if self.robot.failure:
                 raise RuntimeError(self.robot.failure)
             start = chain_state(obs, self.robot.arm).cart
-            occupancy, costmap = self.occupancy, self.costmap()  # one map for the whole goal
+            occupancy = self.occupancy  # one map for the whole goal
+            costmap = self.costmaps(occupancy)
             t0 = time.perf_counter()
             path = global_path(occupancy, tuple(start), goal, self.settings.plan_timeout_s,
                                self.settings.inflation, costmap)  # the robot waits, at rest
