@@ -104,11 +104,14 @@ def plan_clear_python(costmap, start, goal, max_expansions):
         return plan_python(costmap, start, goal, max_expansions=max_expansions)
 
 
-def timed(fn, costmap) -> dict:
+def timed(fn, costmap, paths: list | None = None) -> dict:
+    """fn's time, whether it found a path, its length and clearance; the path appended to `paths`."""
     t0 = time.perf_counter()
     clearance = None
     try:
         path = np.array(fn())
+        if paths is not None:
+            paths.append(path)
         ms = (time.perf_counter() - t0) * 1e3
         found, length, why = True, float(np.hypot(*np.diff(path[:, :2], axis=0).T).sum()), None
         clearance = round(float(capsule_clearance(costmap, path[:, :3], GEOMETRY.cart_capsule).min()), 3)
@@ -137,13 +140,13 @@ def public_route(maps: Path, name: str, start, goal, python_expansions: int | No
     occupancy = load_map(maps / name)
     costmap, costmap_ms = built_costmap(occupancy)
     stats = {}
-    first = timed(lambda: plan_clear(costmap, start, goal, stats=stats), costmap)
+    paths = []
+    first = timed(lambda: plan_clear(costmap, start, goal, stats=stats), costmap, paths)
     first["search"] = stats
     row = {"route": f"{name}: {start} -> {goal}", "map_cells": int(occupancy.cells.size),
            "costmap_ms": round(costmap_ms, 1), "ours": first}
     if first["found"]:
-        path = np.array(plan_clear(costmap, start, goal))  # the same path again (all cached)
-        mid = tuple(float(v) for v in path[len(path) // 2, :3])
+        mid = tuple(float(v) for v in paths[0][len(paths[0]) // 2, :3])
         cached_stats, fresh_stats = {}, {}
         cached = timed(lambda: plan_clear(costmap, mid, goal, stats=cached_stats), costmap)
         fresh_costmap, _ = built_costmap(occupancy)

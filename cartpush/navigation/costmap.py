@@ -51,13 +51,14 @@ class Inflation:
         """Cost in [0, 1] at a distance (m) to the nearest obstacle (computed in place: one
         array of the grid's size, whatever its size)."""
         d = np.asarray(distance, dtype=float)
-        out = np.atleast_1d(np.subtract(d, self.inscribed_radius))
+        out = np.array(d)  # the one array: every step below writes into it
+        out -= self.inscribed_radius
         np.maximum(out, 0.0, out=out)
-        np.multiply(out, -self.cost_scaling_factor, out=out)
+        out *= -self.cost_scaling_factor
         np.exp(out, out=out)
-        out[np.atleast_1d(d <= self.inscribed_radius)] = 1.0
-        out[np.atleast_1d(d > self.inflation_radius)] = 0.0
-        return out.reshape(d.shape)
+        np.copyto(out, 1.0, where=d <= self.inscribed_radius)
+        np.copyto(out, 0.0, where=d > self.inflation_radius)
+        return out
 
 
 #: The paper cart's inflation layer (Inflation() follows the active profile).

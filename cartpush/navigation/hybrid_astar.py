@@ -274,31 +274,35 @@ def free_space_table(geom: ChainGeometry = GEOMETRY) -> "_core.FreeSpaceTable":
 
 @functools.lru_cache(maxsize=8)
 def _free_space_table(geom: ChainGeometry) -> "_core.FreeSpaceTable":
+    import contextlib
     import hashlib
-    import os
+    import io
 
     from cartpush.planning.solvers import cache_dir
+    from cartpush.report.files import write_bytes_atomic
 
     shape, params = chain_shape(geom), search_params()
     params.alphas = list(steering_angles(geom))
     key = repr((shape.l1, shape.radius, shape.r_f, shape.theta1_max, params.step, params.primitive,
-                tuple(steering_angles(geom)), params.reverse_cost, params.gear_change_cost, params.steer_cost,
+                tuple(params.alphas), params.reverse_cost, params.gear_change_cost, params.steer_cost,
                 FREE_SPACE_REACH_M, _core.FreeSpaceTable.lattice)).encode()
     path = cache_dir() / f"free_space_{hashlib.sha256(key).hexdigest()[:16]}.npy"
+    table = _read_free_space_table(path)
+    if table is None:
+        table = _core.FreeSpaceTable.build(shape, params, FREE_SPACE_REACH_M)
+        buffer = io.BytesIO()
+        np.save(buffer, table.values)
+        with contextlib.suppress(OSError):  # a cache that cannot be written: kept in this process only
+            write_bytes_atomic(path, buffer.getvalue())
+    return table
+
+
+def _read_free_space_table(path) -> "_core.FreeSpaceTable | None":
+    """The table kept at `path`, or None where there is none (or a file that is not one)."""
     try:
         return _core.FreeSpaceTable(FREE_SPACE_REACH_M, np.load(path))
     except (OSError, ValueError):
-        pass  # not built here yet (or a file that is not a table): build it
-    table = _core.FreeSpaceTable.build(shape, params, FREE_SPACE_REACH_M)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
-        with open(partial, "wb") as f:
-            np.save(f, table.values)
-        os.replace(partial, path)  # atomic: a process reading at the same time sees all or nothing
-    except OSError:
-        pass  # a cache that cannot be written: the table is kept in this process only
-    return table
+        return None
 
 
 def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, goal_tol=(0.25, 0.25),
