@@ -40,10 +40,11 @@ PAPER_COST = 0.0  # OcpConfig.r_reverse: no reversal penalty
 
 
 class _Timed:
-    """A callable (or an object's `solve`) that adds each call's wall time to a list."""
+    """A callable (or an object's `solve` or `evaluate`) that adds each call's wall time to a
+    list; anything else is the inner object's."""
 
-    def __init__(self, inner, times: list, method: str | None = None):
-        self.inner, self.times, self.method = inner, times, method
+    def __init__(self, inner, times: list):
+        self.inner, self.times = inner, times
 
     def _timed(self, fn, *args, **kwargs):
         t0 = time.perf_counter()
@@ -56,6 +57,12 @@ class _Timed:
 
     def solve(self, *args, **kwargs):
         return self._timed(self.inner.solve, *args, **kwargs)
+
+    def evaluate(self, *args, **kwargs):
+        return self._timed(self.inner.evaluate, *args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
 
 
 def measure(solver: str, ref, obstacles, horizon: int, n_obs: int, cbf_horizon) -> dict:

@@ -274,5 +274,5 @@ class RiccatiQp:
         self, x0: ArrayLike, A: ArrayLike, B: ArrayLike, b: ArrayLike, H: ArrayLike, h: ArrayLike,
         HN: ArrayLike, hN: ArrayLike, G: ArrayLike, lg: ArrayLike, ug: ArrayLike, GN: ArrayLike,
         lgN: ArrayLike, ugN: ArrayLike, z: ArrayLike, zN: ArrayLike, max_iter: int = 50, tol: float = 1e-7,
-        mu0: float = 1.0,
+        mu0: float = 1.0, screen: float = ...,
     ) -> dict[str, object]: ...

@@ -207,6 +207,23 @@ def test_buffered_call_gives_the_dict_call_solution_and_checks_sizes():
         buffered(**dict(args, lbz=0.0))
 
 
+def test_two_buffered_functions_share_their_inputs_only_when_they_have_the_same():
+    import casadi as ca
+
+    from cartpush.planning.solvers import BufferedSolver
+
+    x, y = ca.MX.sym("x", 3), ca.MX.sym("y", 2)
+    total = BufferedSolver(ca.Function("total", [x, y], [ca.sum1(x) + ca.sum1(y)], ["x", "y"], ["s"]))
+    product = BufferedSolver(ca.Function("product", [x, y], [ca.dot(x, x) * y[0]], ["x", "y"], ["s"]))
+    product.share_inputs(total)
+    total(x=[1.0, 2.0, 3.0], y=[4.0, 5.0])  # the copy into the shared arrays
+    assert product.evaluate()["s"][0] == 14.0 * 4.0
+    other = BufferedSolver(ca.Function("other", [x, ca.MX.sym("y", 3)], [ca.sum1(x)], ["x", "y"], ["s"]))
+    with pytest.raises(ValueError) as err:
+        other.share_inputs(total)
+    assert str(err.value) == "total has other inputs than other"
+
+
 @pytest.mark.parametrize("model_name, config, profile", [(spec.model, replace(SMALL, r_reverse=spec.r_reverse), "paper")
                                                          for spec in PLANNERS.values()]
                          + [("leader_follower", OcpConfig(horizon=15, n_obs=2, cbf_horizon=4), "paper")]

@@ -90,6 +90,24 @@ def test_the_riccati_qp_solves_an_ocp_qp_as_an_independent_solver_does(nx, nu):
     assert np.allclose(res["z"][0, :nx], q["x0"])  # the first state is the one given
 
 
+@pytest.mark.parametrize("screen", [0.3, 1e-3])
+def test_a_screened_qp_has_the_whole_qps_solution(screen):
+    """Sides far from their bounds at the start are left out; the solution is checked against
+    them and they are put back when it violates one (at 1e-3 the first solution does)."""
+    n, nx, nu = 20, 4, 2
+    q = _random_ocp_qp(n, nx, nu, seed=3)
+    args = {k: v for k, v in q.items() if k != "ng"}
+    qp = _core.RiccatiQp(nx, nu, q["ng"])
+    whole = qp.solve(**args)
+    res = qp.solve(**args, screen=screen)
+    assert res["success"] and whole["rounds"] == 1, res
+    assert res["sides"] < whole["sides"] if screen == 0.3 else res["rounds"] > 1
+    ours = np.concatenate([res["z"].ravel(), res["zN"]])
+    ref, f = _reference(q, n, nx, nu)
+    assert _violation(q, res["z"], res["zN"]) < 1e-9
+    assert float(f(ours)) == pytest.approx(float(f(ref)), rel=1e-8)
+
+
 def test_a_qp_array_of_the_wrong_shape_is_refused_by_name():
     q = _random_ocp_qp(5, 4, 2)
     qp = _core.RiccatiQp(4, 2, q["ng"])
@@ -102,6 +120,9 @@ def test_a_qp_array_of_the_wrong_shape_is_refused_by_name():
     with pytest.raises(ValueError) as err:
         qp.solve(**{**args, "H": bad})
     assert str(err.value) == "H must be finite, got nan at index 79"
+    with pytest.raises(ValueError) as err:
+        qp.solve(**args, screen=0.0)
+    assert str(err.value) == "screen must be positive"
     with pytest.raises(ValueError) as err:
         _core.RiccatiQp(0, 2, [1, 1])
     assert str(err.value) == "nx and nu must be at least 1"

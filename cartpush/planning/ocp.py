@@ -72,6 +72,7 @@ class Ocp:
     # SX functions of one stage (see _stage_derivatives), keyed by whether it has CBF rows
     stage_derivatives: dict | None = None
     _arm_buffer: object = field(default=None, repr=False, compare=False)
+    _recovery: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def cbf_stages(self) -> int:
@@ -84,23 +85,34 @@ class Ocp:
         push, or integration error at the boundary) would make the problem infeasible: the
         bounds are widened to x0 and close back at `recovery` per stage."""
         lbw, ubw, lbg, ubg = self.lbw.copy(), self.ubw.copy(), self.lbg.copy(), self.ubg.copy()
-        x_lo, x_hi = self.model.x_bounds()
-        ks = np.arange(1, self.config.horizon + 1)
-        stride = self.model.nx + self.model.nu
-        for i in range(3, self.model.nx):
-            rows = ks * stride + i  # state i of stages 1..N
-            lbw[rows] = np.minimum(x_lo[i], x0[i] + recovery * ks)
-            ubw[rows] = np.maximum(x_hi[i], x0[i] - recovery * ks)
-        if self.heading_rows.size:  # the arm rows (theta1 + theta2, the joint limits) likewise
-            v0 = self._arm_values(x0)
-            k_all = np.arange(self.config.horizon + 1)
-            for j, (value, name) in enumerate(zip(v0, self.model.arm_row_names)):
-                # a joint row is a cosine (or the elbow's c2) of the angle, slower than it by up to half
-                rate = recovery if name == "heading" else 0.5 * recovery
-                rows = self.heading_rows + j
-                lbg[rows] = np.minimum(lbg[rows], value + rate * k_all)
-                ubg[rows] = np.maximum(ubg[rows], value - rate * k_all)
+        w_rows, w_of, w_steps, g_rows, g_of, g_steps = self._recovery_rows()
+        lbw[w_rows] = np.minimum(lbw[w_rows], x0[w_of] + recovery * w_steps)
+        ubw[w_rows] = np.maximum(ubw[w_rows], x0[w_of] - recovery * w_steps)
+        if g_rows.size:  # the arm rows (theta1 + theta2, the joint limits) likewise
+            v0 = self._arm_values(x0)[g_of]
+            lbg[g_rows] = np.minimum(lbg[g_rows], v0 + recovery * g_steps)
+            ubg[g_rows] = np.maximum(ubg[g_rows], v0 - recovery * g_steps)
         return lbw, ubw, lbg, ubg
+
+    def _recovery_rows(self) -> tuple[np.ndarray, ...]:
+        """Where bounds_from widens: the rows of w (the arm states of stages 1..N), the state
+        each is, its stage; the arm rows of g (stages 0..N), the arm value each is, and its
+        stage times its rate (a joint row is a cosine, or the elbow's c2, of the angle: slower
+        than it by up to half). Made once: a tick's loop over them cost 40 us."""
+        if self._recovery is None:
+            nx, n = self.model.nx, self.config.horizon
+            ks = np.arange(1, n + 1)
+            states = np.arange(3, nx)
+            w_rows = (ks[None, :] * (nx + self.model.nu) + states[:, None]).ravel()
+            w_of, w_steps = np.repeat(states, n), np.tile(ks, states.size).astype(float)
+            names = self.model.arm_row_names if self.heading_rows.size else ()
+            k_all = np.arange(n + 1)
+            g_rows = np.array([self.heading_rows + j for j in range(len(names))], dtype=int).ravel()
+            g_of = np.repeat(np.arange(len(names)), n + 1)
+            rates = np.array([1.0 if name == "heading" else 0.5 for name in names])
+            g_steps = (rates[:, None] * k_all[None, :]).ravel()
+            self._recovery = (w_rows, w_of, w_steps, g_rows, g_of, g_steps)
+        return self._recovery
 
     def _arm_values(self, x0) -> np.ndarray:
         """The arm rows at x0, through a bound buffer (solvers.BufferedSolver): a plain call

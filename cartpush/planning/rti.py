@@ -29,6 +29,13 @@ QP_TOL = 1e-7
 # solution, where starting the barrier low saves iterations: on 40 QPs captured from the
 # benchmark's run 4.6 a QP at 1e-2 against 5.9 at 1 (4.3 at 1e-3, max 6), all solved.
 QP_MU0 = 1e-2
+# A side of the QP's inequalities whose margin at the shifted plan is QP_SCREEN or more is left
+# out of the QP, checked at its solution and put in (the QP solved again) if violated: the
+# solution is the whole QP's either way. Far from obstacles most CBF rows are far from active;
+# on the benchmark's 543 QPs (40 posts, 10 points a capsule) 4 % of the sides stay in, none
+# left out was ever violated, and a QP takes 0.21 ms instead of 0.80 (margins in the rows'
+# own units: metres for the CBF rows, radians for the arms, the inputs' for their bounds).
+QP_SCREEN = 0.1
 # An RTI step is accepted when no constraint of the NLP is violated by more than this at the
 # new iterate (m for the gaps and the CBF rows, rad for the arms); else RETRIES more steps,
 # then a converged solve.
@@ -149,40 +156,53 @@ class RealTimeIteration:
         self.ocp = ocp
         self.linearize = linearize  # a BufferedSolver of `linearization(ocp)`, compiled
         self.check = check  # a BufferedSolver of `violation(ocp)`, compiled
+        check.share_inputs(linearize)  # a tick's data copied in once; both read the iterate w
         self.converged = converged  # FATROP's warm solver of the same problem
         self.nx, self.nu, self.n = ocp.model.nx, ocp.model.nu, ocp.config.horizon
         self.qp = _core.RiccatiQp(self.nx, self.nu, qp_rows(ocp))
         nz = self.nx + self.nu
         self._z0, self._zn0 = np.zeros((self.n, nz)), np.zeros(self.nx)
         self._stats: dict = {}
+        self._args: tuple | None = None  # the QP's arguments: views of the linearisation's buffers
 
-    def step(self, w, p, lbx, ubx, lbg, ubg) -> tuple[np.ndarray | None, dict]:
-        """One Gauss-Newton step from w: the new iterate (None if its QP failed) and the QP's word."""
+    def step(self, w: np.ndarray) -> tuple[np.ndarray | None, dict]:
+        """One Gauss-Newton step from w on the tick's data (set by the call): the new iterate
+        (None if its QP failed; the linearisation's input array, overwritten by the next step)
+        and the QP's word."""
         n, nx, nu = self.n, self.nx, self.nu
         nz = nx + nu
-        q = self.linearize(w=w, p=p, lbw=lbx, ubw=ubx, lbg=lbg, ubg=ubg)
-        res = self.qp.solve(
-            q["x0"], q["A"].reshape(n, nx, nx), q["B"].reshape(n, nx, nu), q["b"].reshape(n, nx),
-            q["H"].reshape(n, nz, nz), q["h"].reshape(n, nz), q["HN"].reshape(nx, nx), q["hN"],
-            q["G"].reshape(-1, nz), q["lg"], q["ug"], q["GN"].reshape(-1, nx), q["lgN"], q["ugN"],
-            self._z0, self._zn0, max_iter=QP_MAX_ITER, tol=QP_TOL, mu0=QP_MU0)
-        info = {"return_status": res["status"], "iter_count": int(res["iterations"])}
+        iterate = self.linearize.inputs["w"]
+        if w is not iterate:
+            np.copyto(iterate, w)
+        q = self.linearize.evaluate()
+        if self._args is None or self._args[0] is not q["x0"]:  # views of its buffers, made once
+            self._args = (q["x0"], q["A"].reshape(n, nx, nx), q["B"].reshape(n, nx, nu), q["b"].reshape(n, nx),
+                          q["H"].reshape(n, nz, nz), q["h"].reshape(n, nz), q["HN"].reshape(nx, nx), q["hN"],
+                          q["G"].reshape(-1, nz), q["lg"], q["ug"], q["GN"].reshape(-1, nx), q["lgN"], q["ugN"],
+                          self._z0, self._zn0)
+        res = self.qp.solve(*self._args, max_iter=QP_MAX_ITER, tol=QP_TOL, mu0=QP_MU0, screen=QP_SCREEN)
+        info = {"return_status": res["status"], "iter_count": res["iterations"]}
         if not res["success"]:
             return None, info
-        return np.asarray(w, dtype=float) + np.concatenate([res["z"].ravel(), res["zN"]]), info
+        iterate[: n * nz] += res["z"].ravel()
+        iterate[n * nz :] += res["zN"]
+        return iterate, info
 
     def __call__(self, x0, p, lbx, ubx, lbg, ubg) -> dict:
-        w, qp_iters, worst = np.asarray(x0, dtype=float), 0, None
+        data = self.linearize.inputs
+        for name, value in (("w", x0), ("p", p), ("lbw", lbx), ("ubw", ubx), ("lbg", lbg), ("ubg", ubg)):
+            np.copyto(data[name], np.ravel(value))  # ValueError on a wrong size
+        w, qp_iters, worst = data["w"], 0, None
         for attempt in range(1 + RETRIES):
-            w, info = self.step(w, p, lbx, ubx, lbg, ubg)
+            w, info = self.step(w)
             qp_iters += info["iter_count"]
             if w is None:
                 break
-            worst = float(self.check(w=w, p=p, lbw=lbx, ubw=ubx, lbg=lbg, ubg=ubg)["violation"][0])
+            worst = float(self.check.evaluate()["violation"][0])  # at w, on the same data
             if worst <= VIOLATION_TOL:
                 self._stats = {"success": True, "return_status": info["return_status"], "iter_count": qp_iters,
                                "mode": "rti" if attempt == 0 else f"rti+{attempt}", "violation": worst}
-                return {"x": w}
+                return {"x": w.copy()}
         sol = self.converged(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = self.converged.stats()
         self._stats = {"success": bool(stats.get("success", False)),

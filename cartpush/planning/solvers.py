@@ -239,6 +239,7 @@ class BufferedSolver:
         self._names_in = fn.name_in()
         self._names_out = fn.name_out()
         self._known = frozenset(self._names_in)
+        self._buffers = dict(zip(self._names_out, self._out))
 
     def __call__(self, **inputs) -> dict:
         unknown = inputs.keys() - self._known
@@ -246,6 +247,25 @@ class BufferedSolver:
             raise ValueError(f"unknown solver inputs: {', '.join(sorted(unknown))}")
         for name, a in zip(self._names_in, self._in):
             np.copyto(a, np.ravel(inputs.get(name, 0.0)))  # ValueError on a wrong size
+        return self.evaluate()
+
+    @property
+    def inputs(self) -> dict[str, np.ndarray]:
+        """The bound input arrays, by name: what `evaluate` reads."""
+        return dict(zip(self._names_in, self._in))
+
+    def share_inputs(self, other: BufferedSolver) -> None:
+        """Reads its inputs from `other`'s arrays from now on (the same names and sizes), so
+        that one copy of a tick's data serves both functions."""
+        theirs = other.inputs
+        if set(theirs) != set(self._names_in) or any(theirs[n].size != a.size for n, a in self.inputs.items()):
+            raise ValueError(f"{other.fn.name()} has other inputs than {self.fn.name()}")
+        self._in = [theirs[name] for name in self._names_in]
+        for i, a in enumerate(self._in):
+            self._buffer.set_arg(i, memoryview(a))
+
+    def evaluate(self) -> dict:
+        """A call on the input arrays as they are (see `inputs`)."""
         try:
             with interrupt.native():  # the command line's Ctrl-C waits for the solve to end
                 self._evaluate()
@@ -255,7 +275,9 @@ class BufferedSolver:
             if isinstance(err.__cause__, KeyboardInterrupt):
                 raise KeyboardInterrupt from None
             raise
-        return {name: a.copy() if self.copies else a for name, a in zip(self._names_out, self._out)}
+        if self.copies:
+            return {name: a.copy() for name, a in zip(self._names_out, self._out)}
+        return self._buffers  # the same arrays every call
 
     def stats(self) -> dict:
         """The last call's statistics (kept by the buffer's own memory)."""

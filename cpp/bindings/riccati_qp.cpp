@@ -67,7 +67,7 @@ void bind_riccati_qp(py::module_& m) {
           [](Qp& q, const py::handle& x0, const py::handle& A, const py::handle& B, const py::handle& b,
              const py::handle& H, const py::handle& h, const py::handle& HN, const py::handle& hN, const py::handle& G,
              const py::handle& lg, const py::handle& ug, const py::handle& GN, const py::handle& lgN,
-             const py::handle& ugN, const py::handle& z, const py::handle& zN, int max_iter, double tol, double mu0) {
+             const py::handle& ugN, const py::handle& z, const py::handle& zN, int max_iter, double tol, double mu0, double screen) {
             const py::ssize_t n = q.n, nx = q.nx, nu = q.nu, nz = nx + nu;
             py::ssize_t rows = 0;
             for (int k = 0; k < q.n; ++k) rows += q.ng[k];
@@ -82,6 +82,7 @@ void bind_riccati_qp(py::module_& m) {
             if (max_iter < 1) throw py::value_error("max_iter must be at least 1");
             if (!(tol > 0)) throw py::value_error("tol must be positive");
             if (!(mu0 > 0)) throw py::value_error("mu0 must be positive");
+            if (!(screen > 0)) throw py::value_error("screen must be positive");
             py::ssize_t r = 0;
             for (int k = 0; k <= q.n; ++k) {
               planning::QpStage& s = q.qp.stage(k);
@@ -100,7 +101,7 @@ void bind_riccati_qp(py::module_& m) {
             }
             const Eigen::VectorXd start = Eigen::Map<const Eigen::VectorXd>(ax0.data(), nx);
             QpOptions opt;
-            opt.max_iter = max_iter, opt.tol = tol, opt.mu0 = mu0;
+            opt.max_iter = max_iter, opt.tol = tol, opt.mu0 = mu0, opt.screen = screen;
             QpResult res;
             {
               py::gil_scoped_release release;
@@ -113,13 +114,17 @@ void bind_riccati_qp(py::module_& m) {
             py::dict out;
             out["z"] = zs, out["zN"] = zn, out["success"] = res.success, out["iterations"] = res.iterations;
             out["mu"] = res.mu, out["residual"] = res.residual, out["status"] = res.status;
+            out["rounds"] = res.rounds, out["sides"] = res.sides;
             return out;
           },
           py::arg("x0"), py::arg("A"), py::arg("B"), py::arg("b"), py::arg("H"), py::arg("h"), py::arg("HN"),
           py::arg("hN"), py::arg("G"), py::arg("lg"), py::arg("ug"), py::arg("GN"), py::arg("lgN"), py::arg("ugN"),
           py::arg("z"), py::arg("zN"), py::arg("max_iter") = 50, py::arg("tol") = 1e-7, py::arg("mu0") = QpOptions{}.mu0,
-          "Solves from the start z, zN (x0 replaces the first state). Returns {z, zN, success,\n"
-          "iterations, mu, residual, status}.");
+          py::arg("screen") = QpOptions{}.screen,
+          "Solves from the start z, zN (x0 replaces the first state). A side of an inequality whose\n"
+          "margin at the start is `screen` or more is left out, checked at the solution and added\n"
+          "(the QP solved again) if violated. Returns {z, zN, success, iterations, mu, residual,\n"
+          "status, rounds, sides}.");
 }
 
 }  // namespace cartpush::bind

@@ -18,78 +18,111 @@ using Eigen::Dynamic;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kFractionToBoundary = 0.995;  // of the largest step that keeps t, lambda >= 0
 
-// One stage's inequality rows: bounds, slacks t and multipliers lambda of each finite side,
-// their steps, and what an iteration derives from them. A side with an infinite bound keeps
-// t = 1, lambda = 0 and zero steps (its has_ mask is 0), so that every formula runs on whole
-// arrays, branch-free, and such a side adds nothing: no curvature, no step limit.
-struct Rows {
-  Eigen::ArrayXd lg, ug, has_l, has_u, lo, up, tl, tu, ll, lu, dtl, dtu, dll, dlu;
-  Eigen::ArrayXd itl, itu, sl, su, d, w, rl, ru, target_l, target_u;
-  Eigen::VectorXd gz, gdz;
-  void resize(int g) {
-    for (Eigen::ArrayXd* v : {&lg, &ug, &has_l, &has_u, &lo, &up, &tl, &tu, &ll, &lu, &dtl, &dtu, &dll, &dlu, &itl,
-                              &itu, &sl, &su, &d, &w, &rl, &ru, &target_l, &target_u})
-      *v = Eigen::ArrayXd::Zero(g);
-    gz = gdz = Eigen::VectorXd::Zero(g);
+// One stage's inequality sides in the QP being solved, each a row c' z >= l (an upper bound
+// g' z <= u enters as -g' z >= -u, an infinite bound not at all): their slacks t, multipliers
+// lambda, steps, and what an iteration derives from them. The arrays have room for every side
+// of the stage; the first m are in use (the screening keeps the others out), so that a solve
+// allocates nothing. Plain loops: m is a few dozen at most, and one pass does a formula's work.
+struct Sides {
+  int m = 0;
+  Eigen::ArrayXd l, t, lam, dt, dlam, it, sig, r, w, target, cz, cdz;
+  void resize(int capacity) {
+    for (Eigen::ArrayXd* v : {&l, &t, &lam, &dt, &dlam, &it, &sig, &r, &w, &target, &cz, &cdz})
+      *v = Eigen::ArrayXd::Zero(capacity);
+    m = 0;
   }
-  int size() const { return static_cast<int>(lg.size()); }
 
-  // Slacks from G z (at least slack_min), multipliers mu0 / slack; the number of finite sides.
-  int start(const QpOptions& opt) {
-    has_l = lg.isFinite().cast<double>(), has_u = ug.isFinite().cast<double>();
-    lo = (has_l > 0).select(lg, 0.0), up = (has_u > 0).select(ug, 0.0);  // finite stand-ins
-    tl = (has_l > 0).select((gz.array() - lo).max(opt.slack_min), 1.0);
-    tu = (has_u > 0).select((up - gz.array()).max(opt.slack_min), 1.0);
-    ll = has_l * opt.mu0 / tl, lu = has_u * opt.mu0 / tu;
-    dtl.setZero(), dtu.setZero(), dll.setZero(), dlu.setZero();
-    return static_cast<int>(has_l.sum() + has_u.sum());
+  // Slacks from c' z (at least slack_min), multipliers mu0 / slack.
+  void start(const QpOptions& opt) {
+    for (int i = 0; i < m; ++i) {
+      t[i] = std::max(cz[i] - l[i], opt.slack_min), lam[i] = opt.mu0 / t[i];
+      dt[i] = dlam[i] = 0.0;
+    }
   }
-  // Adds sum t * lambda to `sum` and the largest slack residual (gz = G z) to `residual`.
+  // Adds sum t * lambda to `sum` and the largest slack residual |c' z - l - t| to `residual`.
   void measure(double& sum, double& residual) const {
-    if (size() == 0) return;
-    sum += (tl * ll).sum() + (tu * lu).sum();
-    residual = std::max(residual, (has_l * (gz.array() - lo - tl)).abs().maxCoeff());
-    residual = std::max(residual, (has_u * (up - gz.array() - tu)).abs().maxCoeff());
+    for (int i = 0; i < m; ++i) sum += t[i] * lam[i], residual = std::max(residual, std::abs(cz[i] - l[i] - t[i]));
   }
   // 1 / t and sigma = lambda / t once an iteration, so that the sweeps do not divide.
   void curvature() {
-    itl = tl.inverse(), itu = tu.inverse();
-    sl = ll * itl, su = lu * itu;
-    d = sl + su;
+    for (int i = 0; i < m; ++i) it[i] = 1.0 / t[i], sig[i] = lam[i] * it[i];
   }
-  // Newton's step in delta form: the slacks' residuals r_l = G z - l - t_l, r_u = u - G z - t_u
-  // (gz = G z at the iterate), and the complementarity targets t lambda = target (zero: the
-  // predictor) give dlambda = target / t - lambda - sigma dt with dt_l = G dz + r_l,
-  // dt_u = r_u - G dz; w is what that adds to the stationarity residual, G' w.
+  // Newton's step in delta form: the slack's residual r = c' z - l - t and the complementarity
+  // target t lambda = target (zero: the predictor) give dlambda = target / t - lambda - sigma dt
+  // with dt = c' dz + r; w is what that adds to the stationarity residual, C' w.
   void weights(bool corrector) {
-    rl = has_l * (gz.array() - lo - tl), ru = has_u * (up - gz.array() - tu);
-    w = ll + sl * rl - lu - su * ru;
-    if (corrector) w += target_u * itu - target_l * itl;
+    for (int i = 0; i < m; ++i) {
+      r[i] = cz[i] - l[i] - t[i];
+      w[i] = lam[i] + sig[i] * r[i] - (corrector ? target[i] * it[i] : 0.0);
+    }
   }
-  // The slacks' and multipliers' steps that go with the step dz (gdz = G dz).
+  // The slacks' and multipliers' steps that go with the step dz (cdz = C dz).
   void steps(bool corrector) {
-    dtl = has_l * (gdz.array() + rl), dtu = has_u * (ru - gdz.array());
-    dll = -ll - sl * dtl, dlu = -lu - su * dtu;
-    if (corrector) dll += target_l * itl, dlu += target_u * itu;
+    for (int i = 0; i < m; ++i) {
+      dt[i] = cdz[i] + r[i];
+      dlam[i] = -lam[i] - sig[i] * dt[i] + (corrector ? target[i] * it[i] : 0.0);
+    }
   }
   // The largest a (at most `a`) that keeps t + a dt and lambda + a dlambda non-negative.
   void max_step(double& a) const {
-    if (size() == 0) return;
-    for (const auto& [v, dv] : {std::pair{&tl, &dtl}, {&tu, &dtu}, {&ll, &dll}, {&lu, &dlu}}) {
-      if ((*v + a * *dv).minCoeff() >= 0) continue;  // a whole-array test first: divisions are rare
-      for (Eigen::Index i = 0; i < v->size(); ++i)
-        if ((*v)[i] + a * (*dv)[i] < 0) a = -(*v)[i] / (*dv)[i];
+    for (int i = 0; i < m; ++i) {
+      if (t[i] + a * dt[i] < 0) a = -t[i] / dt[i];
+      if (lam[i] + a * dlam[i] < 0) a = -lam[i] / dlam[i];
     }
   }
   double complementarity_after(double a) const {
-    return ((tl + a * dtl) * (ll + a * dll)).sum() + ((tu + a * dtu) * (lu + a * dlu)).sum();
+    double sum = 0.0;
+    for (int i = 0; i < m; ++i) sum += (t[i] + a * dt[i]) * (lam[i] + a * dlam[i]);
+    return sum;
   }
   void set_targets(double sigma_mu) {
-    target_l = has_l * (sigma_mu - dtl * dll), target_u = has_u * (sigma_mu - dtu * dlu);
+    for (int i = 0; i < m; ++i) target[i] = sigma_mu - dt[i] * dlam[i];
   }
   void step(double a) {
-    tl += a * dtl, tu += a * dtu, ll += a * dll, lu += a * dlu;
-    gz += a * gdz;  // G z at the new iterate, without another product
+    for (int i = 0; i < m; ++i) {
+      t[i] += a * dt[i], lam[i] += a * dlam[i];
+      cz[i] += a * cdz[i];  // c' z at the new iterate, without another product
+    }
+  }
+};
+
+// The Cholesky factor L L' = R of the inputs' reduced Hessian (NU x NU, symmetric positive
+// definite), and solves with it by plain substitution: Eigen's LLT goes through its general
+// triangular-solve kernels, which cost more than the arithmetic at these sizes (a fifth of a
+// QP's instructions at NU = 2).
+template <int NU>
+struct SmallCholesky {
+  Eigen::Matrix<double, NU, NU> L;
+  void compute(const Eigen::Matrix<double, NU, NU>& R) {
+    const Eigen::Index n = R.rows();
+    L.setZero(n, n);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      double d = R(j, j);
+      for (Eigen::Index k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+      L(j, j) = std::sqrt(d);
+      for (Eigen::Index i = j + 1; i < n; ++i) {
+        double v = R(i, j);
+        for (Eigen::Index k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
+        L(i, j) = v / L(j, j);
+      }
+    }
+  }
+  // X <- R^-1 X, column by column.
+  template <class M>
+  void solve_in_place(M& X) const {
+    const Eigen::Index n = L.rows();
+    for (Eigen::Index c = 0; c < X.cols(); ++c) {
+      for (Eigen::Index i = 0; i < n; ++i) {  // L y = x
+        double v = X(i, c);
+        for (Eigen::Index k = 0; k < i; ++k) v -= L(i, k) * X(k, c);
+        X(i, c) = v / L(i, i);
+      }
+      for (Eigen::Index i = n - 1; i >= 0; --i) {  // L' x = y
+        double v = X(i, c);
+        for (Eigen::Index k = i + 1; k < n; ++k) v -= L(k, i) * X(k, c);
+        X(i, c) = v / L(i, i);
+      }
+    }
   }
 };
 
@@ -114,30 +147,38 @@ class Fixed final : public RiccatiQp::Kernel {
   using VecU = Eigen::Matrix<double, NU, 1>;
   using VecZ = Eigen::Matrix<double, NZ, 1>;
 
-  struct Stage {
+  // What every stage, the last one included, has of inequalities: the sides in the QP (C's
+  // first sides.m rows), the outer products of C's rows (G' D G in every iteration), and which
+  // of the data's sides (2 a row: lower, upper) are in, and which the verification forced in.
+  template <class MatC, class MatT, class VecT>
+  struct Inequalities {
+    MatC C;
+    MatT CC;  // column i: the lower triangle of c_i c_i', once a round
+    VecT cdc;
+    Sides sides;
+    std::vector<char> in, forced;
+    void resize(int rows, int nz) {
+      C.setZero(2 * rows, nz), CC.setZero(nz * (nz + 1) / 2, 2 * rows), cdc.setZero(nz * (nz + 1) / 2);
+      sides.resize(2 * rows);
+      in.assign(2 * rows, 0), forced.assign(2 * rows, 0);
+    }
+  };
+  struct Stage : Inequalities<MatGZ, MatTZ, VecTZ> {
     MatXX A, P, PA;
     MatXU B, PB;
     MatUX Sbar, K;
     MatUU Rbar;
-    Eigen::LLT<MatUU> chol;
+    SmallCholesky<NU> chol;
     VecX b, p, Pbp, pi, pinew;  // pi_k: the costate of x_k (the multiplier of the dynamics that end in it)
     VecX rdyn;                   // A x + B u + b - x_next at the iterate
     VecZ rd;                     // the stationarity residual at the iterate
     VecU kff, rbar;
     MatZZ H, Ht;
     VecZ h, ht, z, znew;
-    MatGZ G;
-    MatTZ GG;  // column i: the lower triangle of g_i g_i' (g_i the i-th row of G), once a solve
-    VecTZ gdg;
-    Rows rows;
   };
-  struct Last {
+  struct Last : Inequalities<MatGX, MatTX, VecTX> {
     MatXX H, Ht, P;
     VecX h, ht, z, znew, p, pi, pinew, rd;
-    MatGX G;
-    MatTX GG;
-    VecTX gdg;
-    Rows rows;
   };
 
  public:
@@ -147,108 +188,186 @@ class Fixed final : public RiccatiQp::Kernel {
       Stage& s = stages_[k];
       s.A.setZero(nx, nx), s.P.setZero(nx, nx), s.PA.setZero(nx, nx), s.B.setZero(nx, nu), s.PB.setZero(nx, nu);
       s.Sbar.setZero(nu, nx), s.K.setZero(nu, nx), s.Rbar.setZero(nu, nu);
-      if constexpr (NU == Dynamic) s.chol = Eigen::LLT<MatUU>(nu);
       s.b.setZero(nx), s.p.setZero(nx), s.Pbp.setZero(nx), s.pi.setZero(nx), s.pinew.setZero(nx);
       s.rdyn.setZero(nx), s.kff.setZero(nu), s.rbar.setZero(nu);
       s.rd.setZero(nz), s.H.setZero(nz, nz), s.Ht.setZero(nz, nz), s.h.setZero(nz), s.ht.setZero(nz);
       s.z.setZero(nz), s.znew.setZero(nz);
-      s.G.setZero(ng[k], nz), s.GG.setZero(nz * (nz + 1) / 2, ng[k]), s.gdg.setZero(nz * (nz + 1) / 2);
-      s.rows.resize(ng[k]);
+      s.resize(ng[k], nz);
     }
     last_.H.setZero(nx, nx), last_.Ht.setZero(nx, nx), last_.P.setZero(nx, nx);
     last_.h.setZero(nx), last_.ht.setZero(nx), last_.z.setZero(nx), last_.znew.setZero(nx), last_.p.setZero(nx);
     last_.pi.setZero(nx), last_.pinew.setZero(nx), last_.rd.setZero(nx);
-    last_.G.setZero(ng.back(), nx), last_.GG.setZero(nx * (nx + 1) / 2, ng.back());
-    last_.gdg.setZero(nx * (nx + 1) / 2);
-    last_.rows.resize(ng.back());
+    last_.resize(ng.back(), nx);
   }
 
+  // Solves on the sides the screening keeps; if the solution violates a side left out, solves
+  // again with it in (a relaxation whose solution is feasible is the QP's solution).
   QpResult solve(std::vector<QpStage>& data, const Eigen::VectorXd& x0, const QpOptions& opt) override {
-    load(data, x0);
-    int sides = 0;
-    for_rows([&](auto& s) {
-      s.rows.gz.noalias() = s.G * s.z;
-      sides += s.rows.start(opt);
-    });
-    for_rows([&](auto& s) { s.pi.setZero(); });
+    for_rows([](auto& s) { std::fill(s.forced.begin(), s.forced.end(), 0); });
     QpResult result;
-    for (int it = 0;; ++it) {
-      double sum = 0.0, residual = kkt_residual();
-      for_rows([&](auto& s) { s.rows.measure(sum, residual); });
-      const double mu = sides > 0 ? sum / sides : 0.0;
-      result.iterations = it, result.mu = mu, result.residual = residual;
-      if ((mu < opt.tol && residual < opt.tol) || it == opt.max_iter) {
-        result.success = mu < opt.tol && residual < opt.tol;
-        result.status = result.success ? "solved" : "max_iter";
-        break;
-      }
-      // the Newton system's curvature: H + G' (sigma_l + sigma_u) G
-      for_rows([&](auto& s) {
-        s.rows.curvature();
-        // G' D G = sum_i d_i g_i g_i': one matrix-vector product with the outer products
-        // made once a solve (G does not change between iterations, only D). Fewer
-        // instructions than the dot products of G's columns or than GEMM, whose packing
-        // costs more at these sizes.
-        s.gdg.noalias() = s.GG * s.rows.d.matrix();
-        Eigen::Index t = 0;
-        for (Eigen::Index j = 0; j < s.Ht.cols(); ++j)
-          for (Eigen::Index i = j; i < s.Ht.rows(); ++i, ++t) s.Ht(i, j) = s.Ht(j, i) = s.H(i, j) + s.gdg[t];
-      });
-      factor(opt.reg);
-      // predictor: complementarity to zero
-      sweep(false);
-      double a_aff = 1.0;
-      for_rows([&](auto& s) { s.rows.max_step(a_aff); });
-      double mu_aff = 0.0;
-      for_rows([&](auto& s) { mu_aff += s.rows.complementarity_after(a_aff); });
-      mu_aff = sides > 0 ? mu_aff / sides : 0.0;
-      const double sigma = mu > 0 ? std::pow(mu_aff / mu, 3) : 0.0;
-      // corrector: sigma mu, less the predictor's second-order term
-      for_rows([&](auto& s) { s.rows.set_targets(sigma * mu); });
-      sweep(true);
-      double a = 1.0 / kFractionToBoundary;  // a full step if nothing is within 0.5 % of it
-      for_rows([&](auto& s) { s.rows.max_step(a); });
-      a = std::min(1.0, kFractionToBoundary * a);
-      for_rows([&](auto& s) {
-        s.z += a * s.znew;
-        s.pi += a * s.pinew;
-        s.rows.step(a);
-      });
+    int iterations = 0;
+    for (int round = 1;; ++round) {
+      // after kScreenRounds, every side: each round adds at least one, but there could be many
+      load(data, x0, round > kScreenRounds ? kInf : opt.screen);
+      result = iterate(opt);
+      iterations += result.iterations;
+      result.rounds = round;
+      if (!result.success || !left_out_violated(data)) break;
     }
+    result.iterations = iterations;
+    for_rows([&](auto& s) { result.sides += s.sides.m; });
     store(data);
     return result;
   }
 
  private:
+  static constexpr int kScreenRounds = 3;
+
   template <class F>
   void for_rows(F&& f) {
     for (Stage& s : stages_) f(s);
     f(last_);
   }
 
-  void load(const std::vector<QpStage>& data, const Eigen::VectorXd& x0) {
+  QpResult iterate(const QpOptions& opt) {
+    int sides = 0;
+    for_rows([&](auto& s) {
+      const int m = s.sides.m;
+      s.sides.cz.head(m) = s.C.topRows(m) * s.z;
+      s.sides.start(opt);
+      s.pi.setZero();
+      sides += m;
+    });
+    QpResult result;
+    // The dynamics and stationarity are linear: a step of length a leaves (1 - a) of their
+    // residuals, up to the Riccati's regularisation and rounding. So they are computed at the
+    // start and scaled after each step, and computed again only to confirm an end.
+    double linear = kkt_residual();
+    bool exact = true;
+    for (int it = 0;; ++it) {
+      double sum = 0.0, slacks = 0.0;
+      for_rows([&](auto& s) { s.sides.measure(sum, slacks); });
+      const double mu = sides > 0 ? sum / sides : 0.0;
+      bool done = mu < opt.tol && std::max(linear, slacks) < opt.tol;
+      if ((done || it == opt.max_iter) && !exact) {
+        linear = kkt_residual(), exact = true;
+        done = mu < opt.tol && std::max(linear, slacks) < opt.tol;
+      }
+      if (done || it == opt.max_iter) {
+        result.iterations = it, result.mu = mu, result.residual = std::max(linear, slacks);
+        result.success = done;
+        result.status = done ? "solved" : "max_iter";
+        return result;
+      }
+      // the Newton system's curvature: H + C' diag(sigma) C
+      for_rows([&](auto& s) {
+        const int m = s.sides.m;
+        s.sides.curvature();
+        // C' D C = sum_i d_i c_i c_i': one matrix-vector product with the outer products
+        // made once a round (C does not change between iterations, only D). Fewer
+        // instructions than the dot products of C's columns or than GEMM, whose packing
+        // costs more at these sizes.
+        s.cdc.noalias() = s.CC.leftCols(m) * s.sides.sig.head(m).matrix();
+        Eigen::Index t = 0;
+        for (Eigen::Index j = 0; j < s.Ht.cols(); ++j)
+          for (Eigen::Index i = j; i < s.Ht.rows(); ++i, ++t) s.Ht(i, j) = s.Ht(j, i) = s.H(i, j) + s.cdc[t];
+      });
+      factor(opt.reg);
+      // predictor: complementarity to zero
+      sweep(false);
+      double a_aff = 1.0;
+      for_rows([&](auto& s) { s.sides.max_step(a_aff); });
+      double mu_aff = 0.0;
+      for_rows([&](auto& s) { mu_aff += s.sides.complementarity_after(a_aff); });
+      mu_aff = sides > 0 ? mu_aff / sides : 0.0;
+      const double sigma = mu > 0 ? std::pow(mu_aff / mu, 3) : 0.0;
+      // corrector: sigma mu, less the predictor's second-order term
+      for_rows([&](auto& s) { s.sides.set_targets(sigma * mu); });
+      sweep(true);
+      double a = 1.0 / kFractionToBoundary;  // a full step if nothing is within 0.5 % of it
+      for_rows([&](auto& s) { s.sides.max_step(a); });
+      a = std::min(1.0, kFractionToBoundary * a);
+      for_rows([&](auto& s) {
+        s.z += a * s.znew;
+        s.pi += a * s.pinew;
+        s.sides.step(a);
+        s.rd *= 1.0 - a;
+      });
+      for (Stage& s : stages_) s.rdyn *= 1.0 - a;
+      linear *= 1.0 - a, exact = false;
+    }
+  }
+
+  // The data, and the sides whose margin at the start (c' z - l) is below `screen` or that a
+  // round before forced in, with the outer products of their rows.
+  void load(const std::vector<QpStage>& data, const Eigen::VectorXd& x0, double screen) {
     for (size_t k = 0; k < stages_.size(); ++k) {
       const QpStage& d = data[k];
       Stage& s = stages_[k];
-      s.A = d.A, s.B = d.B, s.b = d.b, s.H = d.H, s.h = d.h, s.G = d.G, s.z = d.z;
-      s.rows.lg = d.lg.array(), s.rows.ug = d.ug.array();
+      s.A = d.A, s.B = d.B, s.b = d.b, s.H = d.H, s.h = d.h, s.z = d.z;
     }
     const QpStage& d = data.back();
-    last_.H = d.H, last_.h = d.h, last_.G = d.G, last_.z = d.z, last_.rows.lg = d.lg.array(), last_.rows.ug = d.ug.array();
+    last_.H = d.H, last_.h = d.h, last_.z = d.z;
     stages_[0].z.head(nx_) = x0;
-    for_rows([](auto& s) {  // the rows' outer products, for G' D G in every iteration
-      const Eigen::Index n = s.G.cols();
-      for (Eigen::Index r = 0; r < s.G.rows(); ++r) {
-        const auto g = s.G.row(r).transpose().eval();
-        double* out = s.GG.col(r).data();
+    size_t k = 0;
+    for_rows([&](auto& s) {
+      const QpStage& d = data[k++];
+      Sides& sides = s.sides;
+      sides.m = 0;
+      for (Eigen::Index r = 0; r < d.G.rows(); ++r) {
+        const auto g = row(d, r, s.z);
+        const double gz = g.dot(s.z);
+        for (int upper = 0; upper < 2; ++upper) {
+          const double bound = upper ? d.ug[r] : d.lg[r];
+          const double margin = upper ? bound - gz : gz - bound;
+          const int side = 2 * static_cast<int>(r) + upper;
+          s.in[side] = std::isfinite(bound) && (s.forced[side] || margin < screen);
+          if (!s.in[side]) continue;
+          const int i = sides.m++;
+          if (upper)
+            s.C.row(i) = -g.transpose();
+          else
+            s.C.row(i) = g.transpose();
+          sides.l[i] = upper ? -bound : bound;
+        }
+      }
+      const Eigen::Index n = s.C.cols();
+      for (int i = 0; i < sides.m; ++i) {
+        const auto c = s.C.row(i).transpose().eval();
+        double* out = s.CC.col(i).data();
         for (Eigen::Index j = 0; j < n; ++j)
-          for (Eigen::Index i = j; i < n; ++i) *out++ = g[i] * g[j];
+          for (Eigen::Index a = j; a < n; ++a) *out++ = c[a] * c[j];
       }
     });
   }
 
-  // The largest violation of the dynamics and of stationarity, H z + h + G'(lambda_u -
-  // lambda_l) + (A' pi_{k+1} - pi_k, B' pi_{k+1}) = 0 (x_0 is fixed: not its row).
+  // Row r of the data's G, as a vector of z's size (fixed, where z's is).
+  template <class Vec>
+  static Eigen::Map<const Vec> row(const QpStage& d, Eigen::Index r, const Vec& z) {
+    return {d.G.row(r).data(), z.size()};
+  }
+
+  // Whether the solution violates a side the screening left out; those it violates are forced in.
+  bool left_out_violated(const std::vector<QpStage>& data) {
+    bool violated = false;
+    size_t k = 0;
+    for_rows([&](auto& s) {
+      const QpStage& d = data[k++];
+      for (Eigen::Index r = 0; r < d.G.rows(); ++r) {
+        if (s.in[2 * r] && s.in[2 * r + 1]) continue;
+        const double gz = row(d, r, s.z).dot(s.z);
+        for (int upper = 0; upper < 2; ++upper) {
+          const int side = 2 * static_cast<int>(r) + upper;
+          const bool bad = upper ? gz > d.ug[r] : gz < d.lg[r];  // false for an infinite bound
+          if (!s.in[side] && bad) s.forced[side] = 1, violated = true;
+        }
+      }
+    });
+    return violated;
+  }
+
+  // The largest violation of the dynamics and of stationarity, H z + h - C' lambda +
+  // (A' pi_{k+1} - pi_k, B' pi_{k+1}) = 0 (x_0 is fixed: not its row).
   double kkt_residual() {
     double r = 0.0;
     for (size_t k = 0; k < stages_.size(); ++k) {
@@ -262,7 +381,7 @@ class Fixed final : public RiccatiQp::Kernel {
       r = std::max(r, s.rdyn.template lpNorm<Eigen::Infinity>());
       s.rd = s.h;
       s.rd.noalias() += s.H * s.z;
-      s.rd.noalias() += s.G.transpose() * (s.rows.lu - s.rows.ll).matrix();
+      s.rd.noalias() -= s.C.topRows(s.sides.m).transpose() * s.sides.lam.head(s.sides.m).matrix();
       s.rd.head(nx_).noalias() += s.A.transpose() * pi_next;
       s.rd.head(nx_) -= s.pi;
       s.rd.tail(nu_).noalias() += s.B.transpose() * pi_next;
@@ -271,7 +390,7 @@ class Fixed final : public RiccatiQp::Kernel {
     }
     last_.rd = last_.h;
     last_.rd.noalias() += last_.H * last_.z;
-    last_.rd.noalias() += last_.G.transpose() * (last_.rows.lu - last_.rows.ll).matrix();
+    last_.rd.noalias() -= last_.C.topRows(last_.sides.m).transpose() * last_.sides.lam.head(last_.sides.m).matrix();
     last_.rd -= last_.pi;
     return std::max(r, last_.rd.template lpNorm<Eigen::Infinity>());
   }
@@ -297,7 +416,7 @@ class Fixed final : public RiccatiQp::Kernel {
       // with the barrier's curvature, and the random QPs of the tests stalled with one.
       s.chol.compute(s.Rbar);
       s.K = s.Sbar;
-      s.chol.solveInPlace(s.K);
+      s.chol.solve_in_place(s.K);
       s.K = -s.K;
       s.P = s.Ht.topLeftCorner(nx_, nx_);
       s.P.noalias() += s.A.transpose() * s.PA;
@@ -312,9 +431,10 @@ class Fixed final : public RiccatiQp::Kernel {
   // the predictor), then the slacks' and multipliers' steps that go with it.
   void sweep(bool corrector) {
     for_rows([&](auto& s) {
-      s.rows.weights(corrector);
+      const int m = s.sides.m;
+      s.sides.weights(corrector);
       s.ht = s.rd;
-      s.ht.noalias() += s.G.transpose() * s.rows.w.matrix();
+      s.ht.noalias() += s.C.topRows(m).transpose() * s.sides.w.head(m).matrix();
     });
     last_.p = last_.ht;
     const VecX* p_next = &last_.p;
@@ -326,7 +446,7 @@ class Fixed final : public RiccatiQp::Kernel {
       s.rbar = s.ht.tail(nu_);
       s.rbar.noalias() += s.B.transpose() * s.Pbp;
       s.kff = s.rbar;
-      s.chol.solveInPlace(s.kff);
+      s.chol.solve_in_place(s.kff);
       s.kff = -s.kff;
       s.p = s.ht.head(nx_);
       s.p.noalias() += s.A.transpose() * s.Pbp;
@@ -355,8 +475,9 @@ class Fixed final : public RiccatiQp::Kernel {
       }
     }
     for_rows([&](auto& s) {
-      s.rows.gdz.noalias() = s.G * s.znew;
-      s.rows.steps(corrector);
+      const int m = s.sides.m;
+      s.sides.cdz.head(m).matrix().noalias() = s.C.topRows(m) * s.znew;
+      s.sides.steps(corrector);
     });
   }
 
@@ -395,7 +516,7 @@ void RiccatiQp::resize(int nx, int nu, const std::vector<int>& ng) {
     const int z = last ? nx : nx + nu;
     s.A = Eigen::MatrixXd::Zero(last ? 0 : nx, last ? 0 : nx), s.B = Eigen::MatrixXd::Zero(last ? 0 : nx, last ? 0 : nu);
     s.b = Eigen::VectorXd::Zero(last ? 0 : nx);
-    s.H = Eigen::MatrixXd::Identity(z, z), s.h = Eigen::VectorXd::Zero(z), s.G = Eigen::MatrixXd::Zero(ng[k], z);
+    s.H = Eigen::MatrixXd::Identity(z, z), s.h = Eigen::VectorXd::Zero(z), s.G.setZero(ng[k], z);
     s.lg = Eigen::VectorXd::Constant(ng[k], -kInf), s.ug = Eigen::VectorXd::Constant(ng[k], kInf);
     s.z = Eigen::VectorXd::Zero(z);
   }

@@ -10,9 +10,16 @@
 // row by row), solved by one Riccati factorisation and two sweeps (predictor, corrector): the
 // work is O(N). Every stage has the same nx and nu; the planners' sizes run on fixed-size
 // matrices (the others on dynamic ones), and every buffer is allocated in `resize`.
+//
+// Each finite side of a row is one inequality of the solve (an upper bound enters as
+// -g' z >= -u). With `QpOptions::screen`, a side far from its bound at the start stays out
+// of the solve; the solution is checked against it and the QP solved again with it in if
+// violated, so the answer is the whole QP's (a relaxation's solution that is feasible is
+// optimal). The planners' CBF rows are mostly far from active: this is most of their cost.
 #pragma once
 
 #include <Eigen/Dense>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -24,7 +31,7 @@ struct QpStage {
   Eigen::VectorXd b;
   Eigen::MatrixXd H;  // nz x nz (nz = nx + nu; nx on the last stage)
   Eigen::VectorXd h;
-  Eigen::MatrixXd G;  // ng x nz
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;  // ng x nz, a row a side's
   Eigen::VectorXd lg, ug;
   Eigen::VectorXd z;  // in: where the iterations start; out: the solution
 };
@@ -35,6 +42,10 @@ struct QpOptions {
   double mu0 = 1.0;         // the multipliers start at mu0 / slack
   double slack_min = 1e-2;  // a slack starts at least this far from its bound
   double reg = 1e-9;        // added to the inputs' Hessian in the Riccati recursion
+  // A side of an inequality enters the QP only if its margin at the start (g' z - l, or
+  // u - g' z) is below this; the others are checked at the solution, and those it violates
+  // are added and the QP solved again. Infinite: every side from the start.
+  double screen = std::numeric_limits<double>::infinity();
 };
 
 struct QpResult {
@@ -42,6 +53,8 @@ struct QpResult {
   int iterations = 0;
   double mu = 0.0;        // the mean complementarity at the end
   double residual = 0.0;  // the largest slack residual |G z - l - t| at the end
+  int rounds = 0;         // solves: 1, and one more each time the solution violated a side left out
+  int sides = 0;          // the inequality sides in the last solve's QP
   std::string status;
 };
 
