@@ -157,6 +157,7 @@ class RealTimeIteration:
         self.linearize = linearize  # a BufferedSolver of `linearization(ocp)`, compiled
         self.check = check  # a BufferedSolver of `violation(ocp)`, compiled
         check.share_inputs(linearize)  # a tick's data copied in once; both read the iterate w
+        self._data = linearize.inputs  # w, p, lbw, ubw, lbg, ubg
         self.converged = converged  # FATROP's warm solver of the same problem
         self.nx, self.nu, self.n = ocp.model.nx, ocp.model.nu, ocp.config.horizon
         self.qp = _core.RiccatiQp(self.nx, self.nu, qp_rows(ocp))
@@ -171,7 +172,7 @@ class RealTimeIteration:
         and the QP's word."""
         n, nx, nu = self.n, self.nx, self.nu
         nz = nx + nu
-        iterate = self.linearize.inputs["w"]
+        iterate = self._data["w"]
         if w is not iterate:
             np.copyto(iterate, w)
         q = self.linearize.evaluate()
@@ -189,7 +190,7 @@ class RealTimeIteration:
         return iterate, info
 
     def __call__(self, x0, p, lbx, ubx, lbg, ubg) -> dict:
-        data = self.linearize.inputs
+        data = self._data
         for name, value in (("w", x0), ("p", p), ("lbw", lbx), ("ubw", ubx), ("lbg", lbg), ("ubg", ubg)):
             np.copyto(data[name], np.ravel(value))  # ValueError on a wrong size
         w, qp_iters, worst = data["w"], 0, None

@@ -240,6 +240,7 @@ class BufferedSolver:
         self._names_out = fn.name_out()
         self._known = frozenset(self._names_in)
         self._buffers = dict(zip(self._names_out, self._out))
+        self._inputs = dict(zip(self._names_in, self._in))
 
     def __call__(self, **inputs) -> dict:
         unknown = inputs.keys() - self._known
@@ -252,7 +253,7 @@ class BufferedSolver:
     @property
     def inputs(self) -> dict[str, np.ndarray]:
         """The bound input arrays, by name: what `evaluate` reads."""
-        return dict(zip(self._names_in, self._in))
+        return self._inputs
 
     def share_inputs(self, other: BufferedSolver) -> None:
         """Reads its inputs from `other`'s arrays from now on (the same names and sizes), so
@@ -261,6 +262,7 @@ class BufferedSolver:
         if set(theirs) != set(self._names_in) or any(theirs[n].size != a.size for n, a in self.inputs.items()):
             raise ValueError(f"{other.fn.name()} has other inputs than {self.fn.name()}")
         self._in = [theirs[name] for name in self._names_in]
+        self._inputs = dict(zip(self._names_in, self._in))
         for i, a in enumerate(self._in):
             self._buffer.set_arg(i, memoryview(a))
 

@@ -40,7 +40,8 @@ inline Array to_array(const py::handle& obj, const char* name) {
 
 inline void check_finite(const Array& a, const char* name) {
   const double* p = a.data();
-  for (py::ssize_t i = 0; i < a.size(); ++i) {
+  const py::ssize_t n = a.size();  // once: size() multiplies the shape on every call
+  for (py::ssize_t i = 0; i < n; ++i) {
     if (!std::isfinite(p[i])) {
       throw py::value_error(std::string(name) + " must be finite, got " + (std::isnan(p[i]) ? "nan" : "inf") +
                             " at index " + std::to_string(i));

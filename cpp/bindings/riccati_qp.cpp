@@ -34,14 +34,6 @@ Array shaped(const py::handle& obj, const char* name, const std::vector<py::ssiz
   return a;
 }
 
-// Row-major blocks of a C-contiguous array, one per stage.
-Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> block(const Array& a, py::ssize_t offset,
-                                                                                              int rows, int cols) {
-  return {a.data() + offset, rows, cols};
-}
-
-Eigen::Map<const Eigen::VectorXd> vec(const Array& a, py::ssize_t offset, int n) { return {a.data() + offset, n}; }
-
 struct Qp {
   int nx = 0, nu = 0, n = 0;
   std::vector<int> ng;
@@ -83,34 +75,17 @@ void bind_riccati_qp(py::module_& m) {
             if (!(tol > 0)) throw py::value_error("tol must be positive");
             if (!(mu0 > 0)) throw py::value_error("mu0 must be positive");
             if (!(screen > 0)) throw py::value_error("screen must be positive");
-            py::ssize_t r = 0;
-            for (int k = 0; k <= q.n; ++k) {
-              planning::QpStage& s = q.qp.stage(k);
-              const bool last = k == q.n;
-              const int g = q.ng[k];
-              if (!last) {
-                s.A = block(aA, k * nx * nx, nx, nx), s.B = block(aB, k * nx * nu, nx, nu);
-                s.b = vec(ab, k * nx, nx), s.H = block(aH, k * nz * nz, nz, nz), s.h = vec(ah, k * nz, nz);
-                s.G = block(aG, r * nz, g, nz), s.lg = vec(alg, r, g), s.ug = vec(aug, r, g);
-                s.z = vec(az, k * nz, nz);
-                r += g;
-              } else {
-                s.H = block(aHN, 0, nx, nx), s.h = vec(ahN, 0, nx), s.G = block(aGN, 0, g, nx);
-                s.lg = vec(algN, 0, g), s.ug = vec(augN, 0, g), s.z = vec(azN, 0, nx);
-              }
-            }
-            const Eigen::VectorXd start = Eigen::Map<const Eigen::VectorXd>(ax0.data(), nx);
+            const planning::QpData data{ax0.data(), aA.data(),  aB.data(), ab.data(),  aH.data(),   ah.data(),
+                                        aHN.data(), ahN.data(), aG.data(), alg.data(), aug.data(),  aGN.data(),
+                                        algN.data(), augN.data(), az.data(), azN.data()};
             QpOptions opt;
             opt.max_iter = max_iter, opt.tol = tol, opt.mu0 = mu0, opt.screen = screen;
+            Array zs({n, nz}), zn(nx);
             QpResult res;
             {
               py::gil_scoped_release release;
-              res = q.qp.solve(start, opt);
+              res = q.qp.solve(data, zs.mutable_data(), zn.mutable_data(), opt);
             }
-            Array zs({n, nz}), zn(nx);
-            for (int k = 0; k < q.n; ++k)
-              Eigen::Map<Eigen::VectorXd>(zs.mutable_data() + k * nz, nz) = q.qp.stage(k).z;
-            Eigen::Map<Eigen::VectorXd>(zn.mutable_data(), nx) = q.qp.stage(q.n).z;
             py::dict out;
             out["z"] = zs, out["zN"] = zn, out["success"] = res.success, out["iterations"] = res.iterations;
             out["mu"] = res.mu, out["residual"] = res.residual, out["status"] = res.status;

@@ -9,7 +9,7 @@ namespace cartpush::planning {
 
 struct RiccatiQp::Kernel {
   virtual ~Kernel() = default;
-  virtual QpResult solve(std::vector<QpStage>& stages, const Eigen::VectorXd& x0, const QpOptions& opt) = 0;
+  virtual QpResult solve(const QpData& data, double* z, double* zN, const QpOptions& opt) = 0;
 };
 
 namespace {
@@ -182,7 +182,9 @@ class Fixed final : public RiccatiQp::Kernel {
   };
 
  public:
-  Fixed(int nx, int nu, const std::vector<int>& ng) : nx_(nx), nu_(nu), stages_(ng.size() - 1) {
+  Fixed(int nx, int nu, const std::vector<int>& ng)
+      : nx_(nx), nu_(nu), ng_(ng), row0_(ng.size(), 0), stages_(ng.size() - 1) {
+    for (size_t k = 1; k < ng.size(); ++k) row0_[k] = row0_[k - 1] + ng[k - 1];
     const int nz = nx + nu;
     for (size_t k = 0; k < stages_.size(); ++k) {
       Stage& s = stages_[k];
@@ -202,13 +204,13 @@ class Fixed final : public RiccatiQp::Kernel {
 
   // Solves on the sides the screening keeps; if the solution violates a side left out, solves
   // again with it in (a relaxation whose solution is feasible is the QP's solution).
-  QpResult solve(std::vector<QpStage>& data, const Eigen::VectorXd& x0, const QpOptions& opt) override {
+  QpResult solve(const QpData& data, double* z, double* zN, const QpOptions& opt) override {
     for_rows([](auto& s) { std::fill(s.forced.begin(), s.forced.end(), 0); });
     QpResult result;
     int iterations = 0;
     for (int round = 1;; ++round) {
       // after kScreenRounds, every side: each round adds at least one, but there could be many
-      load(data, x0, round > kScreenRounds ? kInf : opt.screen);
+      load(data, round > kScreenRounds ? kInf : opt.screen);
       result = iterate(opt);
       iterations += result.iterations;
       result.rounds = round;
@@ -216,7 +218,7 @@ class Fixed final : public RiccatiQp::Kernel {
     }
     result.iterations = iterations;
     for_rows([&](auto& s) { result.sides += s.sides.m; });
-    store(data);
+    store(z, zN);
     return result;
   }
 
@@ -300,27 +302,35 @@ class Fixed final : public RiccatiQp::Kernel {
 
   // The data, and the sides whose margin at the start (c' z - l) is below `screen` or that a
   // round before forced in, with the outer products of their rows.
-  void load(const std::vector<QpStage>& data, const Eigen::VectorXd& x0, double screen) {
+  void load(const QpData& d, double screen) {
+    using RowMajorXX = Eigen::Matrix<double, NX, NX, NX == 1 ? Eigen::ColMajor : Eigen::RowMajor>;
+    using RowMajorXU = Eigen::Matrix<double, NX, NU, NU == 1 ? Eigen::ColMajor : Eigen::RowMajor>;
+    using RowMajorZZ = Eigen::Matrix<double, NZ, NZ, Eigen::RowMajor>;
+    const int nx = nx_, nu = nu_, nz = nx + nu;
     for (size_t k = 0; k < stages_.size(); ++k) {
-      const QpStage& d = data[k];
       Stage& s = stages_[k];
-      s.A = d.A, s.B = d.B, s.b = d.b, s.H = d.H, s.h = d.h, s.z = d.z;
+      s.A = Eigen::Map<const RowMajorXX>(d.A + k * nx * nx, nx, nx);
+      s.B = Eigen::Map<const RowMajorXU>(d.B + k * nx * nu, nx, nu);
+      s.b = Eigen::Map<const VecX>(d.b + k * nx, nx);
+      s.H = Eigen::Map<const RowMajorZZ>(d.H + k * nz * nz, nz, nz);
+      s.h = Eigen::Map<const VecZ>(d.h + k * nz, nz);
+      s.z = Eigen::Map<const VecZ>(d.z + k * nz, nz);
     }
-    const QpStage& d = data.back();
-    last_.H = d.H, last_.h = d.h, last_.z = d.z;
-    stages_[0].z.head(nx_) = x0;
-    size_t k = 0;
+    last_.H = Eigen::Map<const RowMajorXX>(d.HN, nx, nx);
+    last_.h = Eigen::Map<const VecX>(d.hN, nx), last_.z = Eigen::Map<const VecX>(d.zN, nx);
+    stages_[0].z.head(nx) = Eigen::Map<const VecX>(d.x0, nx);
+    int k = 0;
     for_rows([&](auto& s) {
-      const QpStage& d = data[k++];
+      const Rows rows = rows_of(d, k++);
       Sides& sides = s.sides;
       sides.m = 0;
-      for (Eigen::Index r = 0; r < d.G.rows(); ++r) {
-        const auto g = row(d, r, s.z);
+      for (int r = 0; r < rows.n; ++r) {
+        const auto g = row(rows, r, s.z);
         const double gz = g.dot(s.z);
         for (int upper = 0; upper < 2; ++upper) {
-          const double bound = upper ? d.ug[r] : d.lg[r];
+          const double bound = upper ? rows.ug[r] : rows.lg[r];
           const double margin = upper ? bound - gz : gz - bound;
-          const int side = 2 * static_cast<int>(r) + upper;
+          const int side = 2 * r + upper;
           s.in[side] = std::isfinite(bound) && (s.forced[side] || margin < screen);
           if (!s.in[side]) continue;
           const int i = sides.m++;
@@ -341,24 +351,34 @@ class Fixed final : public RiccatiQp::Kernel {
     });
   }
 
-  // Row r of the data's G, as a vector of z's size (fixed, where z's is).
+  // Stage k's inequality rows in the data (k = N: the last stage's).
+  struct Rows {
+    const double *G, *lg, *ug;
+    int n;
+  };
+  Rows rows_of(const QpData& d, int k) const {
+    if (k == static_cast<int>(stages_.size())) return {d.GN, d.lgN, d.ugN, ng_.back()};
+    const int r0 = row0_[k], nz = nx_ + nu_;
+    return {d.G + static_cast<std::ptrdiff_t>(r0) * nz, d.lg + r0, d.ug + r0, ng_[k]};
+  }
+  // Row r, as a vector of z's size (fixed, where z's is).
   template <class Vec>
-  static Eigen::Map<const Vec> row(const QpStage& d, Eigen::Index r, const Vec& z) {
-    return {d.G.row(r).data(), z.size()};
+  static Eigen::Map<const Vec> row(const Rows& rows, int r, const Vec& z) {
+    return {rows.G + static_cast<std::ptrdiff_t>(r) * z.size(), z.size()};
   }
 
   // Whether the solution violates a side the screening left out; those it violates are forced in.
-  bool left_out_violated(const std::vector<QpStage>& data) {
+  bool left_out_violated(const QpData& d) {
     bool violated = false;
-    size_t k = 0;
+    int k = 0;
     for_rows([&](auto& s) {
-      const QpStage& d = data[k++];
-      for (Eigen::Index r = 0; r < d.G.rows(); ++r) {
+      const Rows rows = rows_of(d, k++);
+      for (int r = 0; r < rows.n; ++r) {
         if (s.in[2 * r] && s.in[2 * r + 1]) continue;
-        const double gz = row(d, r, s.z).dot(s.z);
+        const double gz = row(rows, r, s.z).dot(s.z);
         for (int upper = 0; upper < 2; ++upper) {
-          const int side = 2 * static_cast<int>(r) + upper;
-          const bool bad = upper ? gz > d.ug[r] : gz < d.lg[r];  // false for an infinite bound
+          const int side = 2 * r + upper;
+          const bool bad = upper ? gz > rows.ug[r] : gz < rows.lg[r];  // false for an infinite bound
           if (!s.in[side] && bad) s.forced[side] = 1, violated = true;
         }
       }
@@ -395,9 +415,10 @@ class Fixed final : public RiccatiQp::Kernel {
     return std::max(r, last_.rd.template lpNorm<Eigen::Infinity>());
   }
 
-  void store(std::vector<QpStage>& data) const {
-    for (size_t k = 0; k < stages_.size(); ++k) data[k].z = stages_[k].z;
-    data.back().z = last_.z;
+  void store(double* z, double* zN) const {
+    const int nz = nx_ + nu_;
+    for (size_t k = 0; k < stages_.size(); ++k) Eigen::Map<VecZ>(z + k * nz, nz) = stages_[k].z;
+    Eigen::Map<VecX>(zN, nx_) = last_.z;
   }
 
   // P_k, K_k from the curvature Ht, last stage first.
@@ -482,6 +503,7 @@ class Fixed final : public RiccatiQp::Kernel {
   }
 
   int nx_, nu_;
+  std::vector<int> ng_, row0_;  // the rows of each stage, and where stage k's start in G
   std::vector<Stage> stages_;
   Last last_;
 };
@@ -508,24 +530,12 @@ void RiccatiQp::resize(int nx, int nu, const std::vector<int>& ng) {
   for (int g : ng)
     if (g < 0) throw std::invalid_argument("ng must be non-negative");
   nx_ = nx, nu_ = nu, ng_ = ng;
-  const int n = static_cast<int>(ng.size()) - 1;
-  stages_.assign(n + 1, QpStage{});
-  for (int k = 0; k <= n; ++k) {
-    QpStage& s = stages_[k];
-    const bool last = k == n;
-    const int z = last ? nx : nx + nu;
-    s.A = Eigen::MatrixXd::Zero(last ? 0 : nx, last ? 0 : nx), s.B = Eigen::MatrixXd::Zero(last ? 0 : nx, last ? 0 : nu);
-    s.b = Eigen::VectorXd::Zero(last ? 0 : nx);
-    s.H = Eigen::MatrixXd::Identity(z, z), s.h = Eigen::VectorXd::Zero(z), s.G.setZero(ng[k], z);
-    s.lg = Eigen::VectorXd::Constant(ng[k], -kInf), s.ug = Eigen::VectorXd::Constant(ng[k], kInf);
-    s.z = Eigen::VectorXd::Zero(z);
-  }
   kernel_ = make_kernel(nx, nu, ng);
 }
 
-QpResult RiccatiQp::solve(const Eigen::VectorXd& x0, const QpOptions& options) {
+QpResult RiccatiQp::solve(const QpData& data, double* z, double* zN, const QpOptions& options) {
   if (!kernel_) throw std::logic_error("RiccatiQp::solve before resize");
-  return kernel_->solve(stages_, x0, options);
+  return kernel_->solve(data, z, zN, options);
 }
 
 }  // namespace cartpush::planning

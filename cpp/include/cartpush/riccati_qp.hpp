@@ -26,14 +26,19 @@
 
 namespace cartpush::planning {
 
-struct QpStage {
-  Eigen::MatrixXd A, B;  // nx x nx, nx x nu (not on the last stage)
-  Eigen::VectorXd b;
-  Eigen::MatrixXd H;  // nz x nz (nz = nx + nu; nx on the last stage)
-  Eigen::VectorXd h;
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;  // ng x nz, a row a side's
-  Eigen::VectorXd lg, ug;
-  Eigen::VectorXd z;  // in: where the iterations start; out: the solution
+// One QP's data where the caller keeps it, read in place (no copy): every stage's blocks
+// stacked and row-major, as numpy's C order lays out (N, rows, cols) arrays.
+struct QpData {
+  const double* x0;        // nx: the first state (fixed)
+  const double *A, *B;     // (N, nx, nx), (N, nx, nu)
+  const double* b;         // (N, nx)
+  const double *H, *h;     // (N, nz, nz), (N, nz): nz = nx + nu
+  const double *HN, *hN;   // (nx, nx), (nx): the last stage
+  const double* G;         // (ng[0] + ... + ng[N-1], nz): stage k's rows after stage k-1's
+  const double *lg, *ug;   // (the same rows): -inf, +inf where a side is absent
+  const double* GN;        // (ng[N], nx)
+  const double *lgN, *ugN;
+  const double *z, *zN;    // (N, nz), (nx): where the iterations start (z's first x is x0's)
 };
 
 struct QpOptions {
@@ -71,19 +76,15 @@ class RiccatiQp {
   int nx() const { return nx_; }
   int nu() const { return nu_; }
   const std::vector<int>& ng() const { return ng_; }
-  QpStage& stage(int k) { return stages_[k]; }
-  const QpStage& stage(int k) const { return stages_[k]; }
 
-  // x0: the first state (fixed). The stages' data must be set; their z are the start and
-  // receive the solution.
-  QpResult solve(const Eigen::VectorXd& x0, const QpOptions& options = {});
+  // The solution into z (N, nz) and zN (nx), row-major; they may be the data's start.
+  QpResult solve(const QpData& data, double* z, double* zN, const QpOptions& options = {});
 
   struct Kernel;  // the iterations, on matrices of the stage sizes (riccati_qp.cpp)
 
  private:
   int nx_ = 0, nu_ = 0;
   std::vector<int> ng_;
-  std::vector<QpStage> stages_;
   std::unique_ptr<Kernel> kernel_;
 };
 
