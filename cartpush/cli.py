@@ -152,21 +152,22 @@ def cmd_profiles(args) -> int:
 
 # ---------------------------------------------------------------------- track
 def cmd_track(args) -> int:
-    from cartpush.planning.mpc import MpcPlanner
-    from cartpush.planning.references import GENERATORS, ReferenceError, read_csv
-    from cartpush.planning.tracking import run_tracking
-    from cartpush.report.plots import plot_tracking
-    from cartpush.report.trace import write_trace
-
     out = _out_dir(args.out)
     _bounded("--noise", args.noise, 0, 1, " m")
     _bounded("--seed", args.seed, 0, MAX_SEED)
+    if args.controller is not None and args.simulation != "mujoco":
+        raise InputError("--controller drives the MuJoCo robot's arms: add --simulation mujoco")
+    from cartpush.planning.references import GENERATORS, ReferenceError, read_csv
+
     try:  # one of the paper's references by name, else a CSV file
         reference = GENERATORS[args.reference]() if args.reference in GENERATORS else read_csv(args.reference)
     except ReferenceError as err:
         raise InputError(str(err)) from None
-    if args.controller is not None and args.simulation != "mujoco":
-        raise InputError("--controller drives the MuJoCo robot's arms: add --simulation mujoco")
+    from cartpush.planning.mpc import MpcPlanner
+    from cartpush.planning.tracking import run_tracking
+    from cartpush.report.plots import plot_tracking
+    from cartpush.report.trace import write_trace
+
     with staged(out) as stage:
         planner = MpcPlanner(args.planner, args.solver)
         plant = None
@@ -189,9 +190,9 @@ def cmd_track(args) -> int:
 
 # ---------------------------------------------------------------------- demo
 def cmd_demo(args) -> int:
+    out = _out_dir(args.out)
     from cartpush.experiments.demo import run_demo
 
-    out = _out_dir(args.out)
     with staged(out) as stage:
         m = run_demo(stage, progress=_progress("demo: narrow-space U-turn: LF-MPC + GOB on the MuJoCo robot"),
                      status=lambda text: sys.stderr.write(f"demo: narrow-space U-turn: {text}\n"))
@@ -230,15 +231,16 @@ def _record_path(path: str | None) -> Path | None:
 def _navigation_settings(args):
     """navigate's options as the run's NavigationSettings: the costmap's defaults with unknown
     space lethal unless --allow-unknown."""
+    timeout = None if args.plan_timeout is None else _bounded("--plan-timeout", args.plan_timeout, 0.01, 3600, " s")
+    pedestrians = _bounded("--pedestrians", args.pedestrians, 0, MAX_PEDESTRIANS)
+    seed = _bounded("--seed", args.seed, 0, MAX_SEED)
     from cartpush.navigation.costmap import Inflation
     from cartpush.navigation.hybrid_astar import PLAN_TIMEOUT_S
     from cartpush.navigation.navigate import NavigationSettings
 
-    timeout = PLAN_TIMEOUT_S if args.plan_timeout is None else _bounded(
-        "--plan-timeout", args.plan_timeout, 0.01, 3600, " s")
     return NavigationSettings(
-        planner=args.planner, solver=args.solver, pedestrians=_bounded("--pedestrians", args.pedestrians, 0, MAX_PEDESTRIANS),
-        seed=_bounded("--seed", args.seed, 0, MAX_SEED), plan_timeout_s=timeout,
+        planner=args.planner, solver=args.solver, pedestrians=pedestrians, seed=seed,
+        plan_timeout_s=PLAN_TIMEOUT_S if timeout is None else timeout,
         inflation=Inflation(unknown_is_lethal=not args.allow_unknown))
 
 
@@ -324,13 +326,6 @@ def _navigate_on_robot(args, config, out: Path) -> int:
 
 
 def cmd_navigate(args) -> int:
-    from cartpush.navigation.hybrid_astar import NoPathError
-    from cartpush.navigation.maps import load_map
-    from cartpush.navigation.figures import navigation_figures
-    from cartpush.navigation.navigate import run_navigation
-    from cartpush.sim.robots import robot_factory
-    from cartpush.sim.world import load_world_obstacles
-
     out = _out_dir(args.out)
     config = _robot_config(args)
     if config is not None and not args.simulate:
@@ -338,8 +333,15 @@ def cmd_navigate(args) -> int:
     if args.start is None:
         raise InputError("--start X,Y,THETA is required: the cart's pose in the map frame")
     start, goal = _pose(args.start, "--start"), _pose(args.goal, "--goal")
-    settings = _navigation_settings(args)
     _bounded("--payload", args.payload, 0, 100, " kg")
+    settings = _navigation_settings(args)
+    from cartpush.navigation.figures import navigation_figures
+    from cartpush.navigation.hybrid_astar import NoPathError
+    from cartpush.navigation.maps import load_map
+    from cartpush.navigation.navigate import run_navigation
+    from cartpush.sim.robots import robot_factory
+    from cartpush.sim.world import load_world_obstacles
+
     try:
         occupancy = load_map(args.map)
         boxes = load_world_obstacles(args.world_obstacles) if args.world_obstacles else ()
@@ -369,10 +371,6 @@ def cmd_navigate(args) -> int:
 
 # ---------------------------------------------------------------------- control
 def cmd_control(args) -> int:
-    from cartpush.report.plots import plot_control
-    from cartpush.report.trace import write_trace
-    from cartpush.sim.control_experiment import run_control
-
     out = _out_dir(args.out)
     _bounded("--payload", args.payload, 0, 100, " kg")
     _bounded("--impact", args.impact, -5000, 5000, " N")
@@ -391,6 +389,10 @@ def cmd_control(args) -> int:
             params = load_params(args.params, args.controller)
         except ValueError as err:
             raise InputError(str(err)) from None
+    from cartpush.report.plots import plot_control
+    from cartpush.report.trace import write_trace
+    from cartpush.sim.control_experiment import run_control
+
     with staged(out) as stage:
         if args.task == "transport":
             from cartpush.sim.transport import run_transport
@@ -509,15 +511,15 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from cartpush.experiments.bench import RunsLost, run_bench, run_profile_bench
-    from cartpush.study.sweep import Progress
-
     profiles = getattr(args, "profiles", None)
     if profiles and (args.workers is not None or args.ray_address is not None):
         raise InputError("--workers and --ray-address run the paper's bench; a --profile study runs in this process")
     if args.workers is not None:
         _bounded("--workers", args.workers, 1, MAX_WORKERS)
     out = _out_dir(args.out)
+    from cartpush.experiments.bench import RunsLost, run_bench, run_profile_bench
+    from cartpush.study.sweep import Progress
+
     with staged(out) as stage:
         if profiles:
             metrics = run_profile_bench(stage, profiles, progress=_progress)
@@ -615,10 +617,7 @@ def cmd_tune(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from cartpush._core import CONTROLLER_NAMES
-    from cartpush.sim.robots import SIMULATIONS
-    from cartpush.planning.mpc import PLANNERS
-    from cartpush.planning.references import GENERATORS
-    from cartpush.planning.solvers import DEFAULT_SOLVER, SOLVER_NAMES
+    from cartpush.choices import DEFAULT_SOLVER, PLANNER_NAMES, REFERENCE_NAMES, SIMULATIONS, SOLVER_NAMES
 
     parser = _Parser(
         prog="cartpush",
@@ -633,9 +632,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     track = sub.add_parser("track", help="kinematic tracking of a reference with one planner")
     track.add_argument("--reference", required=True, metavar="NAME|REF.csv",
-                       help="one of the paper's references (" + ", ".join(GENERATORS) + ") or a CSV with the "
+                       help="one of the paper's references (" + ", ".join(REFERENCE_NAMES) + ") or a CSV with the "
                             "header x,y,theta[,t]")
-    track.add_argument("--planner", required=True, choices=list(PLANNERS))
+    track.add_argument("--planner", required=True, choices=list(PLANNER_NAMES))
     track.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES))
     track.add_argument("--noise", type=float, default=0.0, help="std of the measured pose noise (m)")
     track.add_argument("--seed", type=int, default=0)
@@ -652,7 +651,7 @@ def build_parser() -> argparse.ArgumentParser:
     nav.add_argument("--start", default=None, metavar="X,Y,TH",
                      help="the cart's start pose in the map frame (not on a robot: it starts where it is)")
     nav.add_argument("--goal", required=True, metavar="X,Y,TH")
-    nav.add_argument("--planner", default="lf-mpc", choices=list(PLANNERS))
+    nav.add_argument("--planner", default="lf-mpc", choices=list(PLANNER_NAMES))
     nav.add_argument("--solver", default=DEFAULT_SOLVER, choices=list(SOLVER_NAMES),
                      help=f"the local planner's solver (default {DEFAULT_SOLVER}; rti: one SQP step a tick)")
     nav.add_argument("--controller", default=None, choices=list(CONTROLLER_NAMES), help="arm controller (default gob)")

@@ -283,3 +283,20 @@ def test_the_robot_config_loader_reads_or_refuses_in_one_line(tmp_path, key, val
         assert "\n" not in str(err) and str(err).startswith(str(path))
         return
     assert len(config.motors) == 6 and config.bitrate in (125_000, 250_000, 500_000, 1_000_000)
+
+
+def test_the_command_lines_names_are_the_implementations_own():
+    """cartpush.choices keeps the parser light; each of its tuples is its table's keys."""
+    from cartpush import choices
+    from cartpush.planning import solvers
+    from cartpush.planning.mpc import PLANNERS
+    from cartpush.planning.references import GENERATORS
+    from cartpush.sim import robots
+
+    assert choices.PLANNER_NAMES == tuple(PLANNERS)
+    assert choices.REFERENCE_NAMES == tuple(GENERATORS)
+    assert robots.SIMULATIONS is choices.SIMULATIONS and solvers.SOLVER_NAMES is choices.SOLVER_NAMES
+    with pytest.raises(ValueError) as err:
+        robots.robot_factory("gazebo", None)
+    assert str(err.value) == "unknown simulation 'gazebo' (choose from mujoco, kinematic)"
+

@@ -33,11 +33,8 @@ import casadi as ca
 import numpy as np
 
 from cartpush import interrupt
+from cartpush.choices import DEFAULT_SOLVER, PAPER_SOLVER, SOLVER_NAMES  # noqa: F401 (the command line's names, named here too)
 from cartpush.planning.ocp import CSE, Ocp, cbf_rows
-
-SOLVER_NAMES = ("fatrop", "ipopt", "rti")
-DEFAULT_SOLVER = "rti"
-PAPER_SOLVER = "ipopt"
 
 
 DEFAULT_CFLAGS = "-O3 -march=native"  # the library is built where it runs (cached per CPU)

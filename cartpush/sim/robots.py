@@ -10,13 +10,12 @@
 
 from __future__ import annotations
 
+from cartpush.choices import SIMULATIONS  # noqa: F401 (the command line's names, named here too)
 from cartpush.navigation.maps import OccupancyMap
 from cartpush.planning.kinematic_sim import KinematicFactory
 from cartpush.sim.lidar import LidarConfig
 from cartpush.sim.push_plant import PlantFactory
 from cartpush.sim.world import wall_boxes
-
-SIMULATIONS = ("mujoco", "kinematic")
 
 
 def robot_factory(simulation: str, occupancy: OccupancyMap, controller: str = "gob", payload_kg: float = 0.0,
