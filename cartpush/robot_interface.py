@@ -43,7 +43,7 @@ class LocalPlan:
 
     def commands(self, x) -> np.ndarray:
         """(v0, w0, theta1', theta2') at model state x."""
-        return np.asarray(self.model.full_inputs(x, self.u)).ravel()
+        return self.model.full_inputs_at(x, self.u)
 
 
 class Robot(Protocol):

@@ -175,11 +175,53 @@ def test_cbf_keeps_the_cart_and_base_clear_of_an_obstacle_on_the_path():
 def test_fcl_nearest_points_of_points_boxes_and_discs():
     obs = ObstacleSet(points=[[1.0, 0.5]], boxes=[(0.0, 2.0, 0.0, 1.0, 0.5)], discs=[(-1.5, 0.0, 0.3)])
     pts = obs.nearest_points((0.0, 0.0), 0.0, 0.35, 0.2, n=3)
-    np.testing.assert_allclose(pts[0], [0.999, 0.5], atol=2e-3)  # point: |(0.65, 0.5)| - 0.2 = 0.62 away
+    np.testing.assert_allclose(pts[0], [1.0, 0.5], atol=1e-12)  # point: |(0.65, 0.5)| - 0.2 = 0.62 away
     np.testing.assert_allclose(pts[1], [-1.2, 0.0], atol=1e-6)  # disc: 1.2 - 0.35 - 0.2 = 0.65 away
     # box: its face y = 1.75 runs parallel to the capsule, any x over the segment is nearest
     assert pts[2][1] == pytest.approx(1.75, abs=1e-6) and abs(pts[2][0]) <= 0.35
     assert len(obs.nearest_points((0.0, 0.0), 0.0, 0.35, 0.2, n=2)) == 2
+
+
+def test_a_points_nearest_point_and_distance_are_fcls():
+    """Points are measured in closed form; python-fcl (a 1e-6 m sphere for each point, against
+    the capsule) is the independent measure: the same order and the same nearest points."""
+    import fcl
+
+    from cartpush.planning.cbf import capsule_sdf_batch
+    from cartpush.planning.obstacles import _transform
+
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(-2.0, 2.0, (60, 2))
+    obs = ObstacleSet(points=pts)
+    for _ in range(20):
+        centre, heading = rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi)
+        half, radius = rng.uniform(0.1, 0.5), rng.uniform(0.1, 0.3)
+        capsule = fcl.CollisionObject(fcl.Capsule(radius, 2 * half), _transform(*centre, heading, axis_along_x=True))
+        theirs = []
+        for p in pts:
+            request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+            result = fcl.DistanceResult()
+            d = fcl.distance(capsule, fcl.CollisionObject(fcl.Sphere(1e-6), _transform(*p, 0.0)), request, result)
+            theirs.append(d)
+        ours = capsule_sdf_batch(centre, heading, pts, half, radius)
+        outside = np.array(theirs) > 0  # FCL's signed distance inside a capsule is not a distance to it
+        np.testing.assert_allclose(ours[outside], np.array(theirs)[outside] + 1e-6, atol=1e-5)
+        got = obs.nearest_points(centre, heading, half, radius, n=5, reach=10.0, spacing=0.0)
+        np.testing.assert_array_equal(got, pts[np.argsort(ours)[:5]])
+
+
+@pytest.mark.parametrize("name", ["unicycle", "truck_trailer", "leader_follower", "whole_body"])
+def test_the_buffered_full_inputs_are_casadis(name):
+    from dataclasses import replace
+
+    from cartpush.planning.models import make_model
+
+    model = make_model(name)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        x, u = rng.uniform(-0.5, 0.5, model.nx), rng.uniform(-0.5, 0.5, model.nu)
+        np.testing.assert_array_equal(model.full_inputs_at(x, u), np.asarray(model.full_inputs(x, u)).ravel())
+    assert replace(model, name="other")._full_inputs_call is None  # a copy binds its own
 
 
 def test_tracking_error_is_the_papers():

@@ -71,6 +71,16 @@ class ReducedModel:
     arm_lower: np.ndarray = field(default_factory=lambda: np.zeros(0))
     arm_upper: np.ndarray = field(default_factory=lambda: np.zeros(0))
     arm_row_names: tuple[str, ...] = ()  # "heading", then the joints' names
+    _full_inputs_call: object = field(default=None, init=False, repr=False, compare=False)
+
+    def full_inputs_at(self, x, u) -> np.ndarray:
+        """full_inputs at numeric (x, u), through a bound buffer (solvers.BufferedSolver): a
+        low level asks this at its own rate, and a plain call costs 100 us, this one 10."""
+        if self._full_inputs_call is None:
+            from cartpush.planning.solvers import BufferedSolver  # solvers imports this module
+
+            object.__setattr__(self, "_full_inputs_call", BufferedSolver(self.full_inputs))
+        return self._full_inputs_call(i0=x, i1=u)["o0"]
 
     @property
     def nx(self) -> int:
