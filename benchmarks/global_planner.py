@@ -121,11 +121,11 @@ def timed(fn, costmap, paths: list | None = None) -> dict:
     return {"ms": round(ms, 1), "found": found, "length_m": length, "min_clearance_m": clearance, "why": why}
 
 
-def built_costmap(occupancy) -> tuple[Costmap, float]:
+def built_costmap(occupancy, inflation: Inflation | None = None) -> tuple[Costmap, float]:
     """The costmap as a robot keeps it per map (the ROS node does): distances, traversal cost
     and the search's grid, built once; (costmap, ms)."""
     t0 = time.perf_counter()
-    costmap = Costmap.inflate(occupancy, 0.0)
+    costmap = Costmap.inflate(occupancy, 0.0, inflation)
     costmap.search_grid  # noqa: B018 (the cost grid with it)
     return costmap, (time.perf_counter() - t0) * 1e3
 
@@ -209,10 +209,9 @@ def main() -> None:
     rows = []
     sides = ("ours_cpp", "cpp_no_cost", "python")
     for name, occupancy, start, goal in queries():
-        costmap = Costmap.inflate(occupancy, 0.0)
-        no_cost = Costmap.inflate(occupancy, 0.0, Inflation(weight=0.0))
-        for built in (costmap, no_cost):  # the search's grid is the costmap's, once per map: not the search's time
-            built.search_grid  # noqa: B018
+        # the search's grid is the costmap's, once per map: not the search's time
+        costmap, _ = built_costmap(occupancy)
+        no_cost, _ = built_costmap(occupancy, Inflation(weight=0.0))
         rows.append({
             "query": name,
             "map_cells": int(occupancy.cells.size),
