@@ -225,6 +225,9 @@ class SearchParams:
     rs_radius: float
     rs_reach: float
     margin: float
+    squeeze_cost: float
+    heuristic_weight: float
+    heuristic_cell: float
     goal_tol_xy: float
     goal_tol_th: float
     max_expansions: int
@@ -252,7 +255,9 @@ class SearchGrid:
         self, start: ArrayLike, goal: ArrayLike, shape: ChainShape, params: SearchParams,
         free_space: FreeSpaceTable | None = None,
     ) -> dict[str, object]: ...
-    def obstacle_heuristic(self, goal: ArrayLike, cells: ArrayLike, blocked_within: float, cost_weight: float) -> F64: ...
+    def obstacle_heuristic(
+        self, goal: ArrayLike, cells: ArrayLike, blocked_within: float, cost_weight: float, cell: float = 0.0
+    ) -> F64: ...
     @property
     def cached_goals(self) -> int: ...
     @property

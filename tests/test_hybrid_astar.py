@@ -126,14 +126,18 @@ def test_cpp_primitives_equal_rk4_of_the_python_tt_model():
 
 
 def test_cpp_and_python_searches_find_the_same_path():
-    """The same search (the C++ one without the traversal cost, the Reeds-Shepp expansion and
-    the free-space heuristic, as the paper's): on the room
-    with a heading-reversal goal both return the same states."""
-    from cartpush.navigation.hybrid_astar import plan_python
+    """The same search (the C++ one without the traversal cost, the Reeds-Shepp expansion, the
+    free-space heuristic, the weight on its heuristic and the heuristic's coarse cells, as the
+    paper's): on the room with a heading-reversal goal both return the same states."""
+    from cartpush.navigation.hybrid_astar import chain_shape, plan_python, search_params
 
     cost = room(inflation=Inflation(weight=0.0))
     goal = (5.5, 4.0, math.pi / 2)
-    a = np.array(plan(cost, (2.0, 1.5, 0.0), goal, analytic=False, free_space=False))
+    params = search_params(analytic=False)
+    params.heuristic_weight, params.heuristic_cell = 1.0, 0.0
+    out = cost.search_grid.plan([2.0, 1.5, 0.0, 0.0], goal, chain_shape(), params)
+    assert out["found"]
+    a = out["path"]
     b = np.array(plan_python(cost, (2.0, 1.5, 0.0), goal, max_expansions=4000))
     assert a.shape == b.shape
     np.testing.assert_allclose(a, b, atol=1e-4)  # the Python hitch is tabulated (~1e-6 rad)
@@ -190,6 +194,24 @@ def test_cpp_search_inputs_are_checked(kwargs, message):
     assert str(err.value) == message
 
 
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("heuristic_weight", 0.9, "heuristic_weight must be finite and at least 1"),
+    ("heuristic_weight", math.inf, "heuristic_weight must be finite and at least 1"),
+    ("squeeze_cost", -1.0, "squeeze_cost must be finite and non-negative"),
+    ("squeeze_cost", math.nan, "squeeze_cost must be finite and non-negative"),
+    ("heuristic_cell", -0.1, "heuristic_cell must be within [0, 10] m"),
+    ("heuristic_cell", 11.0, "heuristic_cell must be within [0, 10] m"),
+])
+def test_cpp_search_params_are_checked(field, value, message):
+    from cartpush.navigation.hybrid_astar import chain_shape, search_params
+
+    params = search_params()
+    setattr(params, field, value)
+    with pytest.raises(ValueError) as err:
+        room().search_grid.plan([2.0, 2.0, 0.0, 0.0], (5.0, 2.0, 0.0), chain_shape(), params)
+    assert str(err.value) == message
+
+
 def test_the_cpp_footprint_check_equals_pythons_for_carts_of_several_capsules_off_their_axles():
     """The search's check (C++) and footprints_clear (Python) on the same random states in a
     cluttered room, for the hospital cart (two capsules, 0.45 m behind its axle) and the MP-500
@@ -216,3 +238,42 @@ def test_the_cpp_footprint_check_equals_pythons_for_carts_of_several_capsules_of
         assert py == cpp
         assert 50 < sum(py) < 550  # both kinds among the states
         assert any(p and not q for p, q in zip(paper, py))  # a body the paper's footprint misses
+
+
+def test_plan_clear_squeezes_through_the_door_that_needs_it_and_keeps_d_safe_elsewhere():
+    """A corridor with two doorways: A (0.65 m) lets the cart through only closer to its frame
+    than d_safe, B (0.85 m, off the straight line) has room for d_safe. One search keeps d_safe
+    wherever it costs less than squeezing: closer only at A, not at B, where the search
+    without a margin (what a fall-back to it would plan for the whole route) cuts past B's
+    frame."""
+    from cartpush.navigation.hybrid_astar import plan_clear
+    from cartpush.navigation.navigate import capsule_clearance
+    from cartpush.planning.geometry import GEOMETRY, base_from_cart
+
+    res = 0.05
+    cells = np.full((int(4.0 / res), int(14.0 / res)), FREE, dtype=np.int8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = OCCUPIED
+    for x, door_y, door_w in ((5.0, 2.0, 0.65), (9.0, 2.5, 0.85)):  # 20 cm walls
+        c = int(x / res)
+        cells[:, c:c + 4] = OCCUPIED
+        cells[int((door_y - door_w / 2) / res):int((door_y + door_w / 2) / res), c:c + 4] = FREE
+    # no traversal cost: nothing but the margin keeps the path off the frames
+    costmap = Costmap.inflate(OccupancyMap(cells, res, (0.0, 0.0, 0.0)), 0.0, Inflation(weight=0.0))
+    start, goal = (1.5, 2.0, 0.0), (12.5, 2.0, 0.0)
+    cart_capsule, base_capsule = GEOMETRY.capsules
+
+    def clearance(path):
+        base = np.array([base_from_cart(s[:3], s[3], 0.0) for s in path])
+        return np.minimum(capsule_clearance(costmap, path[:, :3], cart_capsule), capsule_clearance(costmap, base, base_capsule))
+
+    with pytest.raises(NoPathError):  # d_safe everywhere: no way through A
+        plan(costmap, start, goal, margin=GEOMETRY.d_safe)
+    path = np.array(plan_clear(costmap, start, goal))
+    assert math.hypot(*(path[-1, :2] - goal[:2])) < 0.25
+    cl = clearance(path)
+    at_a, at_b = np.abs(path[:, 0] - 5.1) < 1.2, np.abs(path[:, 0] - 9.1) < 1.2
+    near_start = path[:, 0] < 2.5  # the start pose itself is closer to the end wall
+    assert cl[at_a].min() < GEOMETRY.d_safe  # squeezed through A (it must be)
+    assert cl[~at_a & ~near_start].min() >= GEOMETRY.d_safe, cl[~at_a & ~near_start].min()
+    no_margin = np.array(plan(costmap, start, goal))
+    assert clearance(no_margin)[np.abs(no_margin[:, 0] - 9.1) < 1.2].min() < GEOMETRY.d_safe

@@ -30,7 +30,6 @@ from __future__ import annotations
 import functools
 import heapq
 import math
-import time
 
 import numpy as np
 
@@ -48,6 +47,14 @@ REVERSE_COST = 2.0
 GEAR_CHANGE_COST = 0.5
 STEER_COST = 0.2
 SHOT_EVERY = 20
+# The C++ search's f = g + HEURISTIC_WEIGHT x h (weighted A*): paths within about 10 % of the
+# least cost, in a third of the expansions or fewer on the shipped scenarios
+HEURISTIC_WEIGHT = 1.1
+# m: the obstacle heuristic's cells (Smac downsamples its own): a quarter of a 5 cm map's cells
+HEURISTIC_CELL_M = 0.1
+# per m of cart travel where the bodies keep less than d_safe (plan_clear): a metre squeezed
+# past an obstacle counts as two; the margin is kept wherever that costs less
+SQUEEZE_COST = 1.0
 MIN_TURN_RADIUS = PAPER_GEOMETRY.l1 / math.tan(ALPHAS[-1])  # of the cart's axle at full virtual steering
 
 
@@ -238,14 +245,17 @@ MAX_EXPANSIONS = 2_000_000  # beyond any budget on a map of a few million cells
 
 
 def search_params(margin: float = 0.0, goal_tol=(0.25, 0.25), max_expansions: int = MAX_EXPANSIONS,
-                  time_budget_s: float = PLAN_TIMEOUT_S, analytic: bool = True) -> "_core.SearchParams":
+                  time_budget_s: float = PLAN_TIMEOUT_S, analytic: bool = True,
+                  squeeze_cost: float = 0.0) -> "_core.SearchParams":
     """This module's search constants as the C++ search takes them; `analytic`: the
-    Reeds-Shepp expansion at the primitives' tightest radius (the Python search has none)."""
+    Reeds-Shepp expansion at the primitives' tightest radius (the Python search has none);
+    `squeeze_cost`: per m where the bodies keep less than `margin` (0: the margin is a must)."""
     p = _core.SearchParams()
     p.step, p.primitive, p.alphas = STEP, PRIMITIVE, list(steering_angles())
     p.xy_res, p.th_res, p.hitch_res = XY_RES, TH_RES, HITCH_RES
     p.reverse_cost, p.gear_change_cost, p.steer_cost = REVERSE_COST, GEAR_CHANGE_COST, STEER_COST
-    p.shot_every, p.margin = SHOT_EVERY, float(margin)
+    p.shot_every, p.margin, p.squeeze_cost = SHOT_EVERY, float(margin), float(squeeze_cost)
+    p.heuristic_weight, p.heuristic_cell = HEURISTIC_WEIGHT, HEURISTIC_CELL_M
     p.rs_radius = min_turn_radius() if analytic else 0.0
     p.goal_tol_xy, p.goal_tol_th = float(goal_tol[0]), float(goal_tol[1])
     p.max_expansions, p.time_budget_s = int(max_expansions), float(time_budget_s)
@@ -307,10 +317,11 @@ def _read_free_space_table(path) -> "_core.FreeSpaceTable | None":
 
 def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, goal_tol=(0.25, 0.25),
          margin: float = 0.0, time_budget_s: float = PLAN_TIMEOUT_S, analytic: bool = True,
-         stats: dict | None = None, free_space: bool = True) -> list[np.ndarray]:
+         stats: dict | None = None, free_space: bool = True, squeeze_cost: float = 0.0) -> list[np.ndarray]:
     """States (x_c, y_c, theta_c, theta1) from the start to the goal cart pose, hitch straight
     at the start, both bodies `margin` clear of the obstacles beyond their capsules (the start
-    and goal only need to be clear), searched in C++ for at most `time_budget_s`, paying the
+    and goal only need to be clear; with a `squeeze_cost` per m, closer where keeping the
+    margin would cost more than that), searched in C++ for at most `time_budget_s`, paying the
     costmap's traversal cost (its inflation layer's weight x cost per metre), with the
     Reeds-Shepp analytic expansion unless `analytic` is False and the free-space heuristic
     (free_space_table) near the goal unless `free_space` is False. The obstacle heuristic is the
@@ -319,7 +330,7 @@ def plan(costmap: Costmap, start, goal, max_expansions: int = MAX_EXPANSIONS, go
     heuristic's closed cells, whether it was reused), added to what it holds. Raises
     ValueError for a start or goal in collision, NoPathError otherwise."""
     check_endpoints(costmap, start, goal)
-    params = search_params(margin, goal_tol, max_expansions, time_budget_s, analytic)
+    params = search_params(margin, goal_tol, max_expansions, time_budget_s, analytic, squeeze_cost)
     params.cost_weight = costmap.inflation.weight
     out = costmap.search_grid.plan([*start, 0.0], goal, chain_shape(), params,
                                    free_space_table() if free_space else None)
@@ -435,18 +446,11 @@ def plan_python(costmap: Costmap, start, goal, max_expansions: int = 20000, goal
 def plan_clear(costmap: Costmap, start, goal, time_budget_s: float = PLAN_TIMEOUT_S,
                stats: dict | None = None) -> list[np.ndarray]:
     """`plan` keeping the local planner's safety distance (the CBF's d_safe) where the map has
-    room for it, so that the local planner can follow the path without leaving it; squeezing
-    through with no margin only where it must. The budget is shared: the search with the
-    margin has half of it, the one without what is left. (Run at once on two threads, the two
-    searches took as long as one after the other here: they are bound by memory, not by a core.)"""
-    t0 = time.monotonic()
-    try:
-        return plan(costmap, start, goal, margin=GEOMETRY.d_safe, time_budget_s=0.5 * time_budget_s, stats=stats)
-    except GoalNotConnected:
-        raise
-    except NoPathError:
-        pass
-    return plan(costmap, start, goal, time_budget_s=max(time_budget_s - (time.monotonic() - t0), 0.0), stats=stats)
+    room for it, so that the local planner can follow the path without leaving it, and
+    squeezing through with less only where it must: one search, in which a primitive that
+    keeps less than d_safe (but clears) costs SQUEEZE_COST more per metre."""
+    return plan(costmap, start, goal, margin=GEOMETRY.d_safe, time_budget_s=time_budget_s, stats=stats,
+                squeeze_cost=SQUEEZE_COST)
 
 
 def to_reference(path: list[np.ndarray], spacing: float = 0.25, speed: float = 0.3) -> Reference:

@@ -66,9 +66,8 @@ class SearchGrid {
       throw py::value_error("distance must be a 2-D grid");
     if (!(std::isfinite(resolution) && resolution > 0)) throw py::value_error("resolution must be positive");
     grid.rows = static_cast<int>(distance_.shape(0)), grid.cols = static_cast<int>(distance_.shape(1));
-    grid.resolution = resolution;
     const auto o = vector_of<3>(origin, "origin");
-    grid.set_origin(o[0], o[1], o[2]);
+    grid.set_frame(resolution, o[0], o[1], o[2]);
     const double* d = distance_.data();
     const size_t n = static_cast<size_t>(distance_.size());
     for (size_t i = 0; i < n; ++i)
@@ -106,18 +105,20 @@ class SearchGrid {
     int r, c;
     if (!grid.cell(goal[0], goal[1], r, c)) return nullptr;
     const double weight = grid.cost ? params.cost_weight : 0.0;
+    const int factor = planning::ObstacleHeuristic::factor_for(grid.resolution, params.heuristic_cell);
     const std::lock_guard<std::mutex> lock(mutex_);
     for (auto it = heuristics_.begin(); it != heuristics_.end(); ++it) {
       const auto& h = *it;
       if (h->goal_row() == r && h->goal_col() == c && h->blocked_within() == shape.cart_half_width &&
-          h->cost_weight() == weight) {
+          h->cost_weight() == weight && h->factor() == factor) {
         auto found = h;
         heuristics_.erase(it);
         heuristics_.push_back(found);  // the most recently used last
         return found;
       }
     }
-    heuristics_.push_back(std::make_shared<planning::ObstacleHeuristic>(grid, shape.cart_half_width, weight, r, c));
+    heuristics_.push_back(
+        std::make_shared<planning::ObstacleHeuristic>(grid, shape.cart_half_width, weight, r, c, factor));
     if (heuristics_.size() > kGoals) heuristics_.erase(heuristics_.begin());
     return heuristics_.back();
   }
@@ -142,11 +143,21 @@ py::dict result_dict(const SearchResult& r) {
   return out;
 }
 
+void check_params(const SearchParams& params) {
+  if (params.alphas.empty()) throw py::value_error("alphas must not be empty");
+  if (!(params.heuristic_weight >= 1.0 && std::isfinite(params.heuristic_weight)))
+    throw py::value_error("heuristic_weight must be finite and at least 1");
+  if (!(params.squeeze_cost >= 0.0 && std::isfinite(params.squeeze_cost)))
+    throw py::value_error("squeeze_cost must be finite and non-negative");
+  if (!(params.heuristic_cell >= 0.0 && params.heuristic_cell <= 10.0))
+    throw py::value_error("heuristic_cell must be within [0, 10] m");
+}
+
 SearchResult plan_on(SearchGrid& grid, const py::handle& start, const py::handle& goal, const ChainShape& shape,
                      const SearchParams& params, const planning::FreeSpaceTable* free_space) {
   const TtState s = vector_of<4>(start, "start");
   const auto g = vector_of<3>(goal, "goal");
-  if (params.alphas.empty()) throw py::value_error("alphas must not be empty");
+  check_params(params);
   py::gil_scoped_release release;
   return grid.plan(s, g, shape, params, free_space);
 }
@@ -214,6 +225,9 @@ void bind_planning(py::module_& m) {
       .def_readwrite("rs_radius", &SearchParams::rs_radius)
       .def_readwrite("rs_reach", &SearchParams::rs_reach)
       .def_readwrite("margin", &SearchParams::margin)
+      .def_readwrite("squeeze_cost", &SearchParams::squeeze_cost)
+      .def_readwrite("heuristic_weight", &SearchParams::heuristic_weight)
+      .def_readwrite("heuristic_cell", &SearchParams::heuristic_cell)
       .def_readwrite("goal_tol_xy", &SearchParams::goal_tol_xy)
       .def_readwrite("goal_tol_th", &SearchParams::goal_tol_th)
       .def_readwrite("max_expansions", &SearchParams::max_expansions)
@@ -238,7 +252,7 @@ void bind_planning(py::module_& m) {
       .def(
           "obstacle_heuristic",
           [](SearchGrid& grid, const py::handle& goal_xy, const py::handle& cells, double blocked_within,
-             double cost_weight) {
+             double cost_weight, double cell) {
             const auto goal = vector_of<2>(goal_xy, "goal");
             py::array_t<long, py::array::c_style | py::array::forcecast> rc = py::array_t<long>::ensure(cells);
             if (!rc || rc.ndim() != 2 || rc.shape(1) != 2) throw py::value_error("cells must be (n, 2) rows and columns");
@@ -250,14 +264,17 @@ void bind_planning(py::module_& m) {
             for (py::ssize_t i = 0; i < n; ++i)
               if (m(i, 0) < 0 || m(i, 0) >= grid.grid.rows || m(i, 1) < 0 || m(i, 1) >= grid.grid.cols)
                 throw py::value_error("cells must be on the grid");
-            planning::ObstacleHeuristic h(grid.grid, blocked_within, cost_weight, r0, c0);
+            if (!(cell >= 0.0 && cell <= 10.0)) throw py::value_error("cell must be within [0, 10] m");
+            planning::ObstacleHeuristic h(grid.grid, blocked_within, cost_weight, r0, c0,
+                                          planning::ObstacleHeuristic::factor_for(grid.grid.resolution, cell));
             if (n) h.aim(static_cast<int>(m(0, 0)), static_cast<int>(m(0, 1)));
             for (py::ssize_t i = 0; i < n; ++i) out.mutable_at(i) = h.at(static_cast<int>(m(i, 0)), static_cast<int>(m(i, 1)));
             return out;
           },
-          py::arg("goal"), py::arg("cells"), py::arg("blocked_within"), py::arg("cost_weight"),
-          "The search's obstacle heuristic (m to the goal's cell, inf where it does not reach) at "
-          "(row, col) cells, from a heuristic of its own aimed at the first cell.")
+          py::arg("goal"), py::arg("cells"), py::arg("blocked_within"), py::arg("cost_weight"), py::arg("cell") = 0.0,
+          "The search's obstacle heuristic (m to the goal's cell, inf where it does not reach) at (row, "
+          "col) map cells, on cells of about `cell` m (0: the map's), from a heuristic of its own aimed "
+          "at the first cell.")
       .def_property_readonly("cached_goals", &SearchGrid::cached_goals, "goals whose obstacle heuristic is kept")
       .def_property_readonly("shape", [](const SearchGrid& g) { return py::make_tuple(g.grid.rows, g.grid.cols); });
 
@@ -283,7 +300,7 @@ void bind_planning(py::module_& m) {
           "build",
           [](const ChainShape& shape, const SearchParams& params, double reach) {
             if (!(std::isfinite(reach) && reach > 0 && reach <= 20)) throw py::value_error("reach must be in (0, 20] m");
-            if (params.alphas.empty()) throw py::value_error("alphas must not be empty");
+            check_params(params);
             py::gil_scoped_release release;
             return planning::FreeSpaceTable::build(shape, params, reach);
           },

@@ -65,7 +65,8 @@ Key state_key(const TtState& s, double xy_res, double th_res, double hitch_res) 
           std::lround(std::nearbyint(wrap(s[2]) / th_res)), std::lround(std::nearbyint(s[3] / hitch_res))};
 }
 
-void DistanceGrid::set_origin(double x, double y, double yaw) {
+void DistanceGrid::set_frame(double cell, double x, double y, double yaw) {
+  resolution = cell, inv_resolution = 1.0 / cell;
   origin_x = x, origin_y = y, origin_yaw = yaw;
   cos_yaw = std::cos(yaw), sin_yaw = std::sin(yaw);
 }
@@ -218,34 +219,38 @@ std::vector<TtState> primitive(const TtState& s, double direction, double alpha,
 
 namespace {
 
-// Both bodies' capsules of one state clear (the cart's heading given by its cosine and sine).
-bool footprint_clear(const DistanceGrid& grid, const ChainShape& g, const TtState& s, const StateTrig& t,
-                     double keep) {
+// How far both bodies' capsules of one state clear the obstacles (the cart's heading given by
+// its cosine and sine): 2, by `keep` beyond their radii; 1, by `keep_least` only; 0, not.
+int footprint_level(const DistanceGrid& grid, const ChainShape& g, const TtState& s, const StateTrig& t, double keep,
+                    double keep_least) {
   const double cc = t.cos_c, sc = t.sin_c;
   // The distances run between cell centres (1-Lipschitz there) and a point is looked up at its
   // cell's centre, within res / sqrt(2) of it: a body whose centre's cell is farther than
   // `whole` from every obstacle has all five of its points clear (one look-up instead of five).
-  auto capsule_clear = [&](double x, double y, double c, double sn, const CapsuleShape& k) {
+  auto capsule_level = [&](double x, double y, double c, double sn, const CapsuleShape& k) {
     x += k.offset * c - k.lateral * sn, y += k.offset * sn + k.lateral * c;  // the capsule's centre
-    const double need = k.radius + keep;
-    const double whole = need + k.half_length + std::sqrt(2.0) * grid.resolution;
-    if (grid.clearance(x, y) > whole) return true;
+    const double need = k.radius + keep, least = k.radius + keep_least;
+    if (grid.clearance(x, y) > need + k.half_length + std::sqrt(2.0) * grid.resolution) return 2;
+    int level = 2;
     for (int j = 0; j < 5; ++j) {  // five points along the capsule's axis
       const double a = -k.half_length + j * (2.0 * k.half_length / 4.0);
-      if (grid.clearance(x + a * c, y + a * sn) <= need) return false;
+      const double d = grid.clearance(x + a * c, y + a * sn);
+      if (d <= least) return 0;
+      if (d <= need) level = 1;
     }
-    return true;
+    return level;
   };
-  auto body_clear = [&](double x, double y, double c, double sn, const std::vector<CapsuleShape>& caps) {
+  auto body_level = [&](double x, double y, double c, double sn, const std::vector<CapsuleShape>& caps, int level) {
     for (const CapsuleShape& k : caps)
-      if (!capsule_clear(x, y, c, sn, k)) return false;
-    return true;
+      if (!(level = std::min(level, capsule_level(x, y, c, sn, k)))) break;
+    return level;
   };
-  if (!body_clear(s[0], s[1], cc, sc, g.cart_capsules)) return false;
+  const int cart = body_level(s[0], s[1], cc, sc, g.cart_capsules, 2);
+  if (!cart) return 0;
   // the base's heading theta_c - theta1 (theta2 = 0: link 1 along the cart)
   const double c0 = cc * t.cos_h + sc * t.sin_h, s0 = sc * t.cos_h - cc * t.sin_h;
   const double bx = s[0] - (g.l1 + g.radius) * cc - g.r_f * c0, by = s[1] - (g.l1 + g.radius) * sc - g.r_f * s0;
-  return body_clear(bx, by, c0, s0, g.base_capsules);
+  return body_level(bx, by, c0, s0, g.base_capsules, cart);
 }
 
 }  // namespace
@@ -254,21 +259,25 @@ bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtSta
   const double keep = margin + 0.5 * grid.resolution;
   for (size_t i = 0; i < n; ++i) {
     const TtState& s = states[i];
-    if (!footprint_clear(grid, g, s, {std::cos(s[2]), std::sin(s[2]), std::cos(s[3]), std::sin(s[3])}, keep)) return false;
+    if (!footprint_level(grid, g, s, {std::cos(s[2]), std::sin(s[2]), std::cos(s[3]), std::sin(s[3])}, keep, keep))
+      return false;
   }
   return true;
 }
 
-bool Motion::clear(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
-                   double margin) const {
-  const double keep = margin + 0.5 * grid.resolution;
+int Motion::clearance(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
+                      double margin, double least_margin) const {
+  double keep = margin + 0.5 * grid.resolution;
+  const double keep_least = least_margin + 0.5 * grid.resolution;
   // every 2 steps of cart travel (the map's cells are coarser); the end first, where a
   // primitive that runs into something usually does
   const size_t last = rolled.size() - 1 - (rolled.size() - 1) % 2;
-  if (!footprint_clear(grid, shape, rolled[last], trig[last], keep)) return false;
-  for (size_t k = 2; k < last; k += 2)
-    if (!footprint_clear(grid, shape, rolled[k], trig[k], keep)) return false;
-  return true;
+  int level = footprint_level(grid, shape, rolled[last], trig[last], keep, keep_least);
+  for (size_t k = 2; level && k < last; k += 2) {
+    if (level == 1) keep = keep_least;  // the margin is lost already: the least is all that is left to check
+    level = std::min(level, footprint_level(grid, shape, rolled[k], trig[k], keep, keep_least));
+  }
+  return level;
 }
 
 SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchParams& p, const TtState& start,
@@ -288,12 +297,15 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     return finish("no path: the goal is not connected to the start (every cell the cart's centre can reach was searched)");
   }
   const double weight = grid.cost ? p.cost_weight : 0.0;
+  const bool squeeze = p.squeeze_cost > 0.0 && p.margin > 0.0;  // closer than the margin, at a cost
   std::unique_ptr<ObstacleHeuristic> own;
+  const int factor = ObstacleHeuristic::factor_for(grid.resolution, p.heuristic_cell);
   if (cached && (cached->goal_row() != goal_r || cached->goal_col() != goal_c ||
-                 cached->blocked_within() != g.cart_half_width || cached->cost_weight() != weight))
-    cached = nullptr;  // made for another goal cell or weight
+                 cached->blocked_within() != g.cart_half_width || cached->cost_weight() != weight ||
+                 cached->factor() != factor))
+    cached = nullptr;  // made for another goal cell, weight or cell size
   result.heuristic_reused = cached != nullptr && cached->closed_cells() > 0;
-  if (!cached) own = std::make_unique<ObstacleHeuristic>(grid, g.cart_half_width, weight, goal_r, goal_c);
+  if (!cached) own = std::make_unique<ObstacleHeuristic>(grid, g.cart_half_width, weight, goal_r, goal_c, factor);
   ObstacleHeuristic& h2d = cached ? *cached : *own;
   h2d.aim(start_r, start_c);
   const double min_turn_radius = g.l1 / std::tan(p.alphas.back());
@@ -309,11 +321,11 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     result.disconnected = true;
     return finish_counted("no path: the goal is not connected to the start (every cell the cart's centre can reach was searched)");
   }
-  auto heuristic = [&](const TtState& s) {
+  // at a state whose heading has this cosine and sine
+  auto heuristic = [&](const TtState& s, double c, double sn) {
     const double dx = goal[0] - s[0], dy = goal[1] - s[1];
-    const double around = std::max(std::hypot(dx, dy), h2d_at(s[0], s[1]));
+    const double around = std::max(std::sqrt(dx * dx + dy * dy), h2d_at(s[0], s[1]));
     if (free_space) {  // the turns the goal needs, from the table, where it reaches
-      const double c = std::cos(s[2]), sn = std::sin(s[2]);
       const double turns = free_space->at(c * dx + sn * dy, -sn * dx + c * dy, goal[2] - s[2]);
       if (std::isfinite(turns)) return std::max(around, turns);
     }
@@ -391,7 +403,7 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
   nodes.push_back({0.0, start, -1, 1, -1});
   using Entry = std::tuple<double, int>;  // (f, node): ties by insertion order, as heapq
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
-  heap.push({heuristic(start), 0});
+  heap.push({p.heuristic_weight * heuristic(start, std::cos(start[2]), std::sin(start[2])), 0});
   std::unordered_set<Key, KeyHash> closed;
   const auto tables = motions_for(p, g);  // held for the search: another thread may replace them
   const std::vector<Motion>& motions = *tables;
@@ -445,14 +457,18 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
       if (tabulated && (std::abs(last[3]) > theta1_max || closed.count(key_of(last, p)))) continue;
       motion.roll(s, cos_c, sin_c, seg, trig);
       if (!tabulated && (jackknifed(seg) || closed.count(key_of(seg.back(), p)))) continue;
-      if (!motion.clear(grid, seg, trig, p.margin)) continue;
+      double squeezed = 0.0;  // what keeping less than the margin costs along this primitive
+      const int level = motion.clearance(grid, seg, trig, p.margin, squeeze ? 0.0 : p.margin);
+      if (!level) continue;
+      if (level == 1) squeezed = p.squeeze_cost * p.primitive;
       const int direction = motion.direction > 0 ? 1 : -1;
       double g2 = g_here + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(motion.alpha);
       if (direction != dir_in) g2 += p.gear_change_cost;
-      g2 += primitive_cost(seg);
+      g2 += primitive_cost(seg) + squeezed;
       const TtState end = seg.back();
       nodes.push_back({g2, end, i, direction, static_cast<int>(m)});
-      heap.push({g2 + heuristic(end), static_cast<int>(nodes.size()) - 1});
+      heap.push({g2 + p.heuristic_weight * heuristic(end, trig.back().cos_c, trig.back().sin_c),
+                 static_cast<int>(nodes.size()) - 1});
     }
   }
   return finish_counted("no path: every reachable state was searched");

@@ -11,28 +11,53 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 }
 
+int ObstacleHeuristic::factor_for(double resolution, double cell) {
+  return std::max(1, static_cast<int>(std::lround(cell / resolution)));
+}
+
 ObstacleHeuristic::ObstacleHeuristic(const DistanceGrid& grid, double blocked_within, double cost_weight,
-                                     int goal_row, int goal_col)
+                                     int goal_row, int goal_col, int factor)
     : grid_(grid),
       blocked_within_(blocked_within),
       cost_weight_(grid.cost ? cost_weight : 0.0),
+      factor_(std::max(1, factor)),
+      rows_((grid.rows + factor_ - 1) / factor_),
+      cols_((grid.cols + factor_ - 1) / factor_),
+      resolution_(grid.resolution * factor_),
       goal_row_(goal_row),
       goal_col_(goal_col),
-      aim_row_(goal_row),
-      aim_col_(goal_col),
-      page_cols_((grid.cols + kMask) >> kShift) {
-  pages_.resize(static_cast<size_t>((grid.rows + kMask) >> kShift) * page_cols_);
-  Page& p = page(goal_row, goal_col);
-  p.g[(goal_row & kMask) * kSide + (goal_col & kMask)] = 0.0;
-  open_.push_back({0.0, goal_row, goal_col});
+      aim_row_(goal_row / factor_),
+      aim_col_(goal_col / factor_),
+      page_cols_((cols_ + kMask) >> kShift) {
+  pages_.resize(static_cast<size_t>((rows_ + kMask) >> kShift) * page_cols_);
+  const int r = goal_row / factor_, c = goal_col / factor_;
+  page(r, c).g[(r & kMask) * kSide + (c & kMask)] = 0.0;
+  open_.push_back({0.0, r, c});
 }
 
 ObstacleHeuristic::Page& ObstacleHeuristic::page(int row, int col) {
   std::unique_ptr<Page>& p = pages_[static_cast<size_t>(row >> kShift) * page_cols_ + (col >> kShift)];
   if (!p) {
-    p = std::make_unique<Page>();
+    p.reset(new Page);  // not value-initialised: every array is written below
     std::fill(std::begin(p->g), std::end(p->g), kInf);
     std::fill(std::begin(p->closed), std::end(p->closed), std::uint8_t{0});
+    // each coarse cell from its map cells: crossable if any is, at the least cost of those
+    const int r0 = row & ~kMask, c0 = col & ~kMask;
+    for (int a = 0; a < kSide; ++a) {
+      for (int b = 0; b < kSide; ++b) {
+        double least = -1.0;
+        const int fr = (r0 + a) * factor_, fc = (c0 + b) * factor_;
+        for (int i = fr; i < std::min(fr + factor_, grid_.rows); ++i) {
+          for (int j = fc; j < std::min(fc + factor_, grid_.cols); ++j) {
+            const size_t n = static_cast<size_t>(i) * grid_.cols + j;
+            if (grid_.distance[n] <= blocked_within_ && !(i == goal_row_ && j == goal_col_)) continue;
+            const double cost = grid_.cost ? grid_.cost[n] : 0.0;
+            if (least < 0.0 || cost < least) least = cost;
+          }
+        }
+        p->cost[a * kSide + b] = least;
+      }
+    }
     ++pages_in_use_;
   }
   return *p;
@@ -42,10 +67,11 @@ double ObstacleHeuristic::h(int row, int col) const {
   // the octile distance: a lower bound of every 8-connected path (each step costs at least
   // its length), and consistent
   const double dr = std::abs(row - aim_row_), dc = std::abs(col - aim_col_);
-  return grid_.resolution * (std::max(dr, dc) + (std::sqrt(2.0) - 1.0) * std::min(dr, dc));
+  return resolution_ * (std::max(dr, dc) + (std::sqrt(2.0) - 1.0) * std::min(dr, dc));
 }
 
 void ObstacleHeuristic::aim(int row, int col) {
+  row /= factor_, col /= factor_;
   if (row == aim_row_ && col == aim_col_) return;
   aim_row_ = row, aim_col_ = col;
   // the open cells' tentative values stay what they are; only their order changes (the
@@ -55,7 +81,7 @@ void ObstacleHeuristic::aim(int row, int col) {
 }
 
 bool ObstacleHeuristic::expand_one() {
-  const double diag = grid_.resolution * std::sqrt(2.0);
+  const double diag = resolution_ * std::sqrt(2.0);
   while (!open_.empty()) {
     std::pop_heap(open_.begin(), open_.end(), std::greater<Entry>());
     const int r = open_.back().row, c = open_.back().col;
@@ -65,24 +91,20 @@ bool ObstacleHeuristic::expand_one() {
     if (p.closed[k]) continue;  // reached again at a lower cost earlier
     p.closed[k] = 1;
     ++closed_;
-    const double g = p.g[k];
-    const size_t i = static_cast<size_t>(r) * grid_.cols + c;
+    const double g = p.g[k], own = p.cost[k];
     // inside its page a cell's neighbours share the page (the common case: no look-up)
     const bool inner = (r & kMask) > 0 && (r & kMask) < kMask && (c & kMask) > 0 && (c & kMask) < kMask;
     for (int dr = -1; dr <= 1; ++dr) {
       for (int dc = -1; dc <= 1; ++dc) {
-        if (!dr && !dc) continue;
         const int rr = r + dr, cc = c + dc;
-        if (rr < 0 || rr >= grid_.rows || cc < 0 || cc >= grid_.cols) continue;
-        const size_t j = static_cast<size_t>(rr) * grid_.cols + cc;
-        if (grid_.distance[j] <= blocked_within_) continue;  // blocked for the cart's centre line
+        if ((!dr && !dc) || rr < 0 || rr >= rows_ || cc < 0 || cc >= cols_) continue;
         Page& q = inner ? p : page(rr, cc);
         const int kj = inner ? k + dr * kSide + dc : (rr & kMask) * kSide + (cc & kMask);
-        if (q.closed[kj]) continue;
-        double step = dr && dc ? diag : grid_.resolution;
+        if (q.closed[kj] || q.cost[kj] < 0.0) continue;  // closed, or blocked for the cart's centre line
+        double step = dr && dc ? diag : resolution_;
         // the traversal cost the search pays, averaged over the two cells: a lower bound of what
         // the cart's centre pays along any path through them
-        if (cost_weight_ > 0.0) step *= 1.0 + cost_weight_ * 0.5 * (grid_.cost[i] + grid_.cost[j]);
+        if (cost_weight_ > 0.0) step *= 1.0 + cost_weight_ * 0.5 * (own + q.cost[kj]);
         const double nd = g + step;
         if (nd < q.g[kj]) {
           q.g[kj] = nd;
@@ -97,6 +119,7 @@ bool ObstacleHeuristic::expand_one() {
 }
 
 double ObstacleHeuristic::at(int row, int col) {
+  row /= factor_, col /= factor_;
   Page& p = page(row, col);
   const int k = (row & kMask) * kSide + (col & kMask);
   while (!p.closed[k])

@@ -13,7 +13,9 @@
 // forward) and, if it fails, the analytic expansion (the cart's Reeds-Shepp path, forward and
 // backward, the hitch integrated along it), each checked like a primitive, end the search. An optional traversal cost per
 // cell (0 free ... 1 at the inscribed radius) makes paths keep their distance where there is
-// room. The search ends at a time budget or an expansion limit.
+// room. Optionally a primitive that keeps less than the margin (but clears) is kept at a
+// squeeze cost, so one search keeps the margin wherever that costs less; and the heuristic
+// may be weighted (weighted A*). The search ends at a time budget or an expansion limit.
 #pragma once
 
 #include <array>
@@ -38,15 +40,17 @@ struct DistanceGrid {
   double origin_x = 0.0, origin_y = 0.0, origin_yaw = 0.0;
   const double* distance = nullptr;  // rows * cols values
   const double* cost = nullptr;      // nullptr, or rows * cols values in [0, 1]
-  double cos_yaw = 1.0, sin_yaw = 0.0;  // of origin_yaw (set_origin): every look-up uses them
+  double cos_yaw = 1.0, sin_yaw = 0.0;  // of origin_yaw (set_frame): every look-up uses them
+  double inv_resolution = 20.0;          // 1 / resolution (set_frame)
 
-  void set_origin(double x, double y, double yaw);
+  void set_frame(double resolution, double x, double y, double yaw);
 
   // The cell of a world point; false outside the grid. Inline: the search's inner loop.
   bool cell(double x, double y, int& r, int& c) const {
     const double dx = x - origin_x, dy = y - origin_y;
-    // a division, as the map's world_to_cell: cells on exact boundaries are the same cells
-    const double u = (cos_yaw * dx + sin_yaw * dy) / resolution, v = (-sin_yaw * dx + cos_yaw * dy) / resolution;
+    // by the reciprocal (a division costs the search's inner loop a fifth of its time): a point
+    // within a rounding of a cell boundary may land in the cell beside the map's world_to_cell's
+    const double u = (cos_yaw * dx + sin_yaw * dy) * inv_resolution, v = (-sin_yaw * dx + cos_yaw * dy) * inv_resolution;
     // floor is truncation for non-negative values (and a library call without SSE4.1)
     if (!(u >= 0.0 && v >= 0.0 && u < cols && v < rows)) return false;
     r = static_cast<int>(v), c = static_cast<int>(u);
@@ -106,6 +110,15 @@ struct SearchParams {
   double rs_radius = 0.0;  // the Reeds-Shepp expansion's turning radius (0: none)
   double rs_reach = 8.0;   // m: tried from nodes this close to the goal
   double margin = 0.0;       // m both bodies keep beyond their capsules
+  // per m of cart travel where the bodies keep less than `margin` (but clear the obstacles):
+  // with it, the search keeps the margin where that costs less than the squeeze would and
+  // squeezes through only where it must; without it (0), a primitive must keep the margin
+  double squeeze_cost = 0.0;
+  // f = g + weight x h: above 1, a path of cost within about that factor of the least, found
+  // in far fewer expansions (weighted A*; the heuristic is not an exact lower bound anyway)
+  double heuristic_weight = 1.0;
+  // m: the obstacle heuristic's cells, a whole number of the map's (0: the map's own)
+  double heuristic_cell = 0.0;
   double goal_tol_xy = 0.25, goal_tol_th = 0.25;
   int max_expansions = 1000000;
   double time_budget_s = 5.0;
@@ -148,9 +161,10 @@ struct Motion {
   void roll(const TtState& s, double cos_c, double sin_c, std::vector<TtState>& out, std::vector<StateTrig>& trig) const;
   // The last state alone (what roll ends at), and whether the hitch is tabulated from s.
   TtState end(const TtState& s, double cos_c, double sin_c, bool& tabulated) const;
-  // Both bodies clear at every second state of `rolled` (roll's output), after the first.
-  bool clear(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
-             double margin) const;
+  // How both bodies clear at every second state of `rolled` (roll's output), after the first:
+  // 2, all by `margin` beyond their capsules; 1, all by `least_margin` (at most `margin`); 0, not.
+  int clearance(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
+                double margin, double least_margin) const;
 
  private:
   size_t row(size_t i) const;  // the offset of grid point i's row in the tables, tabulated on first use

@@ -3,13 +3,23 @@
 // an obstacle), 8-connected, each step weighted by 1 + cost_weight x the mean traversal cost
 // of its two cells.
 //
-// Computed lazily, as Smac's obstacle heuristic is: a search backward from the goal (A*
-// toward the cell the forward search starts from, with the octile distance, which is
-// consistent with these steps) that goes on only as far as the cells it is asked about. A
-// cell's value is exact once it is closed, whichever cell the expansion was aimed at, so the
-// values equal a full Dijkstra's and a re-plan to the same goal (from anywhere) reuses every
-// cell already closed. The cells live in pages of 64 x 64 allocated when first touched: the
-// memory follows the part of the map the routes cross, not the map's area.
+// On a grid coarser than the map's if asked, as Smac downsamples its obstacle heuristic:
+// cells of about a given size (factor_for: a whole number of the map's cells a side). A coarse cell may be
+// crossed if any of its map cells may (the goal's cell always may), at the least traversal
+// cost among those: the coarse grid connects every pair of cells the map's connects, so a
+// start the heuristic does not reach has no path. For a quarter or less of the cells, its
+// values are not a bound: on navigation2's depot at 10 cm, up to a coarse diagonal above the
+// map-cell distances and, where the lower costs add up, up to 9 % below them (the search's
+// weight on its heuristic trades 10 % anyway; tests/test_obstacle_heuristic.py).
+//
+// Computed lazily, as Smac's is: a search backward from the goal (A* toward the cell the
+// forward search starts from, with the octile distance, which is consistent with these
+// steps) that goes on only as far as the cells it is asked about. A cell's value is exact
+// once it is closed, whichever cell the expansion was aimed at, so the values equal a full
+// Dijkstra's on the coarse grid and a re-plan to the same goal (from anywhere) reuses every
+// cell already closed. The coarse cells live in pages of 64 x 64 built from the map's cells
+// when first touched: the memory and the work follow the part of the map the routes cross,
+// not the map's area.
 #pragma once
 
 #include <cstddef>
@@ -24,15 +34,21 @@ namespace cartpush::planning {
 
 class ObstacleHeuristic {
  public:
-  ObstacleHeuristic(const DistanceGrid& grid, double blocked_within, double cost_weight, int goal_row, int goal_col);
+  // Map cells a side of a coarse cell of about `cell` m (1: the map's own; so for a cell of 0).
+  static int factor_for(double resolution, double cell);
 
-  // The value at a cell inside the grid (infinity where the goal does not reach it).
+  // `factor`: map cells a side of the heuristic's cells (1: the map's own).
+  ObstacleHeuristic(const DistanceGrid& grid, double blocked_within, double cost_weight, int goal_row, int goal_col,
+                    int factor = 1);
+
+  // The value at a map cell inside the grid (infinity where the goal does not reach it).
   double at(int row, int col);
-  // Aims the expansion at this cell (the forward search's start) from now on.
+  // Aims the expansion at this map cell (the forward search's start) from now on.
   void aim(int row, int col);
 
-  size_t closed_cells() const { return closed_; }
+  size_t closed_cells() const { return closed_; }  // coarse cells
   size_t pages() const { return pages_in_use_; }
+  int factor() const { return factor_; }
   int goal_row() const { return goal_row_; }
   int goal_col() const { return goal_col_; }
   double blocked_within() const { return blocked_within_; }
@@ -44,6 +60,7 @@ class ObstacleHeuristic {
   static constexpr int kShift = 6, kSide = 1 << kShift, kMask = kSide - 1;
   struct Page {
     double g[kSide * kSide];
+    double cost[kSide * kSide];  // the coarse cell's traversal cost; negative: blocked
     std::uint8_t closed[kSide * kSide];
   };
   struct Entry {  // an open cell: f = g + h; an entry left behind by a better one finds its cell closed
@@ -52,14 +69,16 @@ class ObstacleHeuristic {
     bool operator>(const Entry& o) const { return f > o.f; }
   };
 
-  Page& page(int row, int col);
+  Page& page(int row, int col);  // coarse cell
   double h(int row, int col) const;
   bool expand_one();  // closes one cell; false when nothing is left to expand
 
   const DistanceGrid& grid_;
   double blocked_within_, cost_weight_;
-  int goal_row_, goal_col_;
-  int aim_row_, aim_col_;
+  int factor_, rows_, cols_;  // the coarse grid's
+  double resolution_;         // the coarse cells' size (m)
+  int goal_row_, goal_col_;   // the map cell
+  int aim_row_, aim_col_;     // coarse
   int page_cols_;
   std::vector<std::unique_ptr<Page>> pages_;
   std::vector<Entry> open_;  // a binary heap (std::push_heap / pop_heap with greater)
