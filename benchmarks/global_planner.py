@@ -2,9 +2,11 @@
 traversal cost (ours, the default), the same C++ search without it (the paper's search), and
 the paper's search in Python (what the package ran before), on the same queries: the shipped
 scenarios' routes and routes on a drawn warehouse (48 x 28 m at 0.05 m: shelves 1 m deep in
-rows, 3 m aisles). Each query as navigate plans it (d_safe kept where there is room, else
-none). Prints one JSON object: global_plan_ms median and max per side, per query the time,
-the path length, its smallest clearance (capsules to obstacles) and whether a path was found.
+rows, 3 m aisles). Each query as navigate plans it (d_safe kept wherever that costs less than
+squeezing past), ours --repeats times on costmaps built for it (the run of median time), the
+Python search once. Prints one JSON object: global_plan_ms median and max per side, per query
+the time, the path length, its smallest clearance (capsules to obstacles) and whether a path
+was found.
 
 With --maps DIR (the public ROS maps of ../shared/maps: navigation2's depot and warehouse,
 AWS RoboMaker's small warehouses, Willow Garage), routes on those maps: per route the map's
@@ -15,7 +17,7 @@ the path on the same costmap (the cached heuristic) beside a fresh search from t
 at 1.5 cm: 12 M cells) and its 5 cm original, each in a process of its own that reports its
 peak memory.
 
-    python benchmarks/global_planner.py [--python-expansions 20000] [--maps ../shared/maps [--python] [--fine]]
+    python benchmarks/global_planner.py [--repeats 5] [--python-expansions 20000] [--maps ../shared/maps [--python] [--fine]]
 """
 
 from __future__ import annotations
@@ -121,6 +123,17 @@ def timed(fn, costmap, paths: list | None = None) -> dict:
     return {"ms": round(ms, 1), "found": found, "length_m": length, "min_clearance_m": clearance, "why": why}
 
 
+def timed_fresh(fn, occupancy, repeats: int, inflation: Inflation | None = None) -> dict:
+    """`timed` of fn(costmap) `repeats` times, each on a costmap built for it (nothing cached
+    from the run before; its build not timed): the run of median time, with every run's time."""
+    runs = []
+    for _ in range(repeats):
+        costmap, _ = built_costmap(occupancy, inflation)
+        runs.append(timed(lambda: fn(costmap), costmap))
+    runs.sort(key=lambda r: r["ms"])
+    return {**runs[len(runs) // 2], "ms_runs": [r["ms"] for r in runs]}
+
+
 def built_costmap(occupancy, inflation: Inflation | None = None) -> tuple[Costmap, float]:
     """The costmap as a robot keeps it per map (the ROS node does): distances, traversal cost
     and the search's grid, built once; (costmap, ms)."""
@@ -183,6 +196,7 @@ def main() -> None:
     parser.add_argument("--maps", type=Path, help="the public maps' folder (../shared/maps): routes on them")
     parser.add_argument("--python", action="store_true", help="with --maps: the paper's Python search on them too")
     parser.add_argument("--fine", action="store_true", help="with --maps: one map at 1.5 cm (12 M cells) and at 5 cm")
+    parser.add_argument("--repeats", type=int, default=5, help="our searches per query (the median's reported)")
     parser.add_argument("--fine-one", default=None, help=argparse.SUPPRESS)  # a child process: 'native' or a cell size
     args = parser.parse_args()
     free_space_table()  # loaded (or built) once a process, as a robot does at its start: no route's time
@@ -209,15 +223,16 @@ def main() -> None:
     rows = []
     sides = ("ours_cpp", "cpp_no_cost", "python")
     for name, occupancy, start, goal in queries():
-        # the search's grid is the costmap's, once per map: not the search's time
-        costmap, _ = built_costmap(occupancy)
+        # the search's grid is the costmap's, once per map: not the search's time; ours a few
+        # times (a search of a few ms shows the VM's slow stretches), the paper's once
         no_cost, _ = built_costmap(occupancy, Inflation(weight=0.0))
         rows.append({
             "query": name,
             "map_cells": int(occupancy.cells.size),
-            "ours_cpp": timed(lambda: plan_clear(costmap, start, goal), costmap),
-            "cpp_no_cost": timed(lambda: plan_clear(no_cost, start, goal), costmap),
-            "python": timed(lambda: plan_clear_python(no_cost, start, goal, args.python_expansions), costmap),
+            "ours_cpp": timed_fresh(lambda cm: plan_clear(cm, start, goal), occupancy, args.repeats),
+            "cpp_no_cost": timed_fresh(lambda cm: plan_clear(cm, start, goal), occupancy, args.repeats,
+                                       Inflation(weight=0.0)),
+            "python": timed(lambda: plan_clear_python(no_cost, start, goal, args.python_expansions), no_cost),
         })
     scen = [r for r in rows if r["query"].startswith("scenario:")]
     hall = [r for r in rows if r["query"].startswith("warehouse:")]
