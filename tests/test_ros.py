@@ -92,7 +92,11 @@ def test_a_dead_simulation_stops_the_base_and_fails_naming_the_lost_motors(tmp_p
     assert _without_repeats(out["states"])[:3] == ["idle", "planning", "driving"]
     assert out["states"][-1] == "failed", out
     failure = out["final"]["failure"]
-    assert re.fullmatch(r"motor fault on (\w+) \(code 129\): motor '\1' fault code 129", failure), failure
+    # seen once in CI: a pose 3 s old at the kill (the simulation's pose stream, or the node,
+    # had stalled before it); what each process said and when, for the next time
+    when = {k: out[k] for k in ("driving_at_s", "killed_at_s", "end_at_s")}
+    assert re.fullmatch(r"motor fault on (\w+) \(code 129\): motor '\1' fault code 129", failure), (
+        failure, when, out["sim_stderr"], out["node_stderr"])
     assert out["final"]["collisions"] == 0  # the last pose it had, not a made-up one
     assert out["cmd_after_end"] and all(v == 0.0 and w == 0.0 for v, w in out["cmd_after_end"])
 
