@@ -84,14 +84,22 @@ class RuntimeRobot:
 
     def observe(self) -> Observation:
         while True:
+            fault = self._fault()
+            if fault is not None:  # the cause first: a dead bus's peer also stops the pose coming
+                self._safe_stop(fault)
+                return self._last_observation()
             try:
                 obs = self._joints()
                 scan = self._fresh("scan", self.inputs.scan())
                 return Observation(obs.t, obs.base_pose, obs.arm_q, np.asarray(scan, dtype=float).reshape(-1, 2))
             except StaleInput as err:
-                if not self._wait_for_inputs(str(err)):  # the run ends; the last pose it had stands in the log
-                    return Observation(time.monotonic(), np.asarray(self.inputs.base_pose()[0], dtype=float),
-                                       self.runtime.joint_state[0])
+                if not self._wait_for_inputs(str(err)):
+                    return self._last_observation()
+
+    def _last_observation(self) -> Observation:
+        """The run ends: the last pose it had stands in the log."""
+        return Observation(time.monotonic(), np.asarray(self.inputs.base_pose()[0], dtype=float),
+                           self.runtime.joint_state[0])
 
     def _wait_for_inputs(self, why: str) -> bool:
         """A stale input stops the robot at once (base at rest, arms holding); it goes on if the

@@ -406,3 +406,26 @@ def test_a_stale_input_stops_the_base_and_fails_the_run_naming_it():
         assert np.allclose(robot.base_driver.last_command, [0.0, 0.0]) and robot.input_dropouts == 1
     finally:
         robot.close()
+
+
+def test_a_fault_latched_while_the_inputs_went_stale_is_named_as_the_cause():
+    """A simulation killed mid-plan: its motors stop replying and its pose stops coming. When
+    the robot next looks (a planning tick later than the input's age limit), the latched
+    motor fault is the failure, not the stale pose it led to."""
+    from cartpush.runtime_robot import RuntimeRobot
+
+    config = load_config(EXAMPLE)
+    bus, sim = open_bus(config, simulate=True)
+    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))
+    inputs = _Inputs()
+    robot = RuntimeRobot("robot", config, bus, inputs, max_input_age_s=0.5, stale_grace_s=0.2, simulated=sim)
+    try:
+        robot.observe()
+        sim.inject(4, "error_code", error_code=7)
+        inputs.age = 0.8
+        time.sleep(0.05)  # a few bus cycles: the fault latches
+        robot.observe()
+        assert robot.failure == "motor fault on right_elbow (code 7): motor 'right_elbow' fault code 7"
+        assert np.allclose(robot.base_driver.last_command, [0.0, 0.0]) and robot.input_dropouts == 0
+    finally:
+        robot.close()
