@@ -386,14 +386,20 @@ class _Inputs:
         return None
 
 
-def test_a_stale_input_stops_the_base_and_fails_the_run_naming_it():
+def _robot_on_simulated_motors():
+    """A RuntimeRobot on the example's simulated motors with _Inputs (0.5 s age limit, 0.2 s
+    grace): (robot, inputs, the motors' simulation)."""
     from cartpush.runtime_robot import RuntimeRobot
 
     config = load_config(EXAMPLE)
     bus, sim = open_bus(config, simulate=True)
     sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))
     inputs = _Inputs()
-    robot = RuntimeRobot("robot", config, bus, inputs, max_input_age_s=0.5, stale_grace_s=0.2, simulated=sim)
+    return RuntimeRobot("robot", config, bus, inputs, max_input_age_s=0.5, stale_grace_s=0.2, simulated=sim), inputs, sim
+
+
+def test_a_stale_input_stops_the_base_and_fails_the_run_naming_it():
+    robot, inputs, sim = _robot_on_simulated_motors()
     try:
         robot.observe()
         robot._send(0.2, 0.1)
@@ -412,13 +418,7 @@ def test_a_fault_latched_while_the_inputs_went_stale_is_named_as_the_cause():
     """A simulation killed mid-plan: its motors stop replying and its pose stops coming. When
     the robot next looks (a planning tick later than the input's age limit), the latched
     motor fault is the failure, not the stale pose it led to."""
-    from cartpush.runtime_robot import RuntimeRobot
-
-    config = load_config(EXAMPLE)
-    bus, sim = open_bus(config, simulate=True)
-    sim.set_positions(load_robot().psi_to_q([0.0, 0.0, 0.45, 0.4]))
-    inputs = _Inputs()
-    robot = RuntimeRobot("robot", config, bus, inputs, max_input_age_s=0.5, stale_grace_s=0.2, simulated=sim)
+    robot, inputs, sim = _robot_on_simulated_motors()
     try:
         robot.observe()
         sim.inject(4, "error_code", error_code=7)
