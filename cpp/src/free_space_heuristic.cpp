@@ -5,7 +5,6 @@
 #include <limits>
 #include <queue>
 #include <stdexcept>
-#include <unordered_set>
 
 namespace cartpush::planning {
 
@@ -50,13 +49,13 @@ FreeSpaceTable FreeSpaceTable::build(const ChainShape& g, const SearchParams& p,
   using Entry = std::pair<double, int>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
   heap.push({0.0, 0});
-  std::unordered_set<Key, KeyHash> closed;
+  ClosedSet closed;
   const double bound = reach + 2.0 * p.primitive;  // states a little beyond the table still lead back into it
   while (!heap.empty()) {
     const int i = heap.top().second;
     heap.pop();
     const Node n = nodes[static_cast<size_t>(i)];
-    if (!closed.insert(lattice_key(n.s)).second) continue;
+    if (!closed.insert(lattice_key(n.s))) continue;
     int ix, iy, it;
     if (cell_of(reach, side, n.s[0], n.s[1], n.s[2], ix, iy, it)) {
       float& v = least[(static_cast<size_t>(ix) * side + iy) * kHeadings + it];
@@ -68,7 +67,7 @@ FreeSpaceTable FreeSpaceTable::build(const ChainShape& g, const SearchParams& p,
       const TtState e = m.end(n.s, c, sn, tabulated);
       // the hitch is monotone along a primitive: within its limit at both ends, within it all along
       if (!tabulated || std::abs(e[3]) > g.theta1_max) continue;
-      if (std::abs(e[0]) > bound || std::abs(e[1]) > bound || closed.count(lattice_key(e))) continue;
+      if (std::abs(e[0]) > bound || std::abs(e[1]) > bound || closed.contains(lattice_key(e))) continue;
       const int direction = m.direction > 0 ? 1 : -1;
       double g2 = n.g + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(m.alpha);
       if (direction != n.direction) g2 += p.gear_change_cost;

@@ -10,8 +10,8 @@
 #include <memory>
 #include <mutex>
 #include <queue>
+#include <cstdint>
 #include <tuple>
-#include <unordered_set>
 
 namespace cartpush::planning {
 
@@ -47,6 +47,7 @@ Key key_of(const TtState& s, const SearchParams& p) { return state_key(s, p.xy_r
 struct Node {
   double g;
   TtState state;
+  double cos_c, sin_c;  // of the cart's heading (rotated along the motions: no trigonometry an expansion)
   int parent;
   int direction;
   int motion;  // the motion from the parent's state to this one (-1: the start); rolled again for the path
@@ -55,6 +56,7 @@ struct Node {
 }  // namespace
 
 double wrap(double a) {
+  if (a > -kPi && a <= kPi) return a;  // most are: no fmod (and exact)
   double m = std::fmod(kPi - a, 2.0 * kPi);
   if (m < 0.0) m += 2.0 * kPi;
   return kPi - m;
@@ -63,6 +65,42 @@ double wrap(double a) {
 Key state_key(const TtState& s, double xy_res, double th_res, double hitch_res) {
   return {std::lround(std::nearbyint(s[0] / xy_res)), std::lround(std::nearbyint(s[1] / xy_res)),
           std::lround(std::nearbyint(wrap(s[2]) / th_res)), std::lround(std::nearbyint(s[3] / hitch_res))};
+}
+
+ClosedSet::ClosedSet(size_t expected) {
+  size_t n = 16;
+  while (n < 2 * expected) n *= 2;
+  slots_.assign(n, Key{kEmpty, 0, 0, 0});
+  mask_ = n - 1;
+}
+
+size_t ClosedSet::find(const Key& k) const {
+  // the cell's four numbers mixed into one (multiplications by odd constants, then a finaliser
+  // as splitmix64's): neighbouring cells land far apart
+  std::uint64_t h = static_cast<std::uint64_t>(k.x) * 0x9E3779B97F4A7C15ull;
+  h ^= static_cast<std::uint64_t>(k.y) * 0xC2B2AE3D27D4EB4Full;
+  h ^= static_cast<std::uint64_t>(k.th) * 0x165667B19E3779F9ull;
+  h ^= static_cast<std::uint64_t>(k.h) * 0x27D4EB2F165667C5ull;
+  h ^= h >> 31, h *= 0xBF58476D1CE4E5B9ull, h ^= h >> 29;
+  size_t i = static_cast<size_t>(h) & mask_;
+  while (slots_[i].x != kEmpty && !(slots_[i] == k)) i = (i + 1) & mask_;
+  return i;
+}
+
+bool ClosedSet::insert(const Key& k) {
+  size_t i = find(k);
+  if (slots_[i].x != kEmpty) return false;
+  slots_[i] = k;
+  if (2 * ++size_ > slots_.size()) grow();
+  return true;
+}
+
+void ClosedSet::grow() {
+  std::vector<Key> old(2 * slots_.size(), Key{kEmpty, 0, 0, 0});
+  old.swap(slots_);
+  mask_ = slots_.size() - 1;
+  for (const Key& k : old)
+    if (k.x != kEmpty) slots_[find(k)] = k;
 }
 
 void DistanceGrid::set_frame(double cell, double x, double y, double yaw) {
@@ -104,6 +142,19 @@ Motion::Motion(double direction_, double alpha_, const SearchParams& p, const Ch
       dx.push_back(std::sin(dyaw_k) / kappa), dy.push_back((1.0 - std::cos(dyaw_k)) / kappa);
     }
   }
+  // How far a point fixed on the cart moves from the start along the arc (exact: the arc is the
+  // same from every state): the cart's capsules' centres, and link 1's joint.
+  auto reach = [&](double qx, double qy) {  // the point at (qx, qy) in the cart's frame
+    double most = 0.0;
+    for (size_t k = 0; k < dx.size(); ++k)
+      most = std::max(most, std::hypot(dx[k] + (cos_dyaw[k] - 1.0) * qx - sin_dyaw[k] * qy,
+                                       dy[k] + sin_dyaw[k] * qx + (cos_dyaw[k] - 1.0) * qy));
+    return most;
+  };
+  for (const CapsuleShape& k : g.cart_capsules) cart_reach.push_back(reach(k.offset, k.lateral));
+  joint_reach = reach(-(g.l1 + g.radius), 0.0);
+  // a base capsule's centre is the joint's plus the base's rotation of (offset - r_f, lateral)
+  for (const CapsuleShape& k : g.base_capsules) base_lever.push_back(std::hypot(k.offset - g.r_f, k.lateral));
   h_lo = -g.theta1_max - 0.1;
   n_grid = static_cast<int>(std::lround(2.0 * (g.theta1_max + 0.1) / kHitchGrid)) + 1;
   const size_t cells = static_cast<size_t>(n_grid) * dx.size();
@@ -142,11 +193,26 @@ TtState Motion::end(const TtState& s, double c, double sn, bool& tabulated) cons
   tabulated = pos >= 0.0 && pos <= n_grid - 1;
   double h = s[3];
   if (tabulated) {
-    const size_t i = std::min(static_cast<size_t>(pos), static_cast<size_t>(n_grid - 2));
-    const double f = pos - static_cast<double>(i);
-    h = (1.0 - f) * hitch[row(i) + k] + f * hitch[row(i + 1) + k];
+    const HitchRows at = rows_for(s[3]);
+    h = (1.0 - at.f) * hitch[at.lo + k] + at.f * hitch[at.hi + k];
   }
   return {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap_near(s[2] + dyaw[k]), h};
+}
+
+Motion::HitchRows Motion::rows_for(double h) const {
+  const double pos = (h - h_lo) / kHitchGrid;
+  const size_t i = std::min(static_cast<size_t>(pos), static_cast<size_t>(n_grid - 2));
+  return {row(i), row(i + 1), pos - static_cast<double>(i)};
+}
+
+void Motion::state_at(size_t k, const TtState& s, double c, double sn, const HitchRows& at, TtState& out,
+                      StateTrig& t) const {
+  const double f = at.f;
+  const double h = (1.0 - f) * hitch[at.lo + k] + f * hitch[at.hi + k];
+  const double ch = (1.0 - f) * cos_hitch[at.lo + k] + f * cos_hitch[at.hi + k];
+  const double sh = (1.0 - f) * sin_hitch[at.lo + k] + f * sin_hitch[at.hi + k];
+  out = {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap_near(s[2] + dyaw[k]), h};
+  t = {c * cos_dyaw[k] - sn * sin_dyaw[k], sn * cos_dyaw[k] + c * sin_dyaw[k], ch, sh};
 }
 
 void Motion::roll(const TtState& s, double c, double sn, std::vector<TtState>& out, std::vector<StateTrig>& trig) const {
@@ -155,22 +221,16 @@ void Motion::roll(const TtState& s, double c, double sn, std::vector<TtState>& o
   out[0] = s;
   trig[0] = {c, sn, 1.0, 0.0};  // the start is not checked again: its hitch's trigonometry is not needed
   const double pos = (s[3] - h_lo) / kHitchGrid;
-  const bool tabulated = pos >= 0.0 && pos <= n_grid - 1;
-  const size_t i = tabulated ? std::min(static_cast<size_t>(pos), static_cast<size_t>(n_grid - 2)) : 0;
-  const double f = pos - static_cast<double>(i);
-  const size_t lo = tabulated ? row(i) : 0, hi = tabulated ? row(i + 1) : 0;
-  double h = s[3];
+  if (pos >= 0.0 && pos <= n_grid - 1) {
+    const HitchRows at = rows_for(s[3]);
+    for (size_t k = 1; k < stride; ++k) state_at(k, s, c, sn, at, out[k], trig[k]);
+    return;
+  }
+  double h = s[3];  // beyond the table: integrated
   for (size_t k = 1; k < stride; ++k) {
-    double ch, sh;
-    if (tabulated) {
-      h = (1.0 - f) * hitch[lo + k] + f * hitch[hi + k];
-      ch = (1.0 - f) * cos_hitch[lo + k] + f * cos_hitch[hi + k], sh = (1.0 - f) * sin_hitch[lo + k] + f * sin_hitch[hi + k];
-    } else {
-      h = hitch_step(h, direction, w_c, step, shape);
-      ch = std::cos(h), sh = std::sin(h);
-    }
+    h = hitch_step(h, direction, w_c, step, shape);
     out[k] = {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap_near(s[2] + dyaw[k]), h};
-    trig[k] = {c * cos_dyaw[k] - sn * sin_dyaw[k], sn * cos_dyaw[k] + c * sin_dyaw[k], ch, sh};
+    trig[k] = {c * cos_dyaw[k] - sn * sin_dyaw[k], sn * cos_dyaw[k] + c * sin_dyaw[k], std::cos(h), std::sin(h)};
   }
 }
 
@@ -182,6 +242,11 @@ std::shared_ptr<const std::vector<Motion>> motions_for(const SearchParams& p, co
   static std::shared_ptr<const std::vector<Motion>> motions;
   std::vector<double> now{p.step, p.primitive, g.l1, g.radius, g.r_f, g.theta1_max};
   now.insert(now.end(), p.alphas.begin(), p.alphas.end());
+  // and the bodies' capsules, which a motion checks and bounds (a count before each body's)
+  for (const auto* body : {&g.cart_capsules, &g.base_capsules}) {
+    now.push_back(static_cast<double>(body->size()));
+    for (const CapsuleShape& k : *body) now.insert(now.end(), {k.offset, k.lateral, k.half_length, k.radius});
+  }
   const std::lock_guard<std::mutex> lock(mutex);
   if (!motions || now != key) {
     auto built = std::make_shared<std::vector<Motion>>();
@@ -265,19 +330,90 @@ bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtSta
   return true;
 }
 
-int Motion::clearance(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
-                      double margin, double least_margin) const {
+namespace {
+
+// Motion::clearance's walk over a primitive's states, each given by state(k, s, t) when looked at.
+template <class StateAt>
+int primitive_level(const DistanceGrid& grid, const ChainShape& g, size_t steps, double margin, double least_margin,
+                    StateAt state) {
   double keep = margin + 0.5 * grid.resolution;
   const double keep_least = least_margin + 0.5 * grid.resolution;
   // every 2 steps of cart travel (the map's cells are coarser); the end first, where a
   // primitive that runs into something usually does
-  const size_t last = rolled.size() - 1 - (rolled.size() - 1) % 2;
-  int level = footprint_level(grid, shape, rolled[last], trig[last], keep, keep_least);
+  const size_t last = steps - steps % 2;
+  TtState s;
+  StateTrig t;
+  state(last, s, t);
+  int level = footprint_level(grid, g, s, t, keep, keep_least);
   for (size_t k = 2; level && k < last; k += 2) {
     if (level == 1) keep = keep_least;  // the margin is lost already: the least is all that is left to check
-    level = std::min(level, footprint_level(grid, shape, rolled[k], trig[k], keep, keep_least));
+    state(k, s, t);
+    level = std::min(level, footprint_level(grid, g, s, t, keep, keep_least));
   }
   return level;
+}
+
+}  // namespace
+
+int Motion::clearance(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
+                      double margin, double least_margin) const {
+  return primitive_level(grid, shape, rolled.size() - 1, margin, least_margin, [&](size_t k, TtState& s, StateTrig& t) {
+    s = rolled[k], t = trig[k];
+  });
+}
+
+int Motion::clearance_from(const DistanceGrid& grid, const TtState& from, double c, double sn, double margin,
+                           double least_margin) const {
+  const HitchRows at = rows_for(from[3]);
+  return primitive_level(grid, shape, dx.size() - 1, margin, least_margin, [&](size_t k, TtState& s, StateTrig& t) {
+    state_at(k, from, c, sn, at, s, t);
+  });
+}
+
+bool Motion::clear_throughout(const std::vector<double>& slack, double hitch_change) const {
+  const size_t n_cart = cart_reach.size();
+  for (size_t j = 0; j < n_cart; ++j)
+    if (!(cart_reach[j] < slack[j])) return false;
+  // The base turns by the cart's turn less the hitch's; both move one way along a primitive
+  // (the cart's linearly, the hitch's by its autonomous ODE), so the base's turn from the start
+  // is at most the largest of the two and of their difference at the end.
+  const double turn = dyaw.back();
+  const double base_turn = std::max({std::abs(turn), std::abs(hitch_change), std::abs(turn - hitch_change)});
+  for (size_t j = 0; j < base_lever.size(); ++j)  // the joint's move, and the lever's chord (at most arc)
+    if (!(joint_reach + base_lever[j] * base_turn < slack[n_cart + j])) return false;
+  return true;
+}
+
+double Motion::cost_sum_from(const DistanceGrid& grid, const TtState& s, double c, double sn) const {
+  double sum = 0.0;
+  for (size_t k = 1; k < dx.size(); ++k) sum += grid.cost_at(s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k]);
+  return sum;
+}
+
+double room(const DistanceGrid& grid, double x, double y, double beyond) {
+  // a point that moves by d lands in a cell whose centre is within d + sqrt(2) res of its own
+  // cell's, and the distances are 1-Lipschitz between cell centres
+  const double clear = grid.clearance(x, y) - beyond - std::sqrt(2.0) * grid.resolution;
+  // and it stays on the grid (outside it, a look-up is 0)
+  const double u = grid.cos_yaw * (x - grid.origin_x) + grid.sin_yaw * (y - grid.origin_y);
+  const double v = -grid.sin_yaw * (x - grid.origin_x) + grid.cos_yaw * (y - grid.origin_y);
+  const double edge = std::min({u, v, grid.cols * grid.resolution - u, grid.rows * grid.resolution - v});
+  return std::min(clear, edge) - 1e-6;  // the tables' interpolated trigonometry, and rounding
+}
+
+void capsule_slack(const DistanceGrid& grid, const ChainShape& g, const TtState& s, const StateTrig& t, double margin,
+                   std::vector<double>& slack) {
+  slack.clear();
+  const double keep = margin + 0.5 * grid.resolution;
+  auto add = [&](double x, double y, double c, double sn, const std::vector<CapsuleShape>& caps) {
+    for (const CapsuleShape& k : caps)  // where footprint_level's one look-up for the capsule passes
+      slack.push_back(room(grid, x + k.offset * c - k.lateral * sn, y + k.offset * sn + k.lateral * c,
+                           k.radius + keep + k.half_length + std::sqrt(2.0) * grid.resolution));
+  };
+  add(s[0], s[1], t.cos_c, t.sin_c, g.cart_capsules);
+  const double c0 = t.cos_c * t.cos_h + t.sin_c * t.sin_h, s0 = t.sin_c * t.cos_h - t.cos_c * t.sin_h;
+  add(s[0] - (g.l1 + g.radius) * t.cos_c - g.r_f * c0, s[1] - (g.l1 + g.radius) * t.sin_c - g.r_f * s0, c0, s0,
+      g.base_capsules);
 }
 
 SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchParams& p, const TtState& start,
@@ -358,13 +494,14 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
       const double dist = std::max(std::hypot(lx - s[0], ly - s[1]), 0.05);
       const double alpha = std::min(p.alphas.back(), std::max(p.alphas.front(), std::atan(2 * g.l1 * std::sin(ang) / dist)));
       s = tt_step(s, 1.0, alpha, ds, g);
-      if (std::abs(s[3]) > theta1_max) return false;
+      // every state clear, each checked as it is made: a shot into a wall ends there
+      if (std::abs(s[3]) > theta1_max || !footprints_clear(grid, g, &s, 1, p.margin)) return false;
       out.push_back(s);
-      if (at_goal(s)) return footprints_clear(grid, g, out.data() + 1, out.size() - 1, p.margin);
+      if (at_goal(s)) return true;
     }
     return false;
   };
-  std::vector<TtState> tail, checked, seg;
+  std::vector<TtState> tail, seg;
   std::vector<StateTrig> trig;
   // The analytic expansion: the shortest Reeds-Shepp path of the cart to the goal at the
   // primitives' tightest radius, the hitch integrated along it (the TT model, steering
@@ -384,27 +521,20 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
         s = tt_step(s, direction, alpha, ds, g);
         if (std::abs(s[3]) > theta1_max) return false;
         out.push_back(s);
+        // every second state clear, each checked as it is made (a path into a wall ends there)
+        if (out.size() % 2 == 0 && !footprints_clear(grid, g, &s, 1, p.margin)) return false;
       }
     }
-    if (!at_goal(out.back())) return false;
-    checked.clear();
-    for (size_t m = 1; m < out.size(); m += 2) checked.push_back(out[m]);
-    checked.push_back(out.back());
-    return footprints_clear(grid, g, checked.data(), checked.size(), p.margin);
+    return at_goal(out.back()) && footprints_clear(grid, g, &out.back(), 1, p.margin);  // and the last
   };
-  auto primitive_cost = [&](const std::vector<TtState>& seg) {
-    if (p.cost_weight <= 0.0 || !grid.cost) return 0.0;
-    double sum = 0.0;
-    for (size_t k = 1; k < seg.size(); ++k) sum += grid.cost_at(seg[k][0], seg[k][1]);
-    return p.cost_weight * p.primitive * sum / static_cast<double>(seg.size() - 1);
-  };
+  const bool costed = p.cost_weight > 0.0 && grid.cost;  // a traversal cost to pay
 
   std::vector<Node> nodes;
-  nodes.push_back({0.0, start, -1, 1, -1});
+  nodes.push_back({0.0, start, std::cos(start[2]), std::sin(start[2]), -1, 1, -1});
   using Entry = std::tuple<double, int>;  // (f, node): ties by insertion order, as heapq
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
-  heap.push({p.heuristic_weight * heuristic(start, std::cos(start[2]), std::sin(start[2])), 0});
-  std::unordered_set<Key, KeyHash> closed;
+  heap.push({p.heuristic_weight * heuristic(start, nodes[0].cos_c, nodes[0].sin_c), 0});
+  ClosedSet closed;
   const auto tables = motions_for(p, g);  // held for the search: another thread may replace them
   const std::vector<Motion>& motions = *tables;
   auto reconstruct = [&](int i, const std::vector<TtState>& after) {
@@ -419,6 +549,9 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     path.insert(path.end(), after.begin(), after.end());
     return path;
   };
+  const double least_margin = squeeze ? 0.0 : p.margin;
+  const size_t steps = motions.front().dx.size() - 1;  // integration steps a primitive
+  std::vector<double> slack;  // capsule_slack of the state expanded
   while (!heap.empty()) {
     if (result.expansions >= p.max_expansions)
       return finish_counted("no path found within " + std::to_string(p.max_expansions) + " expansions");
@@ -430,9 +563,9 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     }
     const int i = std::get<1>(heap.top());
     heap.pop();
-    const TtState s = nodes[static_cast<size_t>(i)].state;
-    const Key k = key_of(s, p);
-    if (!closed.insert(k).second) continue;
+    const Node here = nodes[static_cast<size_t>(i)];
+    const TtState& s = here.state;
+    if (!closed.insert(key_of(s, p))) continue;
     ++result.expansions;
     if (at_goal(s)) {
       result.path = reconstruct(i, {});
@@ -444,31 +577,44 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
       result.found = true;
       return finish_counted("");
     }
-    const double g_here = nodes[static_cast<size_t>(i)].g;
-    const int dir_in = nodes[static_cast<size_t>(i)].direction;
-    const double cos_c = std::cos(s[2]), sin_c = std::sin(s[2]);
+    capsule_slack(grid, g, s, {here.cos_c, here.sin_c, std::cos(s[3]), std::sin(s[3])}, p.margin, slack);
     for (size_t m = 0; m < motions.size(); ++m) {
       const Motion& motion = motions[m];
       // The hitch obeys an autonomous scalar ODE: along a primitive it moves one way, so it is
       // within its limit all along if it is at both ends (the start is): the end state alone
-      // decides that and whether the end's cell is closed, before the primitive is rolled.
+      // decides that and whether the end's cell is closed, before the primitive is looked at.
       bool tabulated;
-      const TtState last = motion.end(s, cos_c, sin_c, tabulated);
-      if (tabulated && (std::abs(last[3]) > theta1_max || closed.count(key_of(last, p)))) continue;
-      motion.roll(s, cos_c, sin_c, seg, trig);
-      if (!tabulated && (jackknifed(seg) || closed.count(key_of(seg.back(), p)))) continue;
-      double squeezed = 0.0;  // what keeping less than the margin costs along this primitive
-      const int level = motion.clearance(grid, seg, trig, p.margin, squeeze ? 0.0 : p.margin);
-      if (!level) continue;
-      if (level == 1) squeezed = p.squeeze_cost * p.primitive;
+      TtState end = motion.end(s, here.cos_c, here.sin_c, tabulated);
+      int level;
+      double cost_sum = 0.0;  // of the traversal cost over the primitive's states
+      if (tabulated) {
+        if (std::abs(end[3]) > theta1_max || closed.contains(key_of(end, p))) continue;
+        // where there is room all round, no state of it need be looked at
+        level = motion.clear_throughout(slack, end[3] - s[3])
+                    ? 2
+                    : motion.clearance_from(grid, s, here.cos_c, here.sin_c, p.margin, least_margin);
+        if (!level) continue;
+        if (costed) cost_sum = motion.cost_sum_from(grid, s, here.cos_c, here.sin_c);
+      } else {  // the hitch beyond its table: integrated, and the states rolled
+        motion.roll(s, here.cos_c, here.sin_c, seg, trig);
+        end = seg.back();
+        if (jackknifed(seg) || closed.contains(key_of(end, p))) continue;
+        level = motion.clearance(grid, seg, trig, p.margin, least_margin);
+        if (!level) continue;
+        if (costed)
+          for (size_t k = 1; k < seg.size(); ++k) cost_sum += grid.cost_at(seg[k][0], seg[k][1]);
+      }
       const int direction = motion.direction > 0 ? 1 : -1;
-      double g2 = g_here + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(motion.alpha);
-      if (direction != dir_in) g2 += p.gear_change_cost;
-      g2 += primitive_cost(seg) + squeezed;
-      const TtState end = seg.back();
-      nodes.push_back({g2, end, i, direction, static_cast<int>(m)});
-      heap.push({g2 + p.heuristic_weight * heuristic(end, trig.back().cos_c, trig.back().sin_c),
-                 static_cast<int>(nodes.size()) - 1});
+      double g2 = here.g + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(motion.alpha);
+      if (direction != here.direction) g2 += p.gear_change_cost;
+      // the mean traversal cost along it, per metre; and closer than the margin, the squeeze cost
+      const double traversal = costed ? p.cost_weight * p.primitive * cost_sum / static_cast<double>(steps) : 0.0;
+      g2 += traversal + (level == 1 ? p.squeeze_cost * p.primitive : 0.0);
+      // the end's heading by the motion's turn (as roll gives it)
+      const double ce = here.cos_c * motion.cos_dyaw.back() - here.sin_c * motion.sin_dyaw.back();
+      const double se = here.sin_c * motion.cos_dyaw.back() + here.cos_c * motion.sin_dyaw.back();
+      nodes.push_back({g2, end, ce, se, i, direction, static_cast<int>(m)});
+      heap.push({g2 + p.heuristic_weight * heuristic(end, ce, se), static_cast<int>(nodes.size()) - 1});
     }
   }
   return finish_counted("no path: every reachable state was searched");

@@ -1,7 +1,6 @@
 #include "cartpush/reeds_shepp.hpp"
 
 #include <cmath>
-#include <vector>
 
 namespace cartpush::planning {
 
@@ -114,14 +113,26 @@ bool lp_rm_s_lm_rp(double x, double y, double phi, double& t, double& u, double&
 
 constexpr int L = 1, R = -1, S = 0;
 
+// A word of at most five segments, fixed in size: the search offers some fifty candidates a
+// call (it is the global search's analytic expansion, tried every few expansions), none of
+// which need allocate.
+struct Word {
+  int n;
+  int turn[5];
+};
+struct Lengths {
+  double of[5];
+};
+
 // Integrates unit-radius segments from the origin (heading 0).
-std::array<double, 3> drive(const std::vector<RsSegment>& segs) {
+std::array<double, 3> drive(const Word& word, const Lengths& lengths) {
   double x = 0.0, y = 0.0, th = 0.0;
-  for (const RsSegment& s : segs) {
-    if (s.turn == 0) {
-      x += s.length * std::cos(th), y += s.length * std::sin(th);
+  for (int i = 0; i < word.n; ++i) {
+    const double length = lengths.of[i];
+    if (word.turn[i] == 0) {
+      x += length * std::cos(th), y += length * std::sin(th);
     } else {
-      const double k = s.turn, th1 = th + k * s.length;
+      const double k = word.turn[i], th1 = th + k * length;
       x += (std::sin(th1) - std::sin(th)) / k, y -= (std::cos(th1) - std::cos(th)) / k;
       th = th1;
     }
@@ -133,17 +144,15 @@ struct Search {
   double x, y, phi;
   RsPath best;
   // A candidate word and lengths: kept if it is shorter and (integrated) ends at the goal.
-  void offer(const std::vector<int>& turns, const std::vector<double>& lengths) {
-    std::vector<RsSegment> segs;
+  void offer(const Word& word, const Lengths& lengths) {
     double total = 0.0;
-    for (size_t k = 0; k < turns.size(); ++k) {
-      segs.push_back({turns[k], lengths[k]});
-      total += std::abs(lengths[k]);
-    }
+    for (int i = 0; i < word.n; ++i) total += std::abs(lengths.of[i]);
     if (best.found && total >= best.length) return;
-    const auto end = drive(segs);
+    const auto end = drive(word, lengths);
     if (std::hypot(end[0] - x, end[1] - y) > 1e-6 || std::abs(mod2pi(end[2] - phi)) > 1e-6) return;
-    best.segments = std::move(segs), best.length = total, best.found = true;
+    best.segments.clear();
+    for (int i = 0; i < word.n; ++i) best.segments.push_back({word.turn[i], lengths.of[i]});
+    best.length = total, best.found = true;
   }
 };
 
@@ -152,11 +161,10 @@ using Formula = bool (*)(double, double, double, double&, double&, double&);
 // A formula's four symmetric forms, at (x, y, phi): as it is; time-flipped (every length
 // negated); reflected (left and right swapped); both. `lengths(t, u, v, sign)` gives the
 // word's segment lengths from the formula's t, u, v.
-template <class Lengths>
-void symmetric(Search& s, double x, double y, double phi, Formula formula, const std::vector<int>& word,
-               Lengths lengths) {
-  std::vector<int> mirrored;
-  for (int turn : word) mirrored.push_back(-turn);
+template <class LengthsOf>
+void symmetric(Search& s, double x, double y, double phi, Formula formula, const Word& word, LengthsOf lengths) {
+  Word mirrored = word;
+  for (int i = 0; i < word.n; ++i) mirrored.turn[i] = -word.turn[i];
   double t, u, v;
   if (formula(x, y, phi, t, u, v)) s.offer(word, lengths(t, u, v, 1.0));
   if (formula(-x, y, -phi, t, u, v)) s.offer(word, lengths(t, u, v, -1.0));
@@ -164,37 +172,35 @@ void symmetric(Search& s, double x, double y, double phi, Formula formula, const
   if (formula(-x, -y, phi, t, u, v)) s.offer(mirrored, lengths(t, u, v, -1.0));
 }
 
-using Lengths = std::vector<double>;
-
 void all_families(Search& s) {
   const double x = s.x, y = s.y, phi = s.phi, h = 0.5 * kPi;
   // the goal seen from the start driven backwards: the backward forms of CCC and CCSC
   const double xb = x * std::cos(phi) + y * std::sin(phi), yb = x * std::sin(phi) - y * std::cos(phi);
-  auto tuv = [](double t, double u, double v, double g) { return Lengths{g * t, g * u, g * v}; };
-  auto vut = [](double t, double u, double v, double g) { return Lengths{g * v, g * u, g * t}; };
+  auto tuv = [](double t, double u, double v, double g) { return Lengths{{g * t, g * u, g * v}}; };
+  auto vut = [](double t, double u, double v, double g) { return Lengths{{g * v, g * u, g * t}}; };
   // CSC
-  symmetric(s, x, y, phi, lp_sp_lp, {L, S, L}, tuv);
-  symmetric(s, x, y, phi, lp_sp_rp, {L, S, R}, tuv);
+  symmetric(s, x, y, phi, lp_sp_lp, {3, {L, S, L}}, tuv);
+  symmetric(s, x, y, phi, lp_sp_rp, {3, {L, S, R}}, tuv);
   // CCC
-  symmetric(s, x, y, phi, lp_rm_l, {L, R, L}, tuv);
-  symmetric(s, xb, yb, phi, lp_rm_l, {L, R, L}, vut);
+  symmetric(s, x, y, phi, lp_rm_l, {3, {L, R, L}}, tuv);
+  symmetric(s, xb, yb, phi, lp_rm_l, {3, {L, R, L}}, vut);
   // CCCC
-  symmetric(s, x, y, phi, lp_rup_lum_rm, {L, R, L, R}, [](double t, double u, double v, double g) {
-    return Lengths{g * t, g * u, -g * u, g * v};
+  symmetric(s, x, y, phi, lp_rup_lum_rm, {4, {L, R, L, R}}, [](double t, double u, double v, double g) {
+    return Lengths{{g * t, g * u, -g * u, g * v}};
   });
-  symmetric(s, x, y, phi, lp_rum_lum_rp, {L, R, L, R}, [](double t, double u, double v, double g) {
-    return Lengths{g * t, g * u, g * u, g * v};
+  symmetric(s, x, y, phi, lp_rum_lum_rp, {4, {L, R, L, R}}, [](double t, double u, double v, double g) {
+    return Lengths{{g * t, g * u, g * u, g * v}};
   });
   // CCSC and its backward form CSCC
-  auto ccsc = [h](double t, double u, double v, double g) { return Lengths{g * t, -g * h, g * u, g * v}; };
-  auto cscc = [h](double t, double u, double v, double g) { return Lengths{g * v, g * u, -g * h, g * t}; };
-  symmetric(s, x, y, phi, lp_rm_sm_lm, {L, R, S, L}, ccsc);
-  symmetric(s, x, y, phi, lp_rm_sm_rm, {L, R, S, R}, ccsc);
-  symmetric(s, xb, yb, phi, lp_rm_sm_lm, {L, S, R, L}, cscc);
-  symmetric(s, xb, yb, phi, lp_rm_sm_rm, {R, S, R, L}, cscc);
+  auto ccsc = [h](double t, double u, double v, double g) { return Lengths{{g * t, -g * h, g * u, g * v}}; };
+  auto cscc = [h](double t, double u, double v, double g) { return Lengths{{g * v, g * u, -g * h, g * t}}; };
+  symmetric(s, x, y, phi, lp_rm_sm_lm, {4, {L, R, S, L}}, ccsc);
+  symmetric(s, x, y, phi, lp_rm_sm_rm, {4, {L, R, S, R}}, ccsc);
+  symmetric(s, xb, yb, phi, lp_rm_sm_lm, {4, {L, S, R, L}}, cscc);
+  symmetric(s, xb, yb, phi, lp_rm_sm_rm, {4, {R, S, R, L}}, cscc);
   // CCSCC
-  symmetric(s, x, y, phi, lp_rm_s_lm_rp, {L, R, S, L, R}, [h](double t, double u, double v, double g) {
-    return Lengths{g * t, -g * h, g * u, -g * h, g * v};
+  symmetric(s, x, y, phi, lp_rm_s_lm_rp, {5, {L, R, S, L, R}}, [h](double t, double u, double v, double g) {
+    return Lengths{{g * t, -g * h, g * u, -g * h, g * v}};
   });
 }
 

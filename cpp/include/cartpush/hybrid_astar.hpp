@@ -20,6 +20,7 @@
 
 #include <array>
 #include <atomic>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -72,15 +73,24 @@ struct Key {
   long x, y, th, h;
   bool operator==(const Key& o) const { return x == o.x && y == o.y && th == o.th && h == o.h; }
 };
-struct KeyHash {
-  size_t operator()(const Key& k) const {
-    size_t h = static_cast<size_t>(k.x) * 73856093u;
-    h ^= static_cast<size_t>(k.y) * 19349663u + (h << 6) + (h >> 2);
-    h ^= static_cast<size_t>(k.th) * 83492791u + (h << 6) + (h >> 2);
-    h ^= static_cast<size_t>(k.h) * 2654435761u + (h << 6) + (h >> 2);
-    return h;
-  }
+// The cells a search has closed: open addressing with linear probing in a table of a power of
+// two slots, at most half full (no allocation a cell, and a look-up mostly one cache line: a
+// search looks one up for every primitive it tries).
+class ClosedSet {
+ public:
+  explicit ClosedSet(size_t expected = 1024);
+  bool contains(const Key& k) const { return slots_[find(k)].x != kEmpty; }
+  bool insert(const Key& k);  // false if it was there already
+  size_t size() const { return size_; }
+
+ private:
+  static constexpr long kEmpty = std::numeric_limits<long>::min();  // no finite state's cell
+  size_t find(const Key& k) const;  // k's slot, or the empty one where it would go
+  void grow();
+  std::vector<Key> slots_;
+  size_t mask_ = 0, size_ = 0;
 };
+
 Key state_key(const std::array<double, 4>& s, double xy_res, double th_res, double hitch_res);
 
 struct CapsuleShape {
@@ -165,11 +175,34 @@ struct Motion {
   // 2, all by `margin` beyond their capsules; 1, all by `least_margin` (at most `margin`); 0, not.
   int clearance(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
                 double margin, double least_margin) const;
+  // clearance() of the states roll() would give from s, each made only when it is looked at
+  // (the end first); for an s whose hitch is tabulated (end() says).
+  int clearance_from(const DistanceGrid& grid, const TtState& s, double cos_c, double sin_c, double margin,
+                     double least_margin) const;
+  // Whether every capsule stays clear by the margin all along the primitive from a state, without
+  // looking at its states: `slack` (capsule_slack of the state, the cart's capsules then the
+  // base's) against how far each capsule's centre can move along it; `hitch_change`, the hitch's
+  // from the start to the end (tabulated: it moves one way).
+  bool clear_throughout(const std::vector<double>& slack, double hitch_change) const;
+  // The sum of the traversal cost (cost_at) over the states roll() would give from s, after the first.
+  double cost_sum_from(const DistanceGrid& grid, const TtState& s, double cos_c, double sin_c) const;
 
  private:
+  struct HitchRows {  // where a start's hitch is read from the tables: rows lo and hi, weight f of hi
+    size_t lo, hi;
+    double f;
+  };
+  HitchRows rows_for(double hitch) const;  // for a tabulated start
+  void state_at(size_t k, const TtState& s, double c, double sn, const HitchRows& at, TtState& out,
+                StateTrig& trig) const;
   size_t row(size_t i) const;  // the offset of grid point i's row in the tables, tabulated on first use
   double step = 0.02;
   ChainShape shape;
+  // How far each capsule's centre moves from the start, at most, along the primitive: the cart's
+  // (the same from every state); link 1's joint's, to which a base capsule's centre adds its
+  // lever (from the joint) x how far the base turns.
+  std::vector<double> cart_reach, base_lever;
+  double joint_reach = 0.0;
   // [grid point][step]: the hitch and its cosine and sine; allocated, not touched, up front
   // (the memory of a row is used once the row is)
   std::unique_ptr<double[]> hitch, cos_hitch, sin_hitch;
@@ -188,6 +221,14 @@ TtState tt_step(const TtState& s, double direction, double alpha, double ds, con
 // The states of one primitive from s (steps + 1 of them, s first).
 std::vector<TtState> primitive(const TtState& s, double direction, double alpha, const SearchParams& p,
                                const ChainShape& g);
+// How far the point (x, y) may move with its cell still farther than `beyond` from every
+// obstacle (by the distances' Lipschitz bound between cell centres) and on the grid.
+double room(const DistanceGrid& grid, double x, double y, double beyond);
+// For each capsule of both bodies at state s (the cart's, then the base's; t: s's trigonometry):
+// how far its centre may move (turning any way) with the capsule still clear by `margin`
+// beyond its radius, by the distances' Lipschitz bound, and on the grid; negative: not even here.
+void capsule_slack(const DistanceGrid& grid, const ChainShape& g, const TtState& s, const StateTrig& t, double margin,
+                   std::vector<double>& slack);
 // Every capsule of both bodies, for every state, clear by more than its radius + margin + half a cell.
 bool footprints_clear(const DistanceGrid& grid, const ChainShape& g, const TtState* states, size_t n,
                       double margin);
