@@ -67,40 +67,55 @@ Key state_key(const TtState& s, double xy_res, double th_res, double hitch_res) 
           std::lround(std::nearbyint(wrap(s[2]) / th_res)), std::lround(std::nearbyint(s[3] / hitch_res))};
 }
 
-ClosedSet::ClosedSet(size_t expected) {
+ClosedSet::ClosedSet(const Key& origin, size_t expected) : origin_(origin) {
   size_t n = 16;
   while (n < 2 * expected) n *= 2;
-  slots_.assign(n, Key{kEmpty, 0, 0, 0});
+  slots_.assign(n, kEmpty);
   mask_ = n - 1;
 }
 
-size_t ClosedSet::find(const Key& k) const {
-  // the cell's four numbers mixed into one (multiplications by odd constants, then a finaliser
-  // as splitmix64's): neighbouring cells land far apart
-  std::uint64_t h = static_cast<std::uint64_t>(k.x) * 0x9E3779B97F4A7C15ull;
-  h ^= static_cast<std::uint64_t>(k.y) * 0xC2B2AE3D27D4EB4Full;
-  h ^= static_cast<std::uint64_t>(k.th) * 0x165667B19E3779F9ull;
-  h ^= static_cast<std::uint64_t>(k.h) * 0x27D4EB2F165667C5ull;
-  h ^= h >> 31, h *= 0xBF58476D1CE4E5B9ull, h ^= h >> 29;
-  size_t i = static_cast<size_t>(h) & mask_;
-  while (slots_[i].x != kEmpty && !(slots_[i] == k)) i = (i + 1) & mask_;
+bool ClosedSet::pack(const Key& k, std::uint64_t& packed) const {
+  constexpr long kXy = 1L << 21, kAngle = 1L << 9;  // offsets: each field unsigned, short of all ones
+  const long x = k.x - origin_.x + kXy, y = k.y - origin_.y + kXy;
+  const long th = k.th - origin_.th + kAngle, h = k.h - origin_.h + kAngle;
+  if (x < 0 || x >= 2 * kXy - 1 || y < 0 || y >= 2 * kXy - 1 || th < 0 || th >= 2 * kAngle - 1 || h < 0 ||
+      h >= 2 * kAngle - 1)
+    return false;
+  packed = static_cast<std::uint64_t>(x) << 42 | static_cast<std::uint64_t>(y) << 20 |
+           static_cast<std::uint64_t>(th) << 10 | static_cast<std::uint64_t>(h);
+  return true;
+}
+
+size_t ClosedSet::find(std::uint64_t packed) const {
+  // Fibonacci hashing, the high bits folded in: neighbouring cells land far apart
+  std::uint64_t h = packed * 0x9E3779B97F4A7C15ull;
+  size_t i = static_cast<size_t>(h ^ (h >> 29)) & mask_;
+  while (slots_[i] != kEmpty && slots_[i] != packed) i = (i + 1) & mask_;
   return i;
 }
 
+bool ClosedSet::contains(const Key& k) const {
+  std::uint64_t packed;
+  if (!pack(k, packed)) return overflow_.count({k.x, k.y, k.th, k.h}) > 0;
+  return slots_[find(packed)] != kEmpty;
+}
+
 bool ClosedSet::insert(const Key& k) {
-  size_t i = find(k);
-  if (slots_[i].x != kEmpty) return false;
-  slots_[i] = k;
+  std::uint64_t packed;
+  if (!pack(k, packed)) return overflow_.insert({k.x, k.y, k.th, k.h}).second;
+  const size_t i = find(packed);
+  if (slots_[i] != kEmpty) return false;
+  slots_[i] = packed;
   if (2 * ++size_ > slots_.size()) grow();
   return true;
 }
 
 void ClosedSet::grow() {
-  std::vector<Key> old(2 * slots_.size(), Key{kEmpty, 0, 0, 0});
+  std::vector<std::uint64_t> old(2 * slots_.size(), kEmpty);
   old.swap(slots_);
   mask_ = slots_.size() - 1;
-  for (const Key& k : old)
-    if (k.x != kEmpty) slots_[find(k)] = k;
+  for (std::uint64_t packed : old)
+    if (packed != kEmpty) slots_[find(packed)] = packed;
 }
 
 void DistanceGrid::set_frame(double cell, double x, double y, double yaw) {
@@ -385,8 +400,32 @@ bool Motion::clear_throughout(const std::vector<double>& slack, double hitch_cha
 }
 
 double Motion::cost_sum_from(const DistanceGrid& grid, const TtState& s, double c, double sn) const {
+  // DistanceGrid::cost_at of each state, its arithmetic the same, in two passes: the states'
+  // grid coordinates (a loop without branches, in vector registers), then the look-ups
+  constexpr size_t kMost = 64;
+  const size_t n = dx.size();
+  if (n > kMost || !grid.cost) {
+    double sum = 0.0;
+    for (size_t k = 1; k < n; ++k) sum += grid.cost_at(s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k]);
+    return sum;
+  }
+  double u[kMost], v[kMost];
+  const double x0 = s[0], y0 = s[1], ox = grid.origin_x, oy = grid.origin_y;
+  const double cy = grid.cos_yaw, sy = grid.sin_yaw, inv = grid.inv_resolution;
+  const double* ex = dx.data();
+  const double* ey = dy.data();
+  for (size_t k = 1; k < n; ++k) {
+    const double ddx = (x0 + c * ex[k] - sn * ey[k]) - ox, ddy = (y0 + sn * ex[k] + c * ey[k]) - oy;
+    u[k] = (cy * ddx + sy * ddy) * inv, v[k] = (-sy * ddx + cy * ddy) * inv;
+  }
+  const double cols = grid.cols, rows = grid.rows;
+  const double* cost = grid.cost;
+  const size_t stride = static_cast<size_t>(grid.cols);
   double sum = 0.0;
-  for (size_t k = 1; k < dx.size(); ++k) sum += grid.cost_at(s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k]);
+  for (size_t k = 1; k < n; ++k)
+    sum += u[k] >= 0.0 && v[k] >= 0.0 && u[k] < cols && v[k] < rows
+               ? cost[static_cast<size_t>(static_cast<int>(v[k])) * stride + static_cast<size_t>(static_cast<int>(u[k]))]
+               : 1.0;
   return sum;
 }
 
@@ -534,7 +573,7 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
   using Entry = std::tuple<double, int>;  // (f, node): ties by insertion order, as heapq
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
   heap.push({p.heuristic_weight * heuristic(start, nodes[0].cos_c, nodes[0].sin_c), 0});
-  ClosedSet closed;
+  ClosedSet closed(key_of(start, p));
   const auto tables = motions_for(p, g);  // held for the search: another thread may replace them
   const std::vector<Motion>& motions = *tables;
   auto reconstruct = [&](int i, const std::vector<TtState>& after) {
@@ -563,6 +602,9 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     }
     const int i = std::get<1>(heap.top());
     heap.pop();
+    // the node most likely expanded next, fetched while this one is: nodes are read in the
+    // heap's order, all over a vector of megabytes
+    if (!heap.empty()) __builtin_prefetch(&nodes[static_cast<size_t>(std::get<1>(heap.top()))]);
     const Node here = nodes[static_cast<size_t>(i)];
     const TtState& s = here.state;
     if (!closed.insert(key_of(s, p))) continue;

@@ -22,12 +22,17 @@ std::mt19937 rng(11);
 double uniform(double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); }
 
 void test_closed_set() {
-  ClosedSet closed(4);  // grown many times over
+  ClosedSet closed({-40, 25, 3, 0}, 4);  // grown many times over
   std::set<std::tuple<long, long, long, long>> reference;
-  std::uniform_int_distribution<long> xy(-300, 300), th(-18, 18), h(-7, 7);
+  // cells about the origin, and some that do not fit its packing (kept beside the table)
+  std::uniform_int_distribution<long> xy(-300, 300), far(-5000000, 5000000), th(-18, 18), h(-7, 7), wide(-2000, 2000);
+  std::uniform_real_distribution<double> chance(0.0, 1.0);
+  auto cell = [&] {
+    return Key{chance(rng) < 0.03 ? far(rng) : xy(rng), xy(rng), chance(rng) < 0.02 ? wide(rng) : th(rng), h(rng)};
+  };
   int agree = 0;
   for (int n = 0; n < 200000; ++n) {
-    const Key k{xy(rng), xy(rng), th(rng), h(rng)};
+    const Key k = cell();
     const bool fresh = reference.insert({k.x, k.y, k.th, k.h}).second;
     agree += closed.insert(k) == fresh;
   }
@@ -35,7 +40,7 @@ void test_closed_set() {
   CHECK(closed.size() == reference.size());
   int found = 0, tried = 0;
   for (int n = 0; n < 50000; ++n) {
-    const Key k{xy(rng), xy(rng), th(rng), h(rng)};
+    const Key k = cell();
     ++tried;
     found += closed.contains(k) == (reference.count({k.x, k.y, k.th, k.h}) > 0);
   }

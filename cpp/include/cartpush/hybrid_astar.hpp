@@ -20,7 +20,8 @@
 
 #include <array>
 #include <atomic>
-#include <limits>
+#include <cstdint>
+#include <set>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -73,22 +74,27 @@ struct Key {
   long x, y, th, h;
   bool operator==(const Key& o) const { return x == o.x && y == o.y && th == o.th && h == o.h; }
 };
-// The cells a search has closed: open addressing with linear probing in a table of a power of
-// two slots, at most half full (no allocation a cell, and a look-up mostly one cache line: a
-// search looks one up for every primitive it tries).
+// The cells a search has closed: each packed into 64 bits relative to an origin cell (22 bits
+// each way in x and y, 10 in heading and hitch: any state of a map of 600 km at 15 cm cells),
+// in a table of a power of two slots, open addressing, at most half full (no allocation a cell,
+// and a table a quarter the size of whole keys: a search looks a cell up for every primitive it
+// tries). A cell that does not fit (parameters far from any search's) is kept beside the table.
 class ClosedSet {
  public:
-  explicit ClosedSet(size_t expected = 1024);
-  bool contains(const Key& k) const { return slots_[find(k)].x != kEmpty; }
+  explicit ClosedSet(const Key& origin = {0, 0, 0, 0}, size_t expected = 1024);
+  bool contains(const Key& k) const;
   bool insert(const Key& k);  // false if it was there already
-  size_t size() const { return size_; }
+  size_t size() const { return size_ + overflow_.size(); }
 
  private:
-  static constexpr long kEmpty = std::numeric_limits<long>::min();  // no finite state's cell
-  size_t find(const Key& k) const;  // k's slot, or the empty one where it would go
+  static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};  // no packed cell (its fields stop short of all ones)
+  bool pack(const Key& k, std::uint64_t& packed) const;      // false: k does not fit
+  size_t find(std::uint64_t packed) const;                   // its slot, or the empty one where it would go
   void grow();
-  std::vector<Key> slots_;
+  Key origin_;
+  std::vector<std::uint64_t> slots_;
   size_t mask_ = 0, size_ = 0;
+  std::set<std::array<long, 4>> overflow_;
 };
 
 Key state_key(const std::array<double, 4>& s, double xy_res, double th_res, double hitch_res);
