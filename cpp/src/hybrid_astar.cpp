@@ -181,11 +181,10 @@ Motion::Motion(double direction_, double alpha_, const SearchParams& p, const Ch
   shape = g;
 }
 
-size_t Motion::row(size_t i) const {
+size_t Motion::tabulate(size_t i) const {
   // A search visits a few hundred of the grid's initial values: each row is integrated the
   // first time it is needed (once, whichever thread asks first), not all of them up front.
   const size_t stride = dx.size(), at = i * stride;
-  if (row_done[i].load(std::memory_order_acquire)) return at;  // the common case: no call_once
   std::call_once(row_ready[i], [&] {
     double h = h_lo + static_cast<double>(i) * kHitchGrid;
     for (size_t k = 0; k < stride; ++k) {
@@ -202,22 +201,26 @@ void Motion::roll(const TtState& s, std::vector<TtState>& out) const {
   roll(s, std::cos(s[2]), std::sin(s[2]), out, trig);
 }
 
-TtState Motion::end(const TtState& s, double c, double sn, bool& tabulated) const {
+bool Motion::rows_for(double h, HitchRows& at) const {
+  const double pos = (h - h_lo) / kHitchGrid;
+  if (!(pos >= 0.0 && pos <= n_grid - 1)) return false;
+  const size_t i = std::min(static_cast<size_t>(pos), static_cast<size_t>(n_grid - 2));
+  at = {row(i), row(i + 1), pos - static_cast<double>(i)};
+  return true;
+}
+
+TtState Motion::end(const TtState& s, double c, double sn, const HitchRows& at) const {
   const size_t k = dx.size() - 1;
-  const double pos = (s[3] - h_lo) / kHitchGrid;
-  tabulated = pos >= 0.0 && pos <= n_grid - 1;
-  double h = s[3];
-  if (tabulated) {
-    const HitchRows at = rows_for(s[3]);
-    h = (1.0 - at.f) * hitch[at.lo + k] + at.f * hitch[at.hi + k];
-  }
+  const double h = (1.0 - at.f) * hitch[at.lo + k] + at.f * hitch[at.hi + k];
   return {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap_near(s[2] + dyaw[k]), h};
 }
 
-Motion::HitchRows Motion::rows_for(double h) const {
-  const double pos = (h - h_lo) / kHitchGrid;
-  const size_t i = std::min(static_cast<size_t>(pos), static_cast<size_t>(n_grid - 2));
-  return {row(i), row(i + 1), pos - static_cast<double>(i)};
+TtState Motion::end(const TtState& s, double c, double sn, bool& tabulated) const {
+  HitchRows at;
+  tabulated = rows_for(s[3], at);
+  if (tabulated) return end(s, c, sn, at);
+  const size_t k = dx.size() - 1;
+  return {s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k], wrap_near(s[2] + dyaw[k]), s[3]};
 }
 
 void Motion::state_at(size_t k, const TtState& s, double c, double sn, const HitchRows& at, TtState& out,
@@ -235,9 +238,8 @@ void Motion::roll(const TtState& s, double c, double sn, std::vector<TtState>& o
   out.resize(stride), trig.resize(stride);
   out[0] = s;
   trig[0] = {c, sn, 1.0, 0.0};  // the start is not checked again: its hitch's trigonometry is not needed
-  const double pos = (s[3] - h_lo) / kHitchGrid;
-  if (pos >= 0.0 && pos <= n_grid - 1) {
-    const HitchRows at = rows_for(s[3]);
+  HitchRows at;
+  if (rows_for(s[3], at)) {
     for (size_t k = 1; k < stride; ++k) state_at(k, s, c, sn, at, out[k], trig[k]);
     return;
   }
@@ -377,9 +379,8 @@ int Motion::clearance(const DistanceGrid& grid, const std::vector<TtState>& roll
   });
 }
 
-int Motion::clearance_from(const DistanceGrid& grid, const TtState& from, double c, double sn, double margin,
-                           double least_margin) const {
-  const HitchRows at = rows_for(from[3]);
+int Motion::clearance_from(const DistanceGrid& grid, const TtState& from, double c, double sn, const HitchRows& at,
+                           double margin, double least_margin) const {
   return primitive_level(grid, shape, dx.size() - 1, margin, least_margin, [&](size_t k, TtState& s, StateTrig& t) {
     state_at(k, from, c, sn, at, s, t);
   });
@@ -625,16 +626,17 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
       // The hitch obeys an autonomous scalar ODE: along a primitive it moves one way, so it is
       // within its limit all along if it is at both ends (the start is): the end state alone
       // decides that and whether the end's cell is closed, before the primitive is looked at.
-      bool tabulated;
-      TtState end = motion.end(s, here.cos_c, here.sin_c, tabulated);
+      Motion::HitchRows at;
+      TtState end;
       int level;
       double cost_sum = 0.0;  // of the traversal cost over the primitive's states
-      if (tabulated) {
+      if (motion.rows_for(s[3], at)) {  // tabulated
+        end = motion.end(s, here.cos_c, here.sin_c, at);
         if (std::abs(end[3]) > theta1_max || closed.contains(key_of(end, p))) continue;
         // where there is room all round, no state of it need be looked at
         level = motion.clear_throughout(slack, end[3] - s[3])
                     ? 2
-                    : motion.clearance_from(grid, s, here.cos_c, here.sin_c, p.margin, least_margin);
+                    : motion.clearance_from(grid, s, here.cos_c, here.sin_c, at, p.margin, least_margin);
         if (!level) continue;
         if (costed) cost_sum = motion.cost_sum_from(grid, s, here.cos_c, here.sin_c);
       } else {  // the hitch beyond its table: integrated, and the states rolled

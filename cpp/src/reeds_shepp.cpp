@@ -10,7 +10,7 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kZero = 1e-9;  // a length this far below zero still counts as zero
 
 double mod2pi(double x) {  // (-pi, pi]
-  double v = std::fmod(x, 2.0 * kPi);
+  double v = std::abs(x) < 2.0 * kPi ? x : std::fmod(x, 2.0 * kPi);  // fmod is x itself there
   if (v < -kPi) v += 2.0 * kPi;
   else if (v > kPi) v -= 2.0 * kPi;
   return v;
@@ -30,16 +30,16 @@ void tau_omega(double u, double v, double xi, double eta, double phi, double& ta
 }
 
 // The paper's formulas, numbered as there; (x, y, phi) is the goal in the start's frame, unit radius.
-bool lp_sp_lp(double x, double y, double phi, double& t, double& u, double& v) {  // 8.1
-  polar(x - std::sin(phi), y - 1.0 + std::cos(phi), u, t);
+bool lp_sp_lp(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.1
+  polar(x - sphi, y - 1.0 + cphi, u, t);
   if (t < -kZero) return false;
   v = mod2pi(phi - t);
   return v >= -kZero;
 }
 
-bool lp_sp_rp(double x, double y, double phi, double& t, double& u, double& v) {  // 8.2
+bool lp_sp_rp(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.2
   double t1, u1;
-  polar(x + std::sin(phi), y - 1.0 - std::cos(phi), u1, t1);
+  polar(x + sphi, y - 1.0 - cphi, u1, t1);
   u1 *= u1;
   if (u1 < 4.0) return false;
   u = std::sqrt(u1 - 4.0);
@@ -48,9 +48,9 @@ bool lp_sp_rp(double x, double y, double phi, double& t, double& u, double& v) {
   return t >= -kZero && v >= -kZero;
 }
 
-bool lp_rm_l(double x, double y, double phi, double& t, double& u, double& v) {  // 8.3 / 8.4
+bool lp_rm_l(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.3 / 8.4
   double u1, theta;
-  polar(x - std::sin(phi), y - 1.0 + std::cos(phi), u1, theta);
+  polar(x - sphi, y - 1.0 + cphi, u1, theta);
   if (u1 > 4.0) return false;
   u = -2.0 * std::asin(0.25 * u1);
   t = mod2pi(theta + 0.5 * u + kPi);
@@ -58,8 +58,8 @@ bool lp_rm_l(double x, double y, double phi, double& t, double& u, double& v) { 
   return t >= -kZero && u <= kZero;
 }
 
-bool lp_rup_lum_rm(double x, double y, double phi, double& t, double& u, double& v) {  // 8.7
-  const double xi = x + std::sin(phi), eta = y - 1.0 - std::cos(phi);
+bool lp_rup_lum_rm(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.7
+  const double xi = x + sphi, eta = y - 1.0 - cphi;
   const double rho = 0.25 * (2.0 + std::hypot(xi, eta));
   if (rho > 1.0) return false;
   u = std::acos(rho);
@@ -67,8 +67,8 @@ bool lp_rup_lum_rm(double x, double y, double phi, double& t, double& u, double&
   return t >= -kZero && v <= kZero;
 }
 
-bool lp_rum_lum_rp(double x, double y, double phi, double& t, double& u, double& v) {  // 8.8
-  const double xi = x + std::sin(phi), eta = y - 1.0 - std::cos(phi);
+bool lp_rum_lum_rp(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.8
+  const double xi = x + sphi, eta = y - 1.0 - cphi;
   const double rho = (20.0 - xi * xi - eta * eta) / 16.0;
   if (rho < 0.0 || rho > 1.0) return false;
   u = -std::acos(rho);
@@ -77,9 +77,9 @@ bool lp_rum_lum_rp(double x, double y, double phi, double& t, double& u, double&
   return t >= -kZero && v >= -kZero;
 }
 
-bool lp_rm_sm_lm(double x, double y, double phi, double& t, double& u, double& v) {  // 8.9
+bool lp_rm_sm_lm(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.9
   double rho, theta;
-  polar(x - std::sin(phi), y - 1.0 + std::cos(phi), rho, theta);
+  polar(x - sphi, y - 1.0 + cphi, rho, theta);
   if (rho < 2.0) return false;
   const double r = std::sqrt(rho * rho - 4.0);
   u = 2.0 - r;
@@ -88,8 +88,8 @@ bool lp_rm_sm_lm(double x, double y, double phi, double& t, double& u, double& v
   return t >= -kZero && u <= kZero && v <= kZero;
 }
 
-bool lp_rm_sm_rm(double x, double y, double phi, double& t, double& u, double& v) {  // 8.10
-  const double xi = x + std::sin(phi), eta = y - 1.0 - std::cos(phi);
+bool lp_rm_sm_rm(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.10
+  const double xi = x + sphi, eta = y - 1.0 - cphi;
   double rho, theta;
   polar(-eta, xi, rho, theta);
   if (rho < 2.0) return false;
@@ -99,8 +99,8 @@ bool lp_rm_sm_rm(double x, double y, double phi, double& t, double& u, double& v
   return t >= -kZero && u <= kZero && v <= kZero;
 }
 
-bool lp_rm_s_lm_rp(double x, double y, double phi, double& t, double& u, double& v) {  // 8.11
-  const double xi = x + std::sin(phi), eta = y - 1.0 - std::cos(phi);
+bool lp_rm_s_lm_rp(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.11
+  const double xi = x + sphi, eta = y - 1.0 - cphi;
   double rho, theta;
   polar(xi, eta, rho, theta);
   if (rho < 2.0) return false;
@@ -142,6 +142,7 @@ std::array<double, 3> drive(const Word& word, const Lengths& lengths) {
 
 struct Search {
   double x, y, phi;
+  double sin_phi, cos_phi;
   RsPath best;
   // A candidate word and lengths: kept if it is shorter and (integrated) ends at the goal.
   void offer(const Word& word, const Lengths& lengths) {
@@ -156,26 +157,28 @@ struct Search {
   }
 };
 
-using Formula = bool (*)(double, double, double, double&, double&, double&);
+using Formula = bool (*)(double, double, double, double, double, double&, double&, double&);
 
 // A formula's four symmetric forms, at (x, y, phi): as it is; time-flipped (every length
 // negated); reflected (left and right swapped); both. `lengths(t, u, v, sign)` gives the
 // word's segment lengths from the formula's t, u, v.
+// (The sine and cosine of phi are taken once: sine is odd and cosine even, exactly.)
 template <class LengthsOf>
 void symmetric(Search& s, double x, double y, double phi, Formula formula, const Word& word, LengthsOf lengths) {
   Word mirrored = word;
   for (int i = 0; i < word.n; ++i) mirrored.turn[i] = -word.turn[i];
+  const double sp = s.sin_phi, cp = s.cos_phi;
   double t, u, v;
-  if (formula(x, y, phi, t, u, v)) s.offer(word, lengths(t, u, v, 1.0));
-  if (formula(-x, y, -phi, t, u, v)) s.offer(word, lengths(t, u, v, -1.0));
-  if (formula(x, -y, -phi, t, u, v)) s.offer(mirrored, lengths(t, u, v, 1.0));
-  if (formula(-x, -y, phi, t, u, v)) s.offer(mirrored, lengths(t, u, v, -1.0));
+  if (formula(x, y, phi, sp, cp, t, u, v)) s.offer(word, lengths(t, u, v, 1.0));
+  if (formula(-x, y, -phi, -sp, cp, t, u, v)) s.offer(word, lengths(t, u, v, -1.0));
+  if (formula(x, -y, -phi, -sp, cp, t, u, v)) s.offer(mirrored, lengths(t, u, v, 1.0));
+  if (formula(-x, -y, phi, sp, cp, t, u, v)) s.offer(mirrored, lengths(t, u, v, -1.0));
 }
 
 void all_families(Search& s) {
   const double x = s.x, y = s.y, phi = s.phi, h = 0.5 * kPi;
   // the goal seen from the start driven backwards: the backward forms of CCC and CCSC
-  const double xb = x * std::cos(phi) + y * std::sin(phi), yb = x * std::sin(phi) - y * std::cos(phi);
+  const double xb = x * s.cos_phi + y * s.sin_phi, yb = x * s.sin_phi - y * s.cos_phi;
   auto tuv = [](double t, double u, double v, double g) { return Lengths{{g * t, g * u, g * v}}; };
   auto vut = [](double t, double u, double v, double g) { return Lengths{{g * v, g * u, g * t}}; };
   // CSC
@@ -208,7 +211,8 @@ void all_families(Search& s) {
 
 RsPath reeds_shepp(const std::array<double, 3>& a, const std::array<double, 3>& b, double radius) {
   const double dx = b[0] - a[0], dy = b[1] - a[1], c = std::cos(a[2]), s = std::sin(a[2]);
-  Search search{(c * dx + s * dy) / radius, (-s * dx + c * dy) / radius, mod2pi(b[2] - a[2]), {}};
+  const double phi = mod2pi(b[2] - a[2]);
+  Search search{(c * dx + s * dy) / radius, (-s * dx + c * dy) / radius, phi, std::sin(phi), std::cos(phi), {}};
   all_families(search);
   RsPath out = std::move(search.best);
   for (RsSegment& seg : out.segments) seg.length *= radius;

@@ -108,12 +108,12 @@ void test_primitive_checks(const ChainShape& shape, const char* name) {
     const double margin = n % 2 ? 0.1 : 0.0;
     capsule_slack(g.grid, shape, s, {c, sn, std::cos(s[3]), std::sin(s[3])}, margin, slack);
     for (const Motion& m : *motions) {
-      bool tabulated;
-      const TtState end = m.end(s, c, sn, tabulated);
-      if (!tabulated) continue;
+      Motion::HitchRows at;
+      if (!m.rows_for(s[3], at)) continue;
+      const TtState end = m.end(s, c, sn, at);
       m.roll(s, c, sn, rolled, trig);
       ++tried;
-      same += m.clearance_from(g.grid, s, c, sn, margin, 0.0) == m.clearance(g.grid, rolled, trig, margin, 0.0);
+      same += m.clearance_from(g.grid, s, c, sn, at, margin, 0.0) == m.clearance(g.grid, rolled, trig, margin, 0.0);
       if (m.clear_throughout(slack, end[3] - s[3])) {
         ++unchecked;
         // every state of it (not only every second one) clear by the margin, and what the slack

@@ -177,14 +177,22 @@ struct Motion {
   void roll(const TtState& s, double cos_c, double sin_c, std::vector<TtState>& out, std::vector<StateTrig>& trig) const;
   // The last state alone (what roll ends at), and whether the hitch is tabulated from s.
   TtState end(const TtState& s, double cos_c, double sin_c, bool& tabulated) const;
+  // Where a start's hitch is read from the tables (rows lo and hi, weight f of hi): what the
+  // checks below take, found once a primitive.
+  struct HitchRows {
+    size_t lo, hi;
+    double f;
+  };
+  bool rows_for(double hitch, HitchRows& at) const;  // false: beyond the tables
+  TtState end(const TtState& s, double cos_c, double sin_c, const HitchRows& at) const;
   // How both bodies clear at every second state of `rolled` (roll's output), after the first:
   // 2, all by `margin` beyond their capsules; 1, all by `least_margin` (at most `margin`); 0, not.
   int clearance(const DistanceGrid& grid, const std::vector<TtState>& rolled, const std::vector<StateTrig>& trig,
                 double margin, double least_margin) const;
-  // clearance() of the states roll() would give from s, each made only when it is looked at
-  // (the end first); for an s whose hitch is tabulated (end() says).
-  int clearance_from(const DistanceGrid& grid, const TtState& s, double cos_c, double sin_c, double margin,
-                     double least_margin) const;
+  // clearance() of the states roll() would give from s (its hitch tabulated, at `at`), each
+  // made only when it is looked at (the end first).
+  int clearance_from(const DistanceGrid& grid, const TtState& s, double cos_c, double sin_c, const HitchRows& at,
+                     double margin, double least_margin) const;
   // Whether every capsule stays clear by the margin all along the primitive from a state, without
   // looking at its states: `slack` (capsule_slack of the state, the cart's capsules then the
   // base's) against how far each capsule's centre can move along it; `hitch_change`, the hitch's
@@ -194,14 +202,13 @@ struct Motion {
   double cost_sum_from(const DistanceGrid& grid, const TtState& s, double cos_c, double sin_c) const;
 
  private:
-  struct HitchRows {  // where a start's hitch is read from the tables: rows lo and hi, weight f of hi
-    size_t lo, hi;
-    double f;
-  };
-  HitchRows rows_for(double hitch) const;  // for a tabulated start
   void state_at(size_t k, const TtState& s, double c, double sn, const HitchRows& at, TtState& out,
                 StateTrig& trig) const;
-  size_t row(size_t i) const;  // the offset of grid point i's row in the tables, tabulated on first use
+  // the offset of grid point i's row in the tables, tabulated on first use
+  size_t row(size_t i) const {
+    return row_done[i].load(std::memory_order_acquire) ? i * dx.size() : tabulate(i);  // mostly done already
+  }
+  size_t tabulate(size_t i) const;
   double step = 0.02;
   ChainShape shape;
   // How far each capsule's centre moves from the start, at most, along the primitive: the cart's
