@@ -401,13 +401,13 @@ bool Motion::clear_throughout(const std::vector<double>& slack, double hitch_cha
 }
 
 double Motion::cost_sum_from(const DistanceGrid& grid, const TtState& s, double c, double sn) const {
-  // DistanceGrid::cost_at of each state, its arithmetic the same, in two passes: the states'
-  // grid coordinates (a loop without branches, in vector registers), then the look-ups
+  // DistanceGrid::cost_at of every second state, its arithmetic the same, in two passes: the
+  // states' grid coordinates (a loop without branches, in vector registers), then the look-ups
   constexpr size_t kMost = 64;
   const size_t n = dx.size();
-  if (n > kMost || !grid.cost) {
+  if (n > 2 * kMost || !grid.cost) {
     double sum = 0.0;
-    for (size_t k = 1; k < n; ++k) sum += grid.cost_at(s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k]);
+    for (size_t k = 2; k < n; k += 2) sum += grid.cost_at(s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k]);
     return sum;
   }
   double u[kMost], v[kMost];
@@ -415,17 +415,19 @@ double Motion::cost_sum_from(const DistanceGrid& grid, const TtState& s, double 
   const double cy = grid.cos_yaw, sy = grid.sin_yaw, inv = grid.inv_resolution;
   const double* ex = dx.data();
   const double* ey = dy.data();
-  for (size_t k = 1; k < n; ++k) {
+  const size_t m = (n - 1) / 2;  // the states 2, 4, ...
+  for (size_t j = 0; j < m; ++j) {
+    const size_t k = 2 * j + 2;
     const double ddx = (x0 + c * ex[k] - sn * ey[k]) - ox, ddy = (y0 + sn * ex[k] + c * ey[k]) - oy;
-    u[k] = (cy * ddx + sy * ddy) * inv, v[k] = (-sy * ddx + cy * ddy) * inv;
+    u[j] = (cy * ddx + sy * ddy) * inv, v[j] = (-sy * ddx + cy * ddy) * inv;
   }
   const double cols = grid.cols, rows = grid.rows;
   const double* cost = grid.cost;
   const size_t stride = static_cast<size_t>(grid.cols);
   double sum = 0.0;
-  for (size_t k = 1; k < n; ++k)
-    sum += u[k] >= 0.0 && v[k] >= 0.0 && u[k] < cols && v[k] < rows
-               ? cost[static_cast<size_t>(static_cast<int>(v[k])) * stride + static_cast<size_t>(static_cast<int>(u[k]))]
+  for (size_t j = 0; j < m; ++j)
+    sum += u[j] >= 0.0 && v[j] >= 0.0 && u[j] < cols && v[j] < rows
+               ? cost[static_cast<size_t>(static_cast<int>(v[j])) * stride + static_cast<size_t>(static_cast<int>(u[j]))]
                : 1.0;
   return sum;
 }
@@ -646,13 +648,13 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
         level = motion.clearance(grid, seg, trig, p.margin, least_margin);
         if (!level) continue;
         if (costed)
-          for (size_t k = 1; k < seg.size(); ++k) cost_sum += grid.cost_at(seg[k][0], seg[k][1]);
+          for (size_t k = 2; k < seg.size(); k += 2) cost_sum += grid.cost_at(seg[k][0], seg[k][1]);
       }
       const int direction = motion.direction > 0 ? 1 : -1;
       double g2 = here.g + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(motion.alpha);
       if (direction != here.direction) g2 += p.gear_change_cost;
       // the mean traversal cost along it, per metre; and closer than the margin, the squeeze cost
-      const double traversal = costed ? p.cost_weight * p.primitive * cost_sum / static_cast<double>(steps) : 0.0;
+      const double traversal = costed ? p.cost_weight * p.primitive * cost_sum / static_cast<double>(steps / 2) : 0.0;
       g2 += traversal + (level == 1 ? p.squeeze_cost * p.primitive : 0.0);
       // the end's heading by the motion's turn (as roll gives it)
       const double ce = here.cos_c * motion.cos_dyaw.back() - here.sin_c * motion.sin_dyaw.back();
