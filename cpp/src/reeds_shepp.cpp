@@ -21,6 +21,47 @@ void polar(double x, double y, double& r, double& theta) {
   theta = std::atan2(y, x);
 }
 
+// The goal (x, y, phi) in the start's frame, unit radius, in one of its symmetric forms, with
+// what the formulas share: phi's sine and cosine, and the polar coordinates of the centres of
+// the circles left and right of it (each formula below takes them from here, not again).
+struct Goal {
+  double x, y, phi, sphi, cphi;
+  double r_left, t_left;              // polar(x - sin phi, y - 1 + cos phi)
+  double xi, eta, r_right, t_right;   // xi = x + sin phi, eta = y - 1 - cos phi: polar(xi, eta)
+};
+
+Goal goal_of(double x, double y, double phi, double sphi, double cphi) {
+  Goal q{x, y, phi, sphi, cphi, 0.0, 0.0, x + sphi, y - 1.0 - cphi, 0.0, 0.0};
+  polar(x - sphi, y - 1.0 + cphi, q.r_left, q.t_left);
+  polar(q.xi, q.eta, q.r_right, q.t_right);
+  return q;
+}
+
+// The paper's formulas, numbered as there.
+bool lp_sp_lp(const Goal& q, double& t, double& u, double& v) {  // 8.1
+  u = q.r_left, t = q.t_left;
+  if (t < -kZero) return false;
+  v = mod2pi(q.phi - t);
+  return v >= -kZero;
+}
+
+bool lp_sp_rp(const Goal& q, double& t, double& u, double& v) {  // 8.2
+  const double u1 = q.r_right * q.r_right;
+  if (u1 < 4.0) return false;
+  u = std::sqrt(u1 - 4.0);
+  t = mod2pi(q.t_right + std::atan2(2.0, u));
+  v = mod2pi(t - q.phi);
+  return t >= -kZero && v >= -kZero;
+}
+
+bool lp_rm_l(const Goal& q, double& t, double& u, double& v) {  // 8.3 / 8.4
+  if (q.r_left > 4.0) return false;
+  u = -2.0 * std::asin(0.25 * q.r_left);
+  t = mod2pi(q.t_left + 0.5 * u + kPi);
+  v = mod2pi(q.phi - t + u);
+  return t >= -kZero && u <= kZero;
+}
+
 void tau_omega(double u, double v, double xi, double eta, double phi, double& tau, double& omega) {
   const double delta = mod2pi(u - v), a = std::sin(u) - std::sin(delta), b = std::cos(u) - std::cos(delta) - 1.0;
   const double t1 = std::atan2(eta * a - xi * b, xi * a + eta * b);
@@ -29,85 +70,49 @@ void tau_omega(double u, double v, double xi, double eta, double phi, double& ta
   omega = mod2pi(tau - u + v - phi);
 }
 
-// The paper's formulas, numbered as there; (x, y, phi) is the goal in the start's frame, unit radius.
-bool lp_sp_lp(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.1
-  polar(x - sphi, y - 1.0 + cphi, u, t);
-  if (t < -kZero) return false;
-  v = mod2pi(phi - t);
-  return v >= -kZero;
-}
-
-bool lp_sp_rp(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.2
-  double t1, u1;
-  polar(x + sphi, y - 1.0 - cphi, u1, t1);
-  u1 *= u1;
-  if (u1 < 4.0) return false;
-  u = std::sqrt(u1 - 4.0);
-  t = mod2pi(t1 + std::atan2(2.0, u));
-  v = mod2pi(t - phi);
-  return t >= -kZero && v >= -kZero;
-}
-
-bool lp_rm_l(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.3 / 8.4
-  double u1, theta;
-  polar(x - sphi, y - 1.0 + cphi, u1, theta);
-  if (u1 > 4.0) return false;
-  u = -2.0 * std::asin(0.25 * u1);
-  t = mod2pi(theta + 0.5 * u + kPi);
-  v = mod2pi(phi - t + u);
-  return t >= -kZero && u <= kZero;
-}
-
-bool lp_rup_lum_rm(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.7
-  const double xi = x + sphi, eta = y - 1.0 - cphi;
-  const double rho = 0.25 * (2.0 + std::hypot(xi, eta));
+bool lp_rup_lum_rm(const Goal& q, double& t, double& u, double& v) {  // 8.7
+  const double rho = 0.25 * (2.0 + q.r_right);
   if (rho > 1.0) return false;
   u = std::acos(rho);
-  tau_omega(u, -u, xi, eta, phi, t, v);
+  tau_omega(u, -u, q.xi, q.eta, q.phi, t, v);
   return t >= -kZero && v <= kZero;
 }
 
-bool lp_rum_lum_rp(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.8
-  const double xi = x + sphi, eta = y - 1.0 - cphi;
-  const double rho = (20.0 - xi * xi - eta * eta) / 16.0;
+bool lp_rum_lum_rp(const Goal& q, double& t, double& u, double& v) {  // 8.8
+  const double rho = (20.0 - q.xi * q.xi - q.eta * q.eta) / 16.0;
   if (rho < 0.0 || rho > 1.0) return false;
   u = -std::acos(rho);
   if (u < -0.5 * kPi) return false;
-  tau_omega(u, u, xi, eta, phi, t, v);
+  tau_omega(u, u, q.xi, q.eta, q.phi, t, v);
   return t >= -kZero && v >= -kZero;
 }
 
-bool lp_rm_sm_lm(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.9
-  double rho, theta;
-  polar(x - sphi, y - 1.0 + cphi, rho, theta);
+bool lp_rm_sm_lm(const Goal& q, double& t, double& u, double& v) {  // 8.9
+  const double rho = q.r_left;
   if (rho < 2.0) return false;
   const double r = std::sqrt(rho * rho - 4.0);
   u = 2.0 - r;
-  t = mod2pi(theta + std::atan2(r, -2.0));
-  v = mod2pi(phi - 0.5 * kPi - t);
+  t = mod2pi(q.t_left + std::atan2(r, -2.0));
+  v = mod2pi(q.phi - 0.5 * kPi - t);
   return t >= -kZero && u <= kZero && v <= kZero;
 }
 
-bool lp_rm_sm_rm(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.10
-  const double xi = x + sphi, eta = y - 1.0 - cphi;
-  double rho, theta;
-  polar(-eta, xi, rho, theta);
+bool lp_rm_sm_rm(const Goal& q, double& t, double& u, double& v) {  // 8.10
+  const double rho = q.r_right;  // of (-eta, xi): the same length
   if (rho < 2.0) return false;
-  t = theta;
+  t = std::atan2(q.xi, -q.eta);
   u = 2.0 - rho;
-  v = mod2pi(t + 0.5 * kPi - phi);
+  v = mod2pi(t + 0.5 * kPi - q.phi);
   return t >= -kZero && u <= kZero && v <= kZero;
 }
 
-bool lp_rm_s_lm_rp(double x, double y, double phi, double sphi, double cphi, double& t, double& u, double& v) {  // 8.11
-  const double xi = x + sphi, eta = y - 1.0 - cphi;
-  double rho, theta;
-  polar(xi, eta, rho, theta);
+bool lp_rm_s_lm_rp(const Goal& q, double& t, double& u, double& v) {  // 8.11
+  const double rho = q.r_right;
   if (rho < 2.0) return false;
   u = 4.0 - std::sqrt(rho * rho - 4.0);
   if (u > kZero) return false;
-  t = mod2pi(std::atan2((4.0 - u) * xi - 2.0 * eta, -2.0 * xi + (u - 4.0) * eta));
-  v = mod2pi(t - phi);
+  t = mod2pi(std::atan2((4.0 - u) * q.xi - 2.0 * q.eta, -2.0 * q.xi + (u - 4.0) * q.eta));
+  v = mod2pi(t - q.phi);
   return t >= -kZero && v >= -kZero;
 }
 
@@ -157,52 +162,58 @@ struct Search {
   }
 };
 
-using Formula = bool (*)(double, double, double, double, double, double&, double&, double&);
+using Formula = bool (*)(const Goal&, double&, double&, double&);
 
-// A formula's four symmetric forms, at (x, y, phi): as it is; time-flipped (every length
-// negated); reflected (left and right swapped); both. `lengths(t, u, v, sign)` gives the
-// word's segment lengths from the formula's t, u, v.
-// (The sine and cosine of phi are taken once: sine is odd and cosine even, exactly.)
+// A formula's four symmetric forms: as it is; time-flipped (every length negated); reflected
+// (left and right swapped); both. `forms`: the goal in those forms (forms_of); `lengths(t, u, v,
+// sign)` gives the word's segment lengths from the formula's t, u, v.
 template <class LengthsOf>
-void symmetric(Search& s, double x, double y, double phi, Formula formula, const Word& word, LengthsOf lengths) {
+void symmetric(Search& s, const std::array<Goal, 4>& forms, Formula formula, const Word& word, LengthsOf lengths) {
   Word mirrored = word;
   for (int i = 0; i < word.n; ++i) mirrored.turn[i] = -word.turn[i];
-  const double sp = s.sin_phi, cp = s.cos_phi;
   double t, u, v;
-  if (formula(x, y, phi, sp, cp, t, u, v)) s.offer(word, lengths(t, u, v, 1.0));
-  if (formula(-x, y, -phi, -sp, cp, t, u, v)) s.offer(word, lengths(t, u, v, -1.0));
-  if (formula(x, -y, -phi, -sp, cp, t, u, v)) s.offer(mirrored, lengths(t, u, v, 1.0));
-  if (formula(-x, -y, phi, sp, cp, t, u, v)) s.offer(mirrored, lengths(t, u, v, -1.0));
+  if (formula(forms[0], t, u, v)) s.offer(word, lengths(t, u, v, 1.0));
+  if (formula(forms[1], t, u, v)) s.offer(word, lengths(t, u, v, -1.0));
+  if (formula(forms[2], t, u, v)) s.offer(mirrored, lengths(t, u, v, 1.0));
+  if (formula(forms[3], t, u, v)) s.offer(mirrored, lengths(t, u, v, -1.0));
+}
+
+// The goal at (x, y, phi) in the four forms (phi's sine and cosine taken once: sine is odd and
+// cosine even, exactly).
+std::array<Goal, 4> forms_of(double x, double y, double phi, double sp, double cp) {
+  return {goal_of(x, y, phi, sp, cp), goal_of(-x, y, -phi, -sp, cp), goal_of(x, -y, -phi, -sp, cp),
+          goal_of(-x, -y, phi, sp, cp)};
 }
 
 void all_families(Search& s) {
   const double x = s.x, y = s.y, phi = s.phi, h = 0.5 * kPi;
   // the goal seen from the start driven backwards: the backward forms of CCC and CCSC
   const double xb = x * s.cos_phi + y * s.sin_phi, yb = x * s.sin_phi - y * s.cos_phi;
+  const auto ahead = forms_of(x, y, phi, s.sin_phi, s.cos_phi), behind = forms_of(xb, yb, phi, s.sin_phi, s.cos_phi);
   auto tuv = [](double t, double u, double v, double g) { return Lengths{{g * t, g * u, g * v}}; };
   auto vut = [](double t, double u, double v, double g) { return Lengths{{g * v, g * u, g * t}}; };
   // CSC
-  symmetric(s, x, y, phi, lp_sp_lp, {3, {L, S, L}}, tuv);
-  symmetric(s, x, y, phi, lp_sp_rp, {3, {L, S, R}}, tuv);
+  symmetric(s, ahead, lp_sp_lp, {3, {L, S, L}}, tuv);
+  symmetric(s, ahead, lp_sp_rp, {3, {L, S, R}}, tuv);
   // CCC
-  symmetric(s, x, y, phi, lp_rm_l, {3, {L, R, L}}, tuv);
-  symmetric(s, xb, yb, phi, lp_rm_l, {3, {L, R, L}}, vut);
+  symmetric(s, ahead, lp_rm_l, {3, {L, R, L}}, tuv);
+  symmetric(s, behind, lp_rm_l, {3, {L, R, L}}, vut);
   // CCCC
-  symmetric(s, x, y, phi, lp_rup_lum_rm, {4, {L, R, L, R}}, [](double t, double u, double v, double g) {
+  symmetric(s, ahead, lp_rup_lum_rm, {4, {L, R, L, R}}, [](double t, double u, double v, double g) {
     return Lengths{{g * t, g * u, -g * u, g * v}};
   });
-  symmetric(s, x, y, phi, lp_rum_lum_rp, {4, {L, R, L, R}}, [](double t, double u, double v, double g) {
+  symmetric(s, ahead, lp_rum_lum_rp, {4, {L, R, L, R}}, [](double t, double u, double v, double g) {
     return Lengths{{g * t, g * u, g * u, g * v}};
   });
   // CCSC and its backward form CSCC
   auto ccsc = [h](double t, double u, double v, double g) { return Lengths{{g * t, -g * h, g * u, g * v}}; };
   auto cscc = [h](double t, double u, double v, double g) { return Lengths{{g * v, g * u, -g * h, g * t}}; };
-  symmetric(s, x, y, phi, lp_rm_sm_lm, {4, {L, R, S, L}}, ccsc);
-  symmetric(s, x, y, phi, lp_rm_sm_rm, {4, {L, R, S, R}}, ccsc);
-  symmetric(s, xb, yb, phi, lp_rm_sm_lm, {4, {L, S, R, L}}, cscc);
-  symmetric(s, xb, yb, phi, lp_rm_sm_rm, {4, {R, S, R, L}}, cscc);
+  symmetric(s, ahead, lp_rm_sm_lm, {4, {L, R, S, L}}, ccsc);
+  symmetric(s, ahead, lp_rm_sm_rm, {4, {L, R, S, R}}, ccsc);
+  symmetric(s, behind, lp_rm_sm_lm, {4, {L, S, R, L}}, cscc);
+  symmetric(s, behind, lp_rm_sm_rm, {4, {R, S, R, L}}, cscc);
   // CCSCC
-  symmetric(s, x, y, phi, lp_rm_s_lm_rp, {5, {L, R, S, L, R}}, [h](double t, double u, double v, double g) {
+  symmetric(s, ahead, lp_rm_s_lm_rp, {5, {L, R, S, L, R}}, [h](double t, double u, double v, double g) {
     return Lengths{{g * t, -g * h, g * u, -g * h, g * v}};
   });
 }
