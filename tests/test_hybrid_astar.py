@@ -173,6 +173,23 @@ def test_the_search_stops_at_its_time_budget():
         plan(cost, (2.0, 2.0, 0.0), (12.0, 8.0, math.pi), time_budget_s=0.001, margin=0.0)
 
 
+def test_a_search_after_others_in_its_thread_finds_what_one_in_a_fresh_thread_finds():
+    """The search keeps its working memory in its thread between searches: what a search
+    leaves there (a longer search, one cut off by its budget) does not change the next one."""
+    import threading
+
+    cost = room(14.0, 10.0, wall_col=70)
+    query = ((2.0, 2.0, 0.0), (3.0, 7.0, math.pi))
+    fresh = {}
+    worker = threading.Thread(target=lambda: fresh.update(path=np.array(plan(cost, *query))))
+    worker.start()
+    worker.join()
+    with pytest.raises(NoPathError):
+        plan(cost, (2.0, 2.0, 0.0), (12.0, 8.0, math.pi), time_budget_s=0.001)
+    plan(cost, (2.0, 5.0, math.pi / 2), (5.0, 2.0, 0.0))
+    np.testing.assert_array_equal(np.array(plan(cost, *query)), fresh["path"])
+
+
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"distance": np.zeros(5)}, "distance must be a 2-D grid"),
     ({"distance": np.full((4, 4), np.nan)}, "distance must be non-negative (inf: no obstacle)"),

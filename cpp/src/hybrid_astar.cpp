@@ -9,7 +9,6 @@
 #include <limits>
 #include <memory>
 #include <mutex>
-#include <queue>
 #include <cstdint>
 #include <tuple>
 
@@ -53,6 +52,42 @@ struct Node {
   int motion;  // the motion from the parent's state to this one (-1: the start); rolled again for the path
 };
 
+using Entry = std::tuple<double, int>;  // an open node: (f, node), ties by insertion order, as heapq
+
+// A search's working memory, kept by its thread from one search to the next (as a Pinocchio
+// Data is): a robot re-plans in one process, and touching fresh pages cost a search of tens of
+// thousands of expansions a twentieth of its time. Given back when a search grew it past kKeep.
+struct Workspace {
+  static constexpr size_t kKeep = size_t{64} << 20;  // bytes
+  std::vector<Node> nodes;
+  std::vector<Entry> open;  // a binary heap (std::push_heap / pop_heap with greater)
+  ClosedSet closed;
+  std::vector<TtState> tail, seg;
+  std::vector<StateTrig> trig;
+  std::vector<double> slack;
+  size_t bytes() const {
+    return nodes.capacity() * sizeof(Node) + open.capacity() * sizeof(Entry) + closed.bytes();
+  }
+};
+
+// The thread's workspace for one search: emptied for it, and trimmed after it.
+class WorkspaceFor {
+ public:
+  explicit WorkspaceFor(const Key& origin) : w(mine()) {
+    w.nodes.clear(), w.open.clear(), w.closed.reset(origin);
+  }
+  ~WorkspaceFor() {
+    if (w.bytes() > Workspace::kKeep) w = Workspace();
+  }
+  Workspace& w;
+
+ private:
+  static Workspace& mine() {
+    thread_local Workspace workspace;
+    return workspace;
+  }
+};
+
 }  // namespace
 
 double wrap(double a) {
@@ -72,6 +107,13 @@ ClosedSet::ClosedSet(const Key& origin, size_t expected) : origin_(origin) {
   while (n < 2 * expected) n *= 2;
   slots_.assign(n, kEmpty);
   mask_ = n - 1;
+}
+
+void ClosedSet::reset(const Key& origin) {
+  origin_ = origin;
+  std::fill(slots_.begin(), slots_.end(), kEmpty);
+  size_ = 0;
+  overflow_.clear();
 }
 
 bool ClosedSet::pack(const Key& k, std::uint64_t& packed) const {
@@ -543,8 +585,10 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
     }
     return false;
   };
-  std::vector<TtState> tail, seg;
-  std::vector<StateTrig> trig;
+  WorkspaceFor workspace(key_of(start, p));
+  std::vector<TtState>& tail = workspace.w.tail;
+  std::vector<TtState>& seg = workspace.w.seg;
+  std::vector<StateTrig>& trig = workspace.w.trig;
   // The analytic expansion: the shortest Reeds-Shepp path of the cart to the goal at the
   // primitives' tightest radius, the hitch integrated along it (the TT model, steering
   // +-alpha_max on its arcs), kept if the hitch stays within its limit and both bodies clear.
@@ -571,12 +615,15 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
   };
   const bool costed = p.cost_weight > 0.0 && grid.cost;  // a traversal cost to pay
 
-  std::vector<Node> nodes;
+  std::vector<Node>& nodes = workspace.w.nodes;
   nodes.push_back({0.0, start, std::cos(start[2]), std::sin(start[2]), -1, 1, -1});
-  using Entry = std::tuple<double, int>;  // (f, node): ties by insertion order, as heapq
-  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
-  heap.push({p.heuristic_weight * heuristic(start, nodes[0].cos_c, nodes[0].sin_c), 0});
-  ClosedSet closed(key_of(start, p));
+  std::vector<Entry>& open = workspace.w.open;
+  auto push = [&](double f, int node) {
+    open.emplace_back(f, node);
+    std::push_heap(open.begin(), open.end(), std::greater<Entry>());
+  };
+  push(p.heuristic_weight * heuristic(start, nodes[0].cos_c, nodes[0].sin_c), 0);
+  ClosedSet& closed = workspace.w.closed;
   const auto tables = motions_for(p, g);  // held for the search: another thread may replace them
   const std::vector<Motion>& motions = *tables;
   auto reconstruct = [&](int i, const std::vector<TtState>& after) {
@@ -593,8 +640,8 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
   };
   const double least_margin = squeeze ? 0.0 : p.margin;
   const size_t steps = motions.front().dx.size() - 1;  // integration steps a primitive
-  std::vector<double> slack;  // capsule_slack of the state expanded
-  while (!heap.empty()) {
+  std::vector<double>& slack = workspace.w.slack;  // capsule_slack of the state expanded
+  while (!open.empty()) {
     if (result.expansions >= p.max_expansions)
       return finish_counted("no path found within " + std::to_string(p.max_expansions) + " expansions");
     if ((result.expansions & 63) == 0 && elapsed_s() > p.time_budget_s) {
@@ -603,11 +650,12 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
                     result.expansions);
       return finish_counted(buf);
     }
-    const int i = std::get<1>(heap.top());
-    heap.pop();
+    std::pop_heap(open.begin(), open.end(), std::greater<Entry>());
+    const int i = std::get<1>(open.back());
+    open.pop_back();
     // the node most likely expanded next, fetched while this one is: nodes are read in the
     // heap's order, all over a vector of megabytes
-    if (!heap.empty()) __builtin_prefetch(&nodes[static_cast<size_t>(std::get<1>(heap.top()))]);
+    if (!open.empty()) __builtin_prefetch(&nodes[static_cast<size_t>(std::get<1>(open.front()))]);
     const Node here = nodes[static_cast<size_t>(i)];
     const TtState& s = here.state;
     if (!closed.insert(key_of(s, p))) continue;
@@ -660,7 +708,7 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
       const double ce = here.cos_c * motion.cos_dyaw.back() - here.sin_c * motion.sin_dyaw.back();
       const double se = here.sin_c * motion.cos_dyaw.back() + here.cos_c * motion.sin_dyaw.back();
       nodes.push_back({g2, end, ce, se, i, direction, static_cast<int>(m)});
-      heap.push({g2 + p.heuristic_weight * heuristic(end, ce, se), static_cast<int>(nodes.size()) - 1});
+      push(g2 + p.heuristic_weight * heuristic(end, ce, se), static_cast<int>(nodes.size()) - 1);
     }
   }
   return finish_counted("no path: every reachable state was searched");

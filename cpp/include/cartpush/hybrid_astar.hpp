@@ -82,6 +82,8 @@ struct Key {
 class ClosedSet {
  public:
   explicit ClosedSet(const Key& origin = {0, 0, 0, 0}, size_t expected = 1024);
+  void reset(const Key& origin);  // empty, about another origin; the table kept as large as it grew
+  size_t bytes() const { return slots_.capacity() * sizeof(std::uint64_t); }
   bool contains(const Key& k) const;
   bool insert(const Key& k);  // false if it was there already
   size_t size() const { return size_ + overflow_.size(); }
