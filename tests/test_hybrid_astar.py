@@ -218,6 +218,7 @@ def test_cpp_search_inputs_are_checked(kwargs, message):
     ("squeeze_cost", math.nan, "squeeze_cost must be finite and non-negative"),
     ("heuristic_cell", -0.1, "heuristic_cell must be within [0, 10] m"),
     ("heuristic_cell", 11.0, "heuristic_cell must be within [0, 10] m"),
+    ("alphas", [0.0] * 1001, "alphas must be at most 1000 steering angles"),
 ])
 def test_cpp_search_params_are_checked(field, value, message):
     from cartpush.navigation.hybrid_astar import chain_shape, search_params

@@ -145,6 +145,7 @@ py::dict result_dict(const SearchResult& r) {
 
 void check_params(const SearchParams& params) {
   if (params.alphas.empty()) throw py::value_error("alphas must not be empty");
+  if (params.alphas.size() > 1000) throw py::value_error("alphas must be at most 1000 steering angles");
   if (!(params.heuristic_weight >= 1.0 && std::isfinite(params.heuristic_weight)))
     throw py::value_error("heuristic_weight must be finite and at least 1");
   if (!(params.squeeze_cost >= 0.0 && std::isfinite(params.squeeze_cost)))

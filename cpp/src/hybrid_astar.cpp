@@ -48,9 +48,11 @@ struct Node {
   TtState state;
   double cos_c, sin_c;  // of the cart's heading (rotated along the motions: no trigonometry an expansion)
   int parent;
-  int direction;
-  int motion;  // the motion from the parent's state to this one (-1: the start); rolled again for the path
+  std::int16_t direction;  // +1 forward, -1 backward (small: a node is one cache line)
+  std::int16_t motion;     // the motion from the parent's state to this one (-1: the start; the binding allows
+                           // 2000 motions); rolled again for the path
 };
+static_assert(sizeof(Node) == 64, "a node is one cache line");
 
 using Entry = std::tuple<double, int>;  // an open node: (f, node), ties by insertion order, as heapq
 
@@ -707,7 +709,7 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
       // the end's heading by the motion's turn (as roll gives it)
       const double ce = here.cos_c * motion.cos_dyaw.back() - here.sin_c * motion.sin_dyaw.back();
       const double se = here.sin_c * motion.cos_dyaw.back() + here.cos_c * motion.sin_dyaw.back();
-      nodes.push_back({g2, end, ce, se, i, direction, static_cast<int>(m)});
+      nodes.push_back({g2, end, ce, se, i, static_cast<std::int16_t>(direction), static_cast<std::int16_t>(m)});
       push(g2 + p.heuristic_weight * heuristic(end, ce, se), static_cast<int>(nodes.size()) - 1);
     }
   }
