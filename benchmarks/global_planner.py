@@ -10,8 +10,8 @@ was found.
 
 With --maps DIR (the public ROS maps of ../shared/maps: navigation2's depot and warehouse,
 AWS RoboMaker's small warehouses, Willow Garage), routes on those maps: per route the map's
-cells, the costmap's build time, our search (a fresh costmap: nothing cached) with its
-expansions and the heuristic's closed cells, a re-plan to the same goal from half way along
+cells, the costmap's build time, our search (--repeats times, each on a fresh costmap: nothing
+cached; the run of median time) with its expansions and the heuristic's closed cells, a re-plan to the same goal from half way along
 the path on the same costmap (the cached heuristic) beside a fresh search from there, and
 (--python) the paper's search in Python. --fine adds one map at a finer cell (Willow Garage
 at 1.5 cm: 12 M cells) and its 5 cm original, each in a process of its own that reports its
@@ -149,13 +149,20 @@ def summary(rows, side) -> dict:
             "found": sum(r[side]["found"] for r in rows), "queries": len(rows)}
 
 
-def public_route(maps: Path, name: str, start, goal, python_expansions: int | None) -> dict:
+def public_route(maps: Path, name: str, start, goal, python_expansions: int | None, repeats: int) -> dict:
+    """One route: our search `repeats` times, each on a costmap built for it (the run of median
+    time, with every run's time), a re-plan from half way on that run's costmap (its heuristic
+    cached) and on a fresh one, and the paper's Python search if asked."""
     occupancy = load_map(maps / name)
-    costmap, costmap_ms = built_costmap(occupancy)
-    stats = {}
-    paths = []
-    first = timed(lambda: plan_clear(costmap, start, goal, stats=stats), costmap, paths)
-    first["search"] = stats
+    runs = []
+    for _ in range(repeats):
+        costmap, costmap_ms = built_costmap(occupancy)
+        stats, paths = {}, []
+        run = timed(lambda: plan_clear(costmap, start, goal, stats=stats), costmap, paths)
+        runs.append((run, stats, paths, costmap, costmap_ms))
+    runs.sort(key=lambda r: r[0]["ms"])
+    first, stats, paths, costmap, costmap_ms = runs[len(runs) // 2]
+    first = {**first, "ms_runs": [r[0]["ms"] for r in runs], "search": stats}
     row = {"route": f"{name}: {start} -> {goal}", "map_cells": int(occupancy.cells.size),
            "costmap_ms": round(costmap_ms, 1), "ours": first}
     if first["found"]:
@@ -204,7 +211,8 @@ def main() -> None:
         print(json.dumps(fine_map(args.maps, None if args.fine_one == "native" else float(args.fine_one))))
         return
     if args.maps is not None:
-        rows = [public_route(args.maps, name, start, goal, args.python_expansions if args.python else None)
+        rows = [public_route(args.maps, name, start, goal, args.python_expansions if args.python else None,
+                             args.repeats)
                 for name, start, goal in PUBLIC_ROUTES if (args.maps / name).exists()]
         small = [r["ours"]["ms"] for r in rows if r["map_cells"] < 1_000_000]
         large = [r["ours"]["ms"] for r in rows if r["map_cells"] >= 1_000_000]
