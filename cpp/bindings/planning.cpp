@@ -109,8 +109,7 @@ class SearchGrid {
     const std::lock_guard<std::mutex> lock(mutex_);
     for (auto it = heuristics_.begin(); it != heuristics_.end(); ++it) {
       const auto& h = *it;
-      if (h->goal_row() == r && h->goal_col() == c && h->blocked_within() == shape.cart_half_width &&
-          h->cost_weight() == weight && h->factor() == factor) {
+      if (h->fits(r, c, shape.cart_half_width, weight, factor)) {
         auto found = h;
         heuristics_.erase(it);
         heuristics_.push_back(found);  // the most recently used last

@@ -58,7 +58,7 @@ using Entry = std::tuple<double, int>;  // an open node: (f, node), ties by inse
 
 // A search's working memory, kept by its thread from one search to the next (as a Pinocchio
 // Data is): a robot re-plans in one process, and touching fresh pages cost a search of tens of
-// thousands of expansions a twentieth of its time. Given back when a search grew it past kKeep.
+// thousands of expansions a fifth of its time. Given back when a search grew it past kKeep.
 struct Workspace {
   static constexpr size_t kKeep = size_t{64} << 20;  // bytes
   std::vector<Node> nodes;
@@ -447,32 +447,29 @@ bool Motion::clear_throughout(const std::vector<double>& slack, double hitch_cha
 double Motion::cost_sum_from(const DistanceGrid& grid, const TtState& s, double c, double sn) const {
   // DistanceGrid::cost_at of every second state, its arithmetic the same, in two passes: the
   // states' grid coordinates (a loop without branches, in vector registers), then the look-ups
-  constexpr size_t kMost = 64;
-  const size_t n = dx.size();
-  if (n > 2 * kMost || !grid.cost) {
-    double sum = 0.0;
-    for (size_t k = 2; k < n; k += 2) sum += grid.cost_at(s[0] + c * dx[k] - sn * dy[k], s[1] + sn * dx[k] + c * dy[k]);
-    return sum;
-  }
+  if (!grid.cost) return 0.0;
+  constexpr size_t kMost = 64;  // states a pass (a longer primitive takes more passes)
   double u[kMost], v[kMost];
   const double x0 = s[0], y0 = s[1], ox = grid.origin_x, oy = grid.origin_y;
   const double cy = grid.cos_yaw, sy = grid.sin_yaw, inv = grid.inv_resolution;
-  const double* ex = dx.data();
-  const double* ey = dy.data();
-  const size_t m = (n - 1) / 2;  // the states 2, 4, ...
-  for (size_t j = 0; j < m; ++j) {
-    const size_t k = 2 * j + 2;
-    const double ddx = (x0 + c * ex[k] - sn * ey[k]) - ox, ddy = (y0 + sn * ex[k] + c * ey[k]) - oy;
-    u[j] = (cy * ddx + sy * ddy) * inv, v[j] = (-sy * ddx + cy * ddy) * inv;
-  }
   const double cols = grid.cols, rows = grid.rows;
   const double* cost = grid.cost;
   const size_t stride = static_cast<size_t>(grid.cols);
+  const double* ex = dx.data();
+  const double* ey = dy.data();
   double sum = 0.0;
-  for (size_t j = 0; j < m; ++j)
-    sum += u[j] >= 0.0 && v[j] >= 0.0 && u[j] < cols && v[j] < rows
-               ? cost[static_cast<size_t>(static_cast<int>(v[j])) * stride + static_cast<size_t>(static_cast<int>(u[j]))]
-               : 1.0;
+  for (size_t first = 2; first < dx.size(); first += 2 * kMost) {  // the states 2, 4, ...
+    const size_t m = std::min(kMost, (dx.size() - first + 1) / 2);
+    for (size_t j = 0; j < m; ++j) {
+      const size_t k = first + 2 * j;
+      const double ddx = (x0 + c * ex[k] - sn * ey[k]) - ox, ddy = (y0 + sn * ex[k] + c * ey[k]) - oy;
+      u[j] = (cy * ddx + sy * ddy) * inv, v[j] = (-sy * ddx + cy * ddy) * inv;
+    }
+    for (size_t j = 0; j < m; ++j)
+      sum += u[j] >= 0.0 && v[j] >= 0.0 && u[j] < cols && v[j] < rows
+                 ? cost[static_cast<size_t>(static_cast<int>(v[j])) * stride + static_cast<size_t>(static_cast<int>(u[j]))]
+                 : 1.0;
+  }
   return sum;
 }
 
@@ -522,9 +519,7 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
   const bool squeeze = p.squeeze_cost > 0.0 && p.margin > 0.0;  // closer than the margin, at a cost
   std::unique_ptr<ObstacleHeuristic> own;
   const int factor = ObstacleHeuristic::factor_for(grid.resolution, p.heuristic_cell);
-  if (cached && (cached->goal_row() != goal_r || cached->goal_col() != goal_c ||
-                 cached->blocked_within() != g.cart_half_width || cached->cost_weight() != weight ||
-                 cached->factor() != factor))
+  if (cached && !cached->fits(goal_r, goal_c, g.cart_half_width, weight, factor))
     cached = nullptr;  // made for another goal cell, weight or cell size
   result.heuristic_reused = cached != nullptr && cached->closed_cells() > 0;
   if (!cached) own = std::make_unique<ObstacleHeuristic>(grid, g.cart_half_width, weight, goal_r, goal_c, factor);
@@ -690,16 +685,15 @@ SearchResult plan(const DistanceGrid& grid, const ChainShape& g, const SearchPar
                     ? 2
                     : motion.clearance_from(grid, s, here.cos_c, here.sin_c, at, p.margin, least_margin);
         if (!level) continue;
-        if (costed) cost_sum = motion.cost_sum_from(grid, s, here.cos_c, here.sin_c);
       } else {  // the hitch beyond its table: integrated, and the states rolled
         motion.roll(s, here.cos_c, here.sin_c, seg, trig);
         end = seg.back();
         if (jackknifed(seg) || closed.contains(key_of(end, p))) continue;
         level = motion.clearance(grid, seg, trig, p.margin, least_margin);
         if (!level) continue;
-        if (costed)
-          for (size_t k = 2; k < seg.size(); k += 2) cost_sum += grid.cost_at(seg[k][0], seg[k][1]);
       }
+      // the cart's own point moves along the same arc whether the hitch is tabulated or not
+      if (costed) cost_sum = motion.cost_sum_from(grid, s, here.cos_c, here.sin_c);
       const int direction = motion.direction > 0 ? 1 : -1;
       double g2 = here.g + p.primitive * (direction > 0 ? 1.0 : p.reverse_cost) + p.steer_cost * std::abs(motion.alpha);
       if (direction != here.direction) g2 += p.gear_change_cost;

@@ -1,4 +1,5 @@
-// ctest: the global search's closed set against std::set, and its primitive checks: the check
+// ctest: the global search's closed set against std::set, its traversal cost sums against the
+// plain sum over rolled states, and its primitive checks: the check
 // that makes only the states it looks at equals the one on rolled states, and the check that
 // looks at none (clear_throughout) never passes a primitive that some state of it fails, on a
 // grid of random obstacles (its distances by brute force) seen in a rotated frame, for the
@@ -154,10 +155,43 @@ void test_primitive_checks(const ChainShape& shape, const char* name) {
   CHECK(unchecked > tried / 20);  // the bound is not vacuous: open space is passed unchecked
 }
 
+// The traversal cost summed by the motion (two passes, in chunks) equals cost_at summed over
+// every second state roll() gives, for the search's primitives and for one of 3 m (150 steps:
+// three chunks), on a random cost grid seen in a rotated frame.
+void test_cost_sums() {
+  Grid g = random_grid(300, 400, 0.05, 30, 3.0, -2.0, 0.6);
+  std::vector<double> cost(g.distance.size());
+  for (double& c : cost) c = uniform(0.0, 1.0);
+  g.grid.cost = cost.data();
+  ChainShape shape;
+  SearchParams p;
+  SearchParams long_one = p;
+  long_one.primitive = 3.0;
+  std::vector<TtState> rolled;
+  int same = 0, tried = 0;
+  for (const SearchParams* params : {&p, &long_one}) {
+    for (double direction : {1.0, -1.0})
+      for (double alpha : p.alphas) {
+        const Motion m(direction, alpha, *params, shape);
+        for (int n = 0; n < 200; ++n) {
+          const TtState s = random_state(g.grid, shape.theta1_max);  // some end off the grid: cost 1 there
+          const double c = std::cos(s[2]), sn = std::sin(s[2]);
+          m.roll(s, rolled);
+          double plain = 0.0;
+          for (size_t k = 2; k < rolled.size(); k += 2) plain += g.grid.cost_at(rolled[k][0], rolled[k][1]);
+          ++tried;
+          same += m.cost_sum_from(g.grid, s, c, sn) == plain;
+        }
+      }
+  }
+  CHECK(same == tried);
+}
+
 }  // namespace
 
 int main() {
   test_closed_set();
+  test_cost_sums();
   ChainShape paper;
   test_primitive_checks(paper, "the paper's chain");
   ChainShape offset;  // two cart capsules either side, the base's ahead of its axle and to one side

@@ -46,13 +46,14 @@ class ObstacleHeuristic {
   // Aims the expansion at this map cell (the forward search's start) from now on.
   void aim(int row, int col);
 
+  // Whether this is the heuristic a search to the goal's map cell (goal_row, goal_col) needs:
+  // made for that cell, body width, traversal weight and cell size.
+  bool fits(int goal_row, int goal_col, double blocked_within, double cost_weight, int factor) const {
+    return goal_row_ == goal_row && goal_col_ == goal_col && blocked_within_ == blocked_within &&
+           cost_weight_ == cost_weight && factor_ == factor;
+  }
   size_t closed_cells() const { return closed_; }  // coarse cells
   size_t pages() const { return pages_in_use_; }
-  int factor() const { return factor_; }
-  int goal_row() const { return goal_row_; }
-  int goal_col() const { return goal_col_; }
-  double blocked_within() const { return blocked_within_; }
-  double cost_weight() const { return cost_weight_; }
 
   std::mutex mutex;  // held by a search for as long as it reads this heuristic
 
