@@ -479,7 +479,11 @@ def cmd_ros_sim(args) -> int:
         sim.unix_path(config)
     except ValueError as err:
         raise InputError(str(err)) from None
-    return sim.run_sim(occupancy, start, config, boxes)
+    failure = sim.run_sim(occupancy, start, config, boxes)
+    if failure is not None:
+        print(f"cartpush ros-sim: error: {failure}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def cmd_calibrate(args) -> int:

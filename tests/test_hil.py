@@ -56,6 +56,32 @@ def test_external_motors_apply_their_impedance_law_at_the_state_they_are_given()
         sim.exchange(q[:5], dq)
 
 
+def test_external_motors_answer_with_the_joints_they_were_built_at_until_the_physics_sets_them():
+    config = load_config(EXAMPLE)
+    q = np.asarray(load_robot().psi_to_q(CENTRED_PSI))
+    sim = _core.SimulatedMotors(config.group_config(), external=True, positions=q)
+    motors = ArmMotors(sim.bus, config, simulated=sim)
+    motors.configure()
+    motors.activate(0.0)  # reads the joints before anything set them
+    np.testing.assert_allclose([s["p"] for s in motors.states], q, atol=1e-3)
+    motors.deactivate()
+
+
+def test_motors_connected_to_the_world_read_the_arms_state_before_the_physics_has_set_them(monkeypatch):
+    """ros-sim builds the motors when the robot computer connects and the host asks at once,
+    while the physics thread may hold the world: seen in CI as joints read at 0, link 1 at
+    0.68 m instead of 0.45, the cart 0.23 m ahead of where it was and "in collision"."""
+    config = load_config(EXAMPLE)
+    world = SimWorld(SCENARIO.start, lambda: (0.0, 0.0), wall_boxes(load_map(SCENARIO.map_path)))
+    monkeypatch.setattr(world, "_attach", lambda motors: None)  # the host asks before the physics took them
+    sim = world.connect_motors(config)
+    motors = ArmMotors(sim.bus, config, simulated=sim)
+    motors.configure()
+    motors.activate(0.0)
+    np.testing.assert_allclose([s["p"] for s in motors.states], world.arm_state[0], atol=1e-3)
+    motors.deactivate()
+
+
 @serial
 def test_a_hil_navigation_reaches_the_goal_with_no_fault(tmp_path, cli):
     """With the shipped configuration as it is (1.5 ms reply timeout, 3 missed replies latch),
@@ -123,9 +149,8 @@ def test_the_mujoco_run_agrees_with_the_kinematic_one():
 def test_the_arm_actuators_apply_the_motors_impedance_law_at_every_physics_step():
     """MuJoCo's affine actuators against the simulated motors' own evaluation of the law."""
     config = load_config(EXAMPLE)
-    sim = _core.SimulatedMotors(config.group_config(), external=True)
     world = SimWorld(SCENARIO.start, lambda: (0.0, 0.0), wall_boxes(load_map(SCENARIO.map_path)))
-    world.attach(sim)
+    sim = world.connect_motors(config)
     motors = ArmMotors(sim.bus, config, simulated=sim)
     motors.configure()
     motors.activate(0.0)

@@ -55,6 +55,15 @@ def _in_private_network(tmp_path, *scenario_args) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
+def _report(out: dict) -> str:
+    """What a failed run's assertion prints: pytest would cut `out` short before the stderr."""
+    final = out["final"] or {}
+    when = {k: out[k] for k in ("driving_at_s", "killed_at_s", "end_at_s")}
+    return (f"states {_without_repeats(out['states'])}, failure {final.get('failure')!r}, at {when}, "
+            f"node rc {out['node_rc']}, sim rc {out['sim_rc']}\n--- sim stderr:\n{out['sim_stderr']}"
+            f"\n--- node stderr:\n{out['node_stderr']}")
+
+
 def _without_repeats(states):
     out = []
     for s in states:
@@ -67,8 +76,7 @@ def _without_repeats(states):
 def test_a_goal_sent_to_the_node_is_reached_on_the_simulated_robot(tmp_path):
     record = tmp_path / "run.mcap"
     out = _in_private_network(tmp_path, "--record", record)
-    assert _without_repeats(out["states"]) == ["idle", "planning", "driving", "reached"], \
-        {k: out["final"].get(k) for k in ("failure", "cusps", "min_clearance_m", "replans", "runtime")}
+    assert _without_repeats(out["states"]) == ["idle", "planning", "driving", "reached"], _report(out)
     final = out["final"]
     assert final["collisions"] == 0 and final["reached"] and final["failure"] is None
     assert final["goal"] == pytest.approx(list(ROUTE[1]))
@@ -88,15 +96,15 @@ def test_a_dead_simulation_stops_the_base_and_fails_naming_the_lost_motors(tmp_p
     is gone), each a missed reply, and the reply-timeout fault latches in three bus cycles,
     long before its pose and scan are stale (0.5 s; tests/test_hardware.py has that case)."""
     out = _in_private_network(tmp_path, "--kill-sim-after", "1")
-    assert out["killed"], out  # else the run ended before the simulation was killed: `out` says how
-    assert _without_repeats(out["states"])[:3] == ["idle", "planning", "driving"]
-    assert out["states"][-1] == "failed", out
+    # seen once each in CI: a pose 3 s old at the kill (the simulation's pose stream, or the
+    # node, had stalled before it), and a start "in collision" before driving (the likeliest
+    # cause, a blown-up simulation's reset state published as the pose, is now refused; not
+    # reproduced in 30 runs); the report has both processes' stderr for the next time
+    assert out["killed"], _report(out)  # else the run ended before the simulation was killed
+    assert _without_repeats(out["states"])[:3] == ["idle", "planning", "driving"], _report(out)
+    assert out["states"][-1] == "failed", _report(out)
     failure = out["final"]["failure"]
-    # seen once in CI: a pose 3 s old at the kill (the simulation's pose stream, or the node,
-    # had stalled before it); what each process said and when, for the next time
-    when = {k: out[k] for k in ("driving_at_s", "killed_at_s", "end_at_s")}
-    assert re.fullmatch(r"motor fault on (\w+) \(code 129\): motor '\1' fault code 129", failure), (
-        failure, when, out["sim_stderr"], out["node_stderr"])
+    assert re.fullmatch(r"motor fault on (\w+) \(code 129\): motor '\1' fault code 129", failure), _report(out)
     assert out["final"]["collisions"] == 0  # the last pose it had, not a made-up one
     assert out["cmd_after_end"] and all(v == 0.0 and w == 0.0 for v, w in out["cmd_after_end"])
 
@@ -206,3 +214,77 @@ def test_a_parameter_contradicting_the_configuration_is_refused(tmp_path):
     assert res.returncode == 2
     assert res.stderr == "cartpush ros: error: parameter controller is 'pd' but the robot configuration says 'gob'\n"
     assert not record.exists() and not any(tmp_path.iterdir())
+
+
+_BLOW_UP = """
+import json, sys, threading, time
+import rclpy, rclpy.executors
+from nav_msgs.msg import Odometry
+from cartpush.hardware import load_config
+from cartpush.navigation.maps import load_map
+from cartpush.ros.sim_node import SimNode, serve
+
+rclpy.init()
+sim = SimNode(load_map(sys.argv[1]), tuple(map(float, sys.argv[2].split(","))), load_config(sys.argv[3]))
+probe = rclpy.create_node("probe")
+poses, at = [], {}
+probe.create_subscription(Odometry, "/odom", lambda m: poses.append(
+    (time.monotonic(), m.pose.pose.position.x, m.pose.pose.position.y)), 10)
+executor = rclpy.executors.SingleThreadedExecutor()
+executor.add_node(probe)
+threading.Thread(target=executor.spin, daemon=True).start()
+stop = threading.Event()
+
+def blow_up():
+    time.sleep(1.5)
+    with sim.world.lock:  # past MuJoCo's 1e10: mjWARN_BADQVEL, and it resets the state
+        sim.world.sim.data.qvel[:] = 1e12
+    at["blown"] = time.monotonic()
+    time.sleep(5.0)
+    stop.set()  # had serve not returned
+
+threading.Thread(target=blow_up, daemon=True).start()
+failure = serve(sim, stop)
+at["ended"] = time.monotonic()
+# its timers 0.5 s on, as if the process had not ended: the publishers say nothing either
+own = rclpy.executors.SingleThreadedExecutor()
+own.add_node(sim.node)
+while time.monotonic() < at["ended"] + 0.5:
+    own.spin_once(timeout_sec=0.05)
+own.shutdown()
+sim.close()
+print(json.dumps({"failure": failure, "poses": poses, **at}))
+"""
+
+
+def test_a_simulation_that_blows_up_stops_publishing_and_ends_naming_it(tmp_path):
+    """MuJoCo resets a blown-up state to the model's, the base at the map's origin: the
+    simulation must not publish that as the robot's pose (a robot computer would plan from a
+    start in the wall) but stop, so that its pose, scan and motors go with it."""
+    config = tmp_path / "robot.toml"
+    config.write_text(EXAMPLE.read_text().replace("unix:/tmp/cartpush-ros-sim.sock", f"unix:{tmp_path / 'm.sock'}"))
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    probe = tmp_path / "blow_up.py"
+    probe.write_text(_BLOW_UP)
+    script = f"ip link set lo up && exec {sys.executable} {probe} {SCENARIO.map_path} {_pose(SCENARIO.start)} {config}"
+    res = subprocess.run(["unshare", "-n", "sh", "-c", script], capture_output=True, text=True, env=env, timeout=120,
+                         cwd=tempfile.gettempdir())
+    assert res.returncode == 0, res.stderr[-3000:]
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert re.fullmatch(r"simulation diverged at t = \d+\.\d{3} s", out["failure"]), out["failure"]
+    assert out["ended"] - out["blown"] < 1.0  # serve returned on the failure, not on the fallback stop
+    poses = np.array(out["poses"])
+    assert len(poses) > 20 and np.all(poses[:, 0] < out["ended"] + 0.1), "the pose stream must stop"
+    from cartpush.planning.geometry import GEOMETRY, base_from_cart
+
+    base = base_from_cart(np.array(SCENARIO.start), 0.0, 0.0, GEOMETRY)
+    np.testing.assert_allclose(poses[:, 1:], np.tile(base[:2], (len(poses), 1)), atol=0.01)  # never the reset pose
+
+
+def test_ros_sim_whose_simulation_failed_exits_1_naming_why(monkeypatch, capsys):
+    from cartpush import cli
+    from cartpush.ros import sim_node
+
+    monkeypatch.setattr(sim_node, "run_sim", lambda *args: "simulation diverged at t = 1.234 s")
+    rc = cli.main(["ros-sim", "--map", str(SCENARIO.map_path), "--start", "2.2,1.2,0", "--robot", str(EXAMPLE)])
+    assert rc == 1 and capsys.readouterr().err == "cartpush ros-sim: error: simulation diverged at t = 1.234 s\n"

@@ -4,7 +4,9 @@ simulated LiDAR, 10 Hz), ``/odom`` (a perfect localiser, 50 Hz) and ``/clock``; 
 ``/cmd_vel`` (zero when older than CMD_TIMEOUT_S). Its six arm motors are simulated MIT
 motors answering on a Unix socket of ``can_frame``s (the robot configuration's
 ``interface = "unix:PATH"``), which the ``cartpush ros`` process's CAN bus connects to, so the
-two processes talk as the robot and its computer do.
+two processes talk as the robot and its computer do. A simulation that blows up ends the
+process (exit 1, why on stderr) at once: MuJoCo resets such a state to the model's, and its
+pose (the base at the map's origin) must not reach the robot computer as the robot's.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ import socket
 import threading
 import time
 
-from cartpush import _core
 from cartpush.hardware import RobotConfig
 from cartpush.ros.messages import fill_pose
 from cartpush.sim.hil import SimWorld
@@ -84,9 +85,8 @@ class SimNode:
                 conn, _ = self._server.accept()
             except OSError:
                 return
-            motors = _core.SimulatedMotors(self.config.group_config(), external=True, fd=os.dup(conn.fileno()))
+            self.world.connect_motors(self.config, fd=os.dup(conn.fileno()))
             conn.close()
-            self.world.attach(motors)
 
     def _on_cmd(self, msg) -> None:
         self._cmd = (float(msg.linear.x), float(msg.angular.z))
@@ -102,6 +102,8 @@ class SimNode:
         Odometry = self._types[0]
         pose, _ = self.world.base_pose()
         v, w = self.world.base_twist()
+        if self.world.failure:  # read after the pose: a blown-up world's reset state is no pose
+            return
         msg = Odometry()
         self._stamp(msg)
         msg.header.frame_id, msg.child_frame_id = "map", "base_link"
@@ -122,6 +124,8 @@ class SimNode:
         msg.scan_time = 1.0 / SCAN_HZ
         msg.range_min, msg.range_max = float(c.range_min_m), float(c.range_max_m)
         msg.ranges = [float(r) for r in self.world.ranges()]
+        if self.world.failure:
+            return
         self.pub_scan.publish(msg)
 
     def _publish_clock(self) -> None:
@@ -139,12 +143,27 @@ class SimNode:
         self.node.destroy_node()
 
 
-def run_sim(occupancy, start, config: RobotConfig, obstacles=()) -> int:
-    """Runs until SIGINT / SIGTERM."""
+def serve(sim: SimNode, stop: threading.Event) -> str | None:
+    """Publishes and serves the motors until `stop` is set (None) or the simulation fails
+    (why). A failed world is gone, its motors with it: the process ends, as a robot's
+    drivers would, and the robot computer sees its motors and inputs stop."""
+    import rclpy.executors
+
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(sim.node)
+    try:
+        while not stop.is_set() and not sim.world.failure:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+    return sim.world.failure
+
+
+def run_sim(occupancy, start, config: RobotConfig, obstacles=()) -> str | None:
+    """Runs until SIGINT / SIGTERM (None) or the simulation fails (why)."""
     import signal
 
     import rclpy
-    import rclpy.executors
     import rclpy.signals
 
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -152,12 +171,8 @@ def run_sim(occupancy, start, config: RobotConfig, obstacles=()) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(sim.node)
     try:
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.05)
+        return serve(sim, stop)
     finally:
         sim.close()
         rclpy.shutdown()
-    return 0

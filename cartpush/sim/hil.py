@@ -30,7 +30,6 @@ from cartpush.sim.push_plant import place_chain, planar_pose
 
 PHYSICS_HZ = 3000.0
 CHUNK_STEPS = 3  # physics steps per command update: 1 ms, twice the bus's rate (500 Hz)
-DIVERGENCE_CHECK_CHUNKS = 10  # a blow-up is caught within 10 ms
 # Physics further behind the wall clock than this skips ahead (counted in physics_skipped_s)
 # rather than catch up: a burst of chunks runs the plant several times faster than real time
 # against a controller that runs in real time, as if its bus rate had dropped for that while,
@@ -66,7 +65,6 @@ class SimWorld:
         self.failure: str | None = None
         self.physics_skipped_s = 0.0  # time the physics could not keep up with and skipped
         self.t = 0.0  # simulated time
-        self._chunks = 0
         self._wheel_ctrl = self.sim.data.ctrl[_as_slice(self.sim.wheel_act)]
         self.lock = threading.Lock()  # MuJoCo's data, between the physics thread and readers
         self._running = False
@@ -78,7 +76,18 @@ class SimWorld:
         d, sim = self.sim.data, self.sim
         return d.qpos[sim.arm_qpos].copy(), d.qvel[sim.arm_dof].copy()
 
-    def attach(self, motors) -> None:
+    def connect_motors(self, config: RobotConfig, fd: int = -1):
+        """The arms' motors: external simulated MIT motors on a socketpair (``.bus``), or
+        serving the connection `fd`, built at the arms' state, so that a host which asks before
+        the physics has set them (a robot computer's activation reads the joints at once)
+        reads where the arms are, and attached."""
+        with self.lock:
+            q, _ = self.arm_state
+        motors = _core.SimulatedMotors(config.group_config(), external=True, fd=fd, positions=q)
+        self._attach(motors)
+        return motors
+
+    def _attach(self, motors) -> None:
         """The motors now drive the arms; they start at the arms' state. Each arm actuator
         becomes the motor's impedance law, tau = kp (p_cmd - q) + kd (v_cmd - dq) + tau_ff
         saturated at the motor's limit: an affine actuator (ctrl = kp p_cmd + kd v_cmd + tau_ff,
@@ -146,13 +155,15 @@ class SimWorld:
                     self._set_commands()
                     mujoco.mj_step(m, d, nstep=CHUNK_STEPS)
                     self.t += CHUNK_STEPS * dt
-                    if self.motors is not None:  # the state the motors' replies carry
-                        self.motors.exchange(self._arm_q, self._arm_dq)
-                    self._chunks += 1
-                    if self._chunks % DIVERGENCE_CHECK_CHUNKS == 0 and sim.diverged():
+                    # every chunk (8 us), before anything reads the state: MuJoCo resets a blown-up
+                    # state to the model's (the base at the origin, the arms at 0), which neither
+                    # the motors' replies nor a reader under this lock may take for the world
+                    if sim.diverged():
                         self.failure = self.failure or f"simulation diverged at t = {self.t:.3f} s"
                         self._running = False
                         break
+                    if self.motors is not None:  # the state the motors' replies carry
+                        self.motors.exchange(self._arm_q, self._arm_dq)
 
     # ------------------------------------------------------------------ what the robot senses
     def base_pose(self) -> tuple[np.ndarray, float]:
@@ -193,10 +204,8 @@ def simulated_arms(config: RobotConfig, base_command, cart_pose=(0.0, 0.0, 0.0),
     """(world, motors): the MuJoCo robot gripping the cart's handle, its arms behind simulated
     MIT motors on a socketpair (``motors.bus``), which start at the arms' state. The base
     follows `base_command()` -> (v, w). Start the world when the runtime starts."""
-    motors = _core.SimulatedMotors(config.group_config(), external=True)
     sim_world = SimWorld(cart_pose, base_command, world, lidar, payload_kg, geom)
-    sim_world.attach(motors)
-    return sim_world, motors
+    return sim_world, sim_world.connect_motors(config)
 
 
 class HilRobot(RuntimeRobot):

@@ -96,7 +96,12 @@ void SimulatedMotorBus::impedance(double* law, size_t n) const {
 
 SimulatedMotorBus::SimulatedMotorBus(int fd, std::vector<SimulatedMotor> motors)
     : bus_(fd, true), motors_(std::move(motors)), ports_(new Port[motors_.size()]) {
-  for (size_t i = 0; i < motors_.size(); ++i) ports_[i].offset.store(motors_[i].offset);
+  // An external motor answers with its port's state: the joints it was built at until the
+  // physics first sets them (a host may ask before then).
+  for (size_t i = 0; i < motors_.size(); ++i) {
+    ports_[i].offset.store(motors_[i].offset);
+    ports_[i].p.store(motors_[i].p), ports_[i].v.store(motors_[i].v);
+  }
 }
 
 SimulatedMotorBus::~SimulatedMotorBus() { stop(); }
