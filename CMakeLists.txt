@@ -34,6 +34,7 @@ add_library(cartpush_cpp STATIC
   cpp/src/planar_arm.cpp
   cpp/src/dual_arm.cpp
   cpp/src/controllers.cpp
+  cpp/src/arm_drive.cpp
   cpp/src/benchmark_kinematics.cpp
   cpp/src/benchmark_controller.cpp
   cpp/src/can/mit_protocol.cpp

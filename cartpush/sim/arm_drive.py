@@ -15,6 +15,8 @@ CAN_HZ = 120.0
 
 
 class ArmDrive:
+    """The controller and the motors' MIT law (``_core.ArmDrive``), with what it was made from."""
+
     def __init__(self, controller: str, control_hz: float = CONTROL_HZ, can_hz: float = CAN_HZ,
                  arm_failure: str | None = None, **params: float):
         if arm_failure not in (None, "left", "right"):
@@ -26,41 +28,29 @@ class ArmDrive:
             params.setdefault("eta", 0.0 if arm_failure == "left" else 1.0)
         self.controller = _core.Controller(controller, self.arm, **params)
         self.dt = 1.0 / control_hz
-        self.hold_every = max(1, int(round(control_hz / can_hz)))
         self.limits = self.arm.effort_limit
-        self.dead = np.zeros(6, dtype=bool)
+        dead = np.zeros(6, dtype=bool)
         if arm_failure == "left":
-            self.dead[:3] = True
+            dead[:3] = True
         elif arm_failure == "right":
-            self.dead[3:] = True
-        self._lower = -self.limits
-        self._any_dead = bool(self.dead.any())
-        self.ticks = 0
-        self.can_updates = 0
-        self.mit: tuple[np.ndarray, ...] | None = None
+            dead[3:] = True
+        self.motors = _core.ArmDrive(self.controller, max(1, int(round(control_hz / can_hz))), self.limits, dead)
+        self.hold_every = self.motors.hold_every
 
     def reset(self, q, dq) -> None:
         self.controller.reset(q, dq)
-        self.ticks = 0
-        self.mit = None
+        self.motors.reset()
 
     def torque(self, q, dq, z_ref, length: float) -> np.ndarray:
         """One control tick: the joint torques the motors apply until the next tick. The
         observers are told those torques (the held command at the current state), not the
         controller's new command, which reaches the motors only at a CAN tick."""
-        self.controller.step(q, dq, z_ref, length, self.dt, observe_command=False)
-        if self.ticks % self.hold_every == 0:  # a CAN cycle: the motors get a new command
-            imp = self.controller.impedance
-            self.mit = (imp["q_d"], imp["dq_d"], imp["kp"], imp["kd"], imp["tau_ff"])
-            self.can_updates += 1
-        self.ticks += 1
-        q_d, dq_d, kp, kd, tau_ff = self.mit
-        tau = np.minimum(np.maximum(kp * (q_d - q) + kd * (dq_d - dq) + tau_ff, self._lower), self.limits)
-        if self._any_dead:
-            tau[self.dead] = 0.0
-        self.controller.observe(tau, self.dt)
-        return tau
+        return self.motors.torque(q, dq, z_ref, length, self.dt)
+
+    @property
+    def can_updates(self) -> int:
+        return self.motors.can_updates
 
     @property
     def tau_ff(self) -> np.ndarray:
-        return self.mit[4]
+        return self.motors.tau_ff

@@ -8,7 +8,11 @@ optional payload with a CoM offset.
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -34,6 +38,18 @@ def arm_base_height(spec: mujoco.MjSpec) -> float:
 ARM_JOINTS = ("left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist")
 TIMESTEP = 0.0005  # s: 2 kHz physics
 IMPACT_AT_S, IMPACT_DURATION_S = 3.0, 0.05  # the lateral impact on the cart: when, how long
+
+
+@functools.cache
+def mj_step_address() -> int:
+    """mj_step of the MuJoCo library the mujoco package loaded (not a second copy of it), for
+    the C++ loops that step the physics (``cartpush._core.ArmDrive.steps``)."""
+    here = Path(mujoco.__file__).parent
+    libs = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib"))
+    if not libs:
+        raise RuntimeError(f"no libmujoco in {here}: the mujoco package is not the one cartpush expects")
+    lib = ctypes.CDLL(str(libs[0]), mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+    return ctypes.cast(lib.mj_step, ctypes.c_void_p).value
 
 
 def impact_point() -> tuple[float, float, float]:

@@ -29,6 +29,7 @@ from cartpush.sim.mujoco_model import (
     CartPushSim,
     Scenario,
     apply_impact,
+    mj_step_address,
 )
 
 COMMAND_EVERY = 10  # control ticks between re-evaluations of the chain commands (300 Hz)
@@ -83,6 +84,7 @@ class MujocoPushPlant:
         self.z_log: list[tuple[float, float, float, float, float]] = []  # (t, theta1_ref, theta1, theta2_ref, theta2)
         self._last_psi = np.asarray(self.drive.arm.q_to_psi(d.qpos[self.sim.arm_qpos]))
         self._psi_t = self.t  # the simulated time _last_psi was measured at
+        self._mj_step = mj_step_address()
 
     # ------------------------------------------------------------------ measurements
     @property
@@ -155,9 +157,9 @@ class MujocoPushPlant:
         m, d, sim = self.sim.model, self.sim.data, self.sim
         model = plan.model
         dt = self.drive.dt
-        z = self.z_ref
         steps = int(round(plan.duration / dt))
-        for k in range(steps if self.failure is None else 0):
+        k = 0
+        while k < steps and self.failure is None:
             if k % COMMAND_EVERY == 0:
                 x = self.model_state(model)
                 if model.nx == 5:
@@ -166,22 +168,21 @@ class MujocoPushPlant:
                 self.commands = np.array([v0, w0, w1, w2])
                 half = 0.5 * sim.wheel_separation * w0
                 d.ctrl[sim.wheel_act] = [(v0 - half) / sim.wheel_radius, (v0 + half) / sim.wheel_radius]
-                step1, step2 = float(w1) * dt, float(w2) * dt
-            # plain floats: numpy's clip of a scalar costs ~8 us, at 3 kHz
-            z[0] = min(max(float(z[0]) + step1, -THETA1_MAX), THETA1_MAX)
-            z[1] = min(max(float(z[1]) + step2, -THETA2_MAX), THETA2_MAX)
-            q, dq = d.qpos[sim.arm_qpos], d.qvel[sim.arm_dof]
-            d.ctrl[sim.arm_act] = self.drive.torque(q, dq, z, self.grasp_width)
-            if self.impact_n:
+                rates = (float(w1), float(w2))
+            # the steps to the next command in C++ (the controller, the motors' law, mj_step);
+            # one at a time round the impact, whose force follows the cart every step
+            n = min(COMMAND_EVERY - k % COMMAND_EVERY, steps - k)
+            if self.impact_n and IMPACT_AT_S - n * dt <= self.t < IMPACT_AT_S + IMPACT_DURATION_S + dt:
+                n = 1
                 push = IMPACT_AT_S <= self.t < IMPACT_AT_S + IMPACT_DURATION_S
                 apply_impact(m, d, self._cart_body, self.impact_n if push else 0.0)
-            mujoco.mj_step(m, d)
-            self.t += dt
+            self.t = self.drive.motors.steps(self._mj_step, m._address, d._address, d.qpos, d.qvel, d.ctrl,
+                                             sim.arm_qpos, sim.arm_dof, sim.arm_act, self.z_ref, rates,
+                                             (THETA1_MAX, THETA2_MAX), self.grasp_width, dt, n, self.t)
+            k += n
             # checked at the command rate (~10 us a check): a blow-up is caught within 3 ms
-            if ((k + 1) % COMMAND_EVERY == 0 or k == steps - 1) and sim.diverged():
+            if (k % COMMAND_EVERY == 0 or k == steps) and sim.diverged():
                 self.failure = f"simulation diverged at t = {self.t:.3f} s"
-            if self.failure is not None:
-                return
 
     @property
     def cart_slip(self) -> float:
