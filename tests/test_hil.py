@@ -5,6 +5,7 @@ the motor; the three robots (kinematic, MuJoCo, HIL) give the same global path a
 local plans."""
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from cartpush.navigation.navigate import global_path, run_navigation
 from cartpush.navigation.scenarios import SCENARIOS
 from cartpush.robot import CENTRED_PSI, load_robot
 from cartpush.sim.hil import HilFactory, SimWorld
+from cartpush.sim.push_plant import planar_pose
 from cartpush.sim.robots import robot_factory
 from cartpush.sim.world import wall_boxes
 
@@ -171,6 +173,31 @@ def test_the_arm_actuators_apply_the_motors_impedance_law_at_every_physics_step(
         np.testing.assert_allclose(d.actuator_force[world.sim.arm_act], expected, atol=1e-9)
     assert abs(expected[5]) == limit[5] == 9.0  # the last joint's 30 N m saturates at its effort
     motors.deactivate()
+
+
+def test_a_world_that_blows_up_stops_at_its_last_good_state_and_says_why():
+    """MuJoCo resets a blown-up state to the model's (the base at the origin, the arms at 0):
+    the robot must not read that as where it is, nor its motors answer with it."""
+    config = load_config(EXAMPLE)
+    world = SimWorld(SCENARIO.start, lambda: (0.0, 0.0), wall_boxes(load_map(SCENARIO.map_path)))
+    motors = world.connect_motors(config)
+    world.start()
+    try:
+        time.sleep(0.2)
+        with world.lock:  # the world as it was, then blown up
+            before, q_before = planar_pose(world.sim.data, world._base_body), world.arm_state[0]
+            world.sim.data.qvel[:] = 1e12  # past MuJoCo's 1e10: mjWARN_BADQVEL, and it resets the state
+        time.sleep(0.2)
+    finally:
+        world.stop()
+    assert re.fullmatch(r"simulation diverged at t = \d+\.\d{3} s", world.failure or ""), world.failure
+    np.testing.assert_allclose(world.base_pose()[0], before, atol=1e-3)  # not the origin
+    np.testing.assert_allclose(world.arm_state[0], q_before, atol=1e-3)
+    host = ArmMotors(motors.bus, config, simulated=motors)
+    host.configure()
+    host.activate(0.0)  # the motors answer with the arms as they were, not at 0
+    np.testing.assert_allclose([s["p"] for s in host.states], q_before, atol=2e-3)
+    host.deactivate()
 
 
 @serial

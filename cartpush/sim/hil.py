@@ -140,6 +140,7 @@ class SimWorld:
         which leaves the interpreter to the planner."""
         m, d, sim = self.sim.model, self.sim.data, self.sim
         dt = m.opt.timestep
+        good_qpos, good_qvel = d.qpos.copy(), d.qvel.copy()  # the state before each chunk
         start = time.monotonic()
         while self._running:
             behind = time.monotonic() - start - self.t
@@ -153,13 +154,17 @@ class SimWorld:
             with self.lock:
                 for _ in range(int(behind / (CHUNK_STEPS * dt))):
                     self._set_commands()
+                    np.copyto(good_qpos, d.qpos), np.copyto(good_qvel, d.qvel)
                     mujoco.mj_step(m, d, nstep=CHUNK_STEPS)
                     self.t += CHUNK_STEPS * dt
                     # every chunk (8 us), before anything reads the state: MuJoCo resets a blown-up
                     # state to the model's (the base at the origin, the arms at 0), which neither
-                    # the motors' replies nor a reader under this lock may take for the world
+                    # the motors' replies nor a reader may take for the world: the world stops at
+                    # its last good state, and says why
                     if sim.diverged():
                         self.failure = self.failure or f"simulation diverged at t = {self.t:.3f} s"
+                        np.copyto(d.qpos, good_qpos), np.copyto(d.qvel, good_qvel)
+                        mujoco.mj_forward(m, d)
                         self._running = False
                         break
                     if self.motors is not None:  # the state the motors' replies carry
