@@ -35,7 +35,6 @@ class ArmDrive:
         elif arm_failure == "right":
             dead[3:] = True
         self.motors = _core.ArmDrive(self.controller, max(1, int(round(control_hz / can_hz))), self.limits, dead)
-        self.hold_every = self.motors.hold_every
 
     def reset(self, q, dq) -> None:
         self.controller.reset(q, dq)
@@ -46,6 +45,10 @@ class ArmDrive:
         observers are told those torques (the held command at the current state), not the
         controller's new command, which reaches the motors only at a CAN tick."""
         return self.motors.torque(q, dq, z_ref, length, self.dt)
+
+    @property
+    def hold_every(self) -> int:
+        return self.motors.hold_every
 
     @property
     def can_updates(self) -> int:

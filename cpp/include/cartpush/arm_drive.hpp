@@ -26,7 +26,6 @@ class ArmDrive {
   long ticks() const { return ticks_; }
   long can_updates() const { return can_updates_; }
   int hold_every() const { return hold_every_; }
-  Controller& controller() { return controller_; }
 
  private:
   Controller& controller_;
